@@ -1,0 +1,5 @@
+# The estimation engine: one library per part, each with its public headers in include/slam/<part>.
+add_subdirectory(geometry)
+add_subdirectory(io)
+add_subdirectory(eval)
+add_subdirectory(tools)

@@ -1,0 +1,1 @@
+# slam_eval library and CLI: added by the evaluator work.

@@ -1,0 +1,35 @@
+#pragma once
+/// @file
+/// TUM-format trajectories: one pose per line, "timestamp tx ty tz qx qy qz qw", the pose being
+/// T_world_frame (for groundtruth.txt the camera's optical frame; see docs/dataset-format.md).
+
+#include <cstddef>
+#include <filesystem>
+#include <vector>
+
+#include "api/samples.hpp"
+
+namespace slam::io {
+
+/// What reading a trajectory took in stride.
+struct TrajectoryReadReport {
+  std::size_t poses = 0;
+  /// Lines whose stamp equalled an earlier line's. As the TUM tools (a Python dict) do, the later
+  /// line wins.
+  std::size_t repeated_stamps = 0;
+  /// Lines whose stamp went back in time; the file is sorted by stamp on reading.
+  std::size_t out_of_order = 0;
+};
+
+/// Reads a TUM trajectory, sorted by stamp, repeated stamps merged (last wins).
+/// Throws DatasetError with file:line for a malformed line, a non-unit quaternion (|q| off by more
+/// than 1e-2; nearly-unit ones are normalized) or an empty file.
+std::vector<api::StampedPose> read_tum_trajectory(const std::filesystem::path& path,
+                                                  TrajectoryReadReport* report = nullptr);
+
+/// Writes a TUM trajectory with 9-decimal stamps and 9-digit poses. Throws DatasetError when the
+/// file cannot be written. The file is written to a temporary name and renamed into place.
+void write_tum_trajectory(const std::filesystem::path& path,
+                          const std::vector<api::StampedPose>& poses);
+
+}  // namespace slam::io

@@ -1,0 +1,98 @@
+#include "slam/io/text_table.hpp"
+
+#include <charconv>
+#include <cmath>
+
+namespace slam::io {
+namespace {
+
+bool is_separator(char c) { return c == ' ' || c == '\t' || c == ',' || c == '\r'; }
+
+bool looks_numeric(std::string_view s) {
+  if (s.empty()) return false;
+  const char c = s.front();
+  return (c >= '0' && c <= '9') || c == '-' || c == '+' || c == '.';
+}
+
+}  // namespace
+
+TextTable::TextTable(std::filesystem::path path) : path_(std::move(path)), in_(path_) {
+  if (!in_) throw DatasetError(path_.string() + ": cannot open file");
+}
+
+bool TextTable::next() {
+  while (std::getline(in_, line_)) {
+    ++line_number_;
+    fields_.clear();
+    std::string_view rest(line_);
+    std::size_t i = 0;
+    while (i < rest.size() && is_separator(rest[i])) ++i;
+    if (i == rest.size() || rest[i] == '#') continue;
+    while (i < rest.size()) {
+      std::size_t j = i;
+      while (j < rest.size() && !is_separator(rest[j])) ++j;
+      fields_.push_back(rest.substr(i, j - i));
+      i = j;
+      while (i < rest.size() && is_separator(rest[i])) ++i;
+    }
+    if (!seen_data_) {
+      seen_data_ = true;
+      if (!looks_numeric(fields_.front())) continue;  // a CSV header such as "timestamp,x,y"
+    }
+    return true;
+  }
+  if (in_.bad()) throw DatasetError(path_.string() + ": read error after line " +
+                                    std::to_string(line_number_));
+  fields_.clear();
+  return false;
+}
+
+void TextTable::fail(const std::string& message) const {
+  throw DatasetError(path_.string() + ":" + std::to_string(line_number_) + ": " + message);
+}
+
+void TextTable::expect_fields(std::size_t min, std::size_t max) const {
+  if (fields_.size() < min || fields_.size() > max) {
+    const std::string want = min == max ? std::to_string(min)
+                                        : std::to_string(min) + " to " + std::to_string(max);
+    fail("expected " + want + " fields, found " + std::to_string(fields_.size()));
+  }
+}
+
+double TextTable::number(std::size_t i) const {
+  if (i >= fields_.size()) fail("missing field " + std::to_string(i + 1));
+  const std::string_view s = fields_[i];
+  double value = 0.0;
+  const auto* first = s.data();
+  const auto* last = s.data() + s.size();
+  if (!s.empty() && *first == '+') ++first;
+  const auto [ptr, ec] = std::from_chars(first, last, value);
+  if (ec != std::errc() || ptr != last || !std::isfinite(value)) {
+    fail("field " + std::to_string(i + 1) + " is not a number: '" + std::string(s) + "'");
+  }
+  return value;
+}
+
+api::Time TextTable::seconds(std::size_t i) const {
+  if (i >= fields_.size()) fail("missing timestamp");
+  try {
+    return api::Time::parse_seconds(fields_[i]);
+  } catch (const std::invalid_argument&) {
+    fail("field " + std::to_string(i + 1) + " is not a timestamp in seconds: '" +
+         std::string(fields_[i]) + "'");
+  }
+}
+
+api::Time TextTable::nanoseconds(std::size_t i) const {
+  if (i >= fields_.size()) fail("missing timestamp");
+  const std::string_view s = fields_[i];
+  std::int64_t ns = 0;
+  const auto [ptr, ec] = std::from_chars(s.data(), s.data() + s.size(), ns);
+  if (ec != std::errc() || ptr != s.data() + s.size()) {
+    fail("field " + std::to_string(i + 1) + " is not a timestamp in nanoseconds: '" +
+         std::string(s) + "'");
+  }
+  return api::Time::from_ns(ns);
+}
+
+}  // namespace slam::io

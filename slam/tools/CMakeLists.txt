@@ -1,0 +1,1 @@
+# CLI tools of the engine.
