@@ -31,6 +31,7 @@ find_package(Threads REQUIRED)
 
 add_subdirectory(api)
 add_subdirectory(slam)
+add_subdirectory(sim)
 
 if(ROBOT_BUILD_TESTS)
   find_package(GTest REQUIRED)

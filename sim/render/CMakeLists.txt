@@ -1,0 +1,1 @@
+# sim_render: scene and RGB-D renderer (being written)
