@@ -1,0 +1,76 @@
+#pragma once
+/// @file
+/// The simulated differential-drive robot: two driven wheels and a passive caster on a flat floor
+/// (z up). Wheel speeds are the input; each wheel follows its command within an acceleration
+/// limit; a slip ratio per wheel separates the wheel's rotation (what the encoder sees) from its
+/// ground contact speed (what moves the body).
+
+#include <Eigen/Core>
+
+namespace sim {
+
+/// The paper's platform: body 0.46 x 0.48 x 0.61 m, 25 kg.
+struct DiffDriveOptions {
+  double wheel_radius_m = 0.0825;          ///< wheel radius (m)
+  double track_width_m = 0.40;             ///< distance between wheel contact points (m)
+  double max_wheel_speed_radps = 16.0;     ///< |wheel rate| limit (rad/s), ~1.3 m/s at the rim
+  double max_wheel_accel_radps2 = 25.0;    ///< |wheel angular acceleration| limit (rad/s^2)
+  double body_length_m = 0.46;             ///< footprint along x (m)
+  double body_width_m = 0.48;              ///< footprint along y (m)
+  double body_height_m = 0.61;             ///< height (m)
+  double mass_kg = 25.0;                   ///< mass (kg)
+};
+
+/// Slip ratio s per wheel: ground contact speed = (1 - s) * radius * wheel rate.
+/// s > 0: the wheel spins faster than the ground moves (low friction); s < 0: it skids, the
+/// ground moving faster than the wheel turns (pushed); s = 1: spinning in place.
+struct WheelSlip {
+  double left = 0.0;
+  double right = 0.0;
+  bool any() const { return left != 0.0 || right != 0.0; }
+};
+
+/// Kinematic and inertial state of the body, in the world frame unless named otherwise.
+struct BodyState {
+  double x_m = 0.0, y_m = 0.0, yaw_rad = 0.0;  ///< planar pose of the body origin
+  double v_mps = 0.0;                          ///< forward speed (body x)
+  double omega_radps = 0.0;                    ///< yaw rate
+  double accel_mps2 = 0.0;                     ///< d v / dt over the last step
+  double alpha_radps2 = 0.0;                   ///< d omega / dt over the last step
+  double step_v_mps = 0.0;      ///< mean forward speed over the last step (what moved the body)
+  double step_omega_radps = 0.0;  ///< mean yaw rate over the last step
+};
+
+class DiffDriveRobot {
+ public:
+  explicit DiffDriveRobot(const DiffDriveOptions& options);
+
+  /// Places the robot at rest at a planar pose.
+  void reset(double x_m, double y_m, double yaw_rad);
+  /// Commanded wheel rates (rad/s); clamped to the speed limit.
+  void set_wheel_speeds(double left_radps, double right_radps);
+  void set_slip(const WheelSlip& slip) { slip_ = slip; }
+  /// Advances by dt seconds (use small steps, ~1 ms): wheel rates, contact speeds, exact arc.
+  void step(double dt_s);
+
+  const BodyState& body() const { return body_; }
+  double left_angle_rad() const { return left_angle_; }
+  double right_angle_rad() const { return right_angle_; }
+  double left_rate_radps() const { return left_rate_; }
+  double right_rate_radps() const { return right_rate_; }
+  const WheelSlip& slip() const { return slip_; }
+  const DiffDriveOptions& options() const { return options_; }
+
+  /// Wheel rates (rad/s) that give body speed v and yaw rate omega without slip.
+  Eigen::Vector2d wheel_rates_for(double v_mps, double omega_radps) const;
+
+ private:
+  DiffDriveOptions options_;
+  BodyState body_;
+  WheelSlip slip_;
+  double left_cmd_ = 0.0, right_cmd_ = 0.0;
+  double left_rate_ = 0.0, right_rate_ = 0.0;
+  double left_angle_ = 0.0, right_angle_ = 0.0;
+};
+
+}  // namespace sim
