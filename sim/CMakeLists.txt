@@ -3,4 +3,4 @@ add_subdirectory(render)
 
 robot_add_library(sim ALIAS sim
   SOURCES src/diff_drive.cpp src/sensors.cpp src/path.cpp src/world.cpp
-  DEPS robot::api Eigen3::Eigen)
+  DEPS robot::api robot::slam_geometry Eigen3::Eigen)

@@ -26,6 +26,20 @@ void DiffDriveRobot::reset(double x_m, double y_m, double yaw_rad) {
   body_.y_m = y_m;
   body_.yaw_rad = yaw_rad;
   left_cmd_ = right_cmd_ = left_rate_ = right_rate_ = 0.0;
+  left_contact_ = right_contact_ = 0.0;
+}
+
+void DiffDriveRobot::set_friction(double mu_left, double mu_right) {
+  mu_left_ = std::max(0.0, mu_left);
+  mu_right_ = std::max(0.0, mu_right);
+}
+
+double DiffDriveRobot::slip_speed_left_mps() const {
+  return std::abs(left_contact_ - options_.wheel_radius_m * left_rate_);
+}
+
+double DiffDriveRobot::slip_speed_right_mps() const {
+  return std::abs(right_contact_ - options_.wheel_radius_m * right_rate_);
 }
 
 void DiffDriveRobot::set_wheel_speeds(double left_radps, double right_radps) {
@@ -50,9 +64,17 @@ void DiffDriveRobot::step(double dt_s) {
   left_angle_ += 0.5 * (left_prev + left_rate_) * dt_s;
   right_angle_ += 0.5 * (right_prev + right_rate_) * dt_s;
 
+  // Contact speeds: a forced slip ratio, else the rim speed within the floor's traction limit.
+  constexpr double kGravity = 9.81;
   const double r = options_.wheel_radius_m;
-  const double v_left = (1.0 - slip_.left) * r * left_rate_;
-  const double v_right = (1.0 - slip_.right) * r * right_rate_;
+  const auto contact = [&](double current, double rate, double forced, double mu) {
+    if (forced != 0.0) return (1.0 - forced) * r * rate;
+    return approach(current, r * rate, mu * kGravity * dt_s);
+  };
+  left_contact_ = contact(left_contact_, left_rate_, slip_.left, mu_left_);
+  right_contact_ = contact(right_contact_, right_rate_, slip_.right, mu_right_);
+  const double v_left = left_contact_;
+  const double v_right = right_contact_;
   const double v = 0.5 * (v_left + v_right);
   const double omega = (v_right - v_left) / options_.track_width_m;
 
@@ -71,8 +93,8 @@ void DiffDriveRobot::step(double dt_s) {
     dx = radius * (std::sin(body_.yaw_rad + dyaw) - std::sin(body_.yaw_rad));
     dy = -radius * (std::cos(body_.yaw_rad + dyaw) - std::cos(body_.yaw_rad));
   }
-  body_.x_m += dx;
-  body_.y_m += dy;
+  body_.x_m += ground_scale_ * dx;
+  body_.y_m += ground_scale_ * dy;
   body_.yaw_rad = std::remainder(body_.yaw_rad + dyaw, 2.0 * M_PI);
   body_.v_mps = v;
   body_.omega_radps = omega;

@@ -55,17 +55,4 @@ api::WheelSample EncoderModel::sample(api::Time t, double left_rad, double right
   return api::WheelSample{t, angle(counts(left_rad)), angle(counts(right_rad))};
 }
 
-void true_imu_reading(const PlanarMotion& m, const Eigen::Isometry3d& T_body_imu, double gravity,
-                      Eigen::Vector3d* omega_imu, Eigen::Vector3d* specific_force_imu) {
-  const Eigen::Vector3d omega_body(0.0, 0.0, m.omega_radps);
-  const Eigen::Vector3d alpha_body(0.0, 0.0, m.alpha_radps2);
-  // Acceleration of the body origin in the body frame, plus the up-pointing reaction to gravity.
-  const Eigen::Vector3d a_body(m.accel_mps2, m.centripetal_mps2, gravity);
-  const Eigen::Vector3d r = T_body_imu.translation();  // lever arm of the IMU in the body frame
-  const Eigen::Vector3d f_body = a_body + alpha_body.cross(r) + omega_body.cross(omega_body.cross(r));
-  const Eigen::Matrix3d R_imu_body = T_body_imu.linear().transpose();
-  *omega_imu = R_imu_body * omega_body;
-  *specific_force_imu = R_imu_body * f_body;
-}
-
 }  // namespace sim

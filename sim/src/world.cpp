@@ -1,15 +1,20 @@
 #include "sim/world.hpp"
 
 #include <cmath>
+#include <algorithm>
 #include <stdexcept>
+
+#include "slam/geometry/so3.hpp"
 
 namespace sim {
 namespace {
 
-// Index of the first sample of a stream of `rate` that is due at or before sim time t.
+// Whether sample `index` of a stream at `rate_hz` is due at sim time t.
 bool due(std::int64_t index, double rate_hz, double t_s) {
   return static_cast<double>(index) / rate_hz <= t_s + 1e-9;
 }
+
+constexpr double kDefaultFriction = 0.8;
 
 }  // namespace
 
@@ -45,15 +50,41 @@ World::World(const WorldOptions& options, double x_m, double y_m, double yaw_rad
     if (!(e.t_end_s > e.t_start_s)) throw std::invalid_argument("world: slip event ends before it starts");
   }
   robot_.reset(x_m, y_m, yaw_rad);
+  update_pose_3d();
+  const Eigen::Isometry3d T_world_imu = T_world_body_ * options_.T_body_imu;
+  p_imu_prev_ = T_world_imu.translation();
+  R_world_imu_prev_ = T_world_imu.linear();
 }
 
 void World::set_wheel_speeds(double left_radps, double right_radps) {
   robot_.set_wheel_speeds(left_radps, right_radps);
 }
 
-Eigen::Isometry3d World::T_world_body() const {
+Eigen::Isometry3d World::T_world_body() const { return T_world_body_; }
+
+void World::update_pose_3d() {
   const BodyState& b = robot_.body();
-  return planar_pose(b.x_m, b.y_m, b.yaw_rad);
+  if (!options_.floor_height_m) {
+    T_world_body_ = planar_pose(b.x_m, b.y_m, b.yaw_rad);
+    robot_.set_ground_scale(1.0);
+    return;
+  }
+  // On a sloped floor: body z along the surface normal, body x the heading on the surface.
+  constexpr double h = 0.01;
+  const auto& H = options_.floor_height_m;
+  const double z = H(b.x_m, b.y_m);
+  const double hx = (H(b.x_m + h, b.y_m) - H(b.x_m - h, b.y_m)) / (2 * h);
+  const double hy = (H(b.x_m, b.y_m + h) - H(b.x_m, b.y_m - h)) / (2 * h);
+  const Eigen::Vector3d normal = Eigen::Vector3d(-hx, -hy, 1.0).normalized();
+  const double c = std::cos(b.yaw_rad), s = std::sin(b.yaw_rad);
+  const Eigen::Vector3d forward = Eigen::Vector3d(c, s, hx * c + hy * s).normalized();
+  const Eigen::Vector3d x_axis = (forward - forward.dot(normal) * normal).normalized();
+  T_world_body_ = Eigen::Isometry3d::Identity();
+  T_world_body_.linear().col(0) = x_axis;
+  T_world_body_.linear().col(1) = normal.cross(x_axis);
+  T_world_body_.linear().col(2) = normal;
+  T_world_body_.translation() = Eigen::Vector3d(b.x_m, b.y_m, z);
+  robot_.set_ground_scale(std::hypot(x_axis.x(), x_axis.y()));
 }
 
 WheelSlip World::slip_at(double t_s) const {
@@ -67,22 +98,37 @@ WheelSlip World::slip_at(double t_s) const {
   return slip;
 }
 
+void World::track_traction_slip(double t_s) {
+  // Forced events are reported as events; here only the friction model's slips.
+  const double threshold = options_.slip_report_threshold_mps;
+  const WheelSlip forced = robot_.slip();
+  const auto track = [&](double slip_speed, bool is_forced, double& open, api::SlipInterval::Wheel w) {
+    const bool slipping = !is_forced && slip_speed > threshold;
+    if (slipping && open < 0.0) open = t_s;
+    if (!slipping && open >= 0.0) {
+      traction_slips_.push_back({stamp(open), stamp(t_s), w});
+      open = -1.0;
+    }
+  };
+  track(robot_.slip_speed_left_mps(), forced.left != 0.0, slip_open_left_, api::SlipInterval::Wheel::kLeft);
+  track(robot_.slip_speed_right_mps(), forced.right != 0.0, slip_open_right_, api::SlipInterval::Wheel::kRight);
+}
+
 void World::emit_due(double t_s) {
   const api::Time now = stamp(t_s);
   if (due(next_imu_, options_.imu.rate_hz, t_s)) {
     ++next_imu_;
-    PlanarMotion m;
+    // Means over the interval since the previous sample; at t = 0, the body at rest.
+    Eigen::Vector3d omega = Eigen::Vector3d::Zero();
+    Eigen::Vector3d force = (T_world_body_ * options_.T_body_imu).linear().transpose() *
+                            Eigen::Vector3d(0, 0, options_.imu.gravity_mps2);
     if (imu_sum_dt_ > 0.0) {
-      m.v_mps = imu_sum_.v_mps / imu_sum_dt_;
-      m.accel_mps2 = imu_sum_.accel_mps2 / imu_sum_dt_;
-      m.omega_radps = imu_sum_.omega_radps / imu_sum_dt_;
-      m.alpha_radps2 = imu_sum_.alpha_radps2 / imu_sum_dt_;
-      m.centripetal_mps2 = imu_sum_.centripetal_mps2 / imu_sum_dt_;
+      omega = imu_angle_sum_ / imu_sum_dt_;
+      force = imu_force_sum_ / imu_sum_dt_;
     }
-    imu_sum_ = PlanarMotion{};
+    imu_angle_sum_.setZero();
+    imu_force_sum_.setZero();
     imu_sum_dt_ = 0.0;
-    Eigen::Vector3d omega, force;
-    true_imu_reading(m, options_.T_body_imu, options_.imu.gravity_mps2, &omega, &force);
     if (callbacks_.on_imu) callbacks_.on_imu(imu_.sample(now + options_.imu_time_offset_s, omega, force));
   }
   if (due(next_wheels_, options_.encoders.rate_hz, t_s)) {
@@ -93,13 +139,13 @@ void World::emit_due(double t_s) {
   }
   if (due(next_gt_, options_.ground_truth_rate_hz, t_s)) {
     ++next_gt_;
-    if (callbacks_.on_ground_truth) callbacks_.on_ground_truth(now, T_world_body());
+    if (callbacks_.on_ground_truth) callbacks_.on_ground_truth(now, T_world_body_);
   }
   if (due(next_camera_, options_.camera_rate_hz, t_s)) {
     ++next_camera_;
     if (callbacks_.on_camera) {
       callbacks_.on_camera(now + options_.camera_time_offset_s,
-                           T_world_body() * options_.camera.T_body_camera());
+                           T_world_body_ * options_.camera.T_body_camera());
     }
   }
 }
@@ -107,6 +153,7 @@ void World::emit_due(double t_s) {
 void World::advance_to(double t_s) {
   const double dt = 1.0 / options_.physics_rate_hz;
   const std::int64_t steps_per_control = static_cast<std::int64_t>(options_.physics_rate_hz / 100.0);
+  const Eigen::Vector3d g_up(0.0, 0.0, options_.imu.gravity_mps2);
   while (time_s() <= t_s - 0.5 * dt) {
     const double t = time_s();
     emit_due(t);
@@ -115,17 +162,34 @@ void World::advance_to(double t_s) {
       robot_.set_wheel_speeds(cmd.x(), cmd.y());
     }
     robot_.set_slip(slip_at(t));
+    if (options_.floor_friction) {
+      // Friction under each wheel, half a track width to either side of the body origin.
+      const BodyState& b = robot_.body();
+      const double half = 0.5 * options_.robot.track_width_m;
+      const double lx = -std::sin(b.yaw_rad) * half, ly = std::cos(b.yaw_rad) * half;
+      robot_.set_friction(options_.floor_friction(b.x_m + lx, b.y_m + ly),
+                          options_.floor_friction(b.x_m - lx, b.y_m - ly));
+    } else {
+      robot_.set_friction(kDefaultFriction, kDefaultFriction);
+    }
     robot_.step(dt);
-    const BodyState& b = robot_.body();
-    // Means over the IMU interval of what the integration used, so that integrating the ideal
-    // IMU reproduces the motion.
-    imu_sum_.v_mps += b.step_v_mps * dt;
-    imu_sum_.accel_mps2 += b.accel_mps2 * dt;
-    imu_sum_.omega_radps += b.step_omega_radps * dt;
-    imu_sum_.alpha_radps2 += b.alpha_radps2 * dt;
-    imu_sum_.centripetal_mps2 += b.step_v_mps * b.step_omega_radps * dt;
-    imu_sum_dt_ += dt;
+    update_pose_3d();
     ++step_;
+    track_traction_slip(time_s());
+
+    // The IMU's true motion by finite differences of its pose: exact angle increments, and the
+    // specific force R_imu_world (a + g_up) with a from the second difference of its position.
+    const Eigen::Isometry3d T_world_imu = T_world_body_ * options_.T_body_imu;
+    const Eigen::Vector3d p = T_world_imu.translation();
+    const Eigen::Matrix3d R = T_world_imu.linear();
+    const Eigen::Vector3d v = (p - p_imu_prev_) / dt;
+    const Eigen::Vector3d a = (v - v_imu_prev_) / dt;
+    imu_angle_sum_ += slam::geometry::SO3::from_matrix(R_world_imu_prev_.transpose() * R).log();
+    imu_force_sum_ += R.transpose() * (a + g_up) * dt;
+    imu_sum_dt_ += dt;
+    p_imu_prev_ = p;
+    v_imu_prev_ = v;
+    R_world_imu_prev_ = R;
   }
 }
 
@@ -157,6 +221,12 @@ std::vector<api::SlipInterval> World::slip_intervals() const {
                      : (l ? api::SlipInterval::Wheel::kLeft : api::SlipInterval::Wheel::kRight);
     out.push_back(s);
   }
+  out.insert(out.end(), traction_slips_.begin(), traction_slips_.end());
+  const double now = time_s();
+  if (slip_open_left_ >= 0.0) out.push_back({stamp(slip_open_left_), stamp(now), api::SlipInterval::Wheel::kLeft});
+  if (slip_open_right_ >= 0.0) out.push_back({stamp(slip_open_right_), stamp(now), api::SlipInterval::Wheel::kRight});
+  std::sort(out.begin(), out.end(),
+            [](const api::SlipInterval& a, const api::SlipInterval& b) { return a.t_start < b.t_start; });
   return out;
 }
 

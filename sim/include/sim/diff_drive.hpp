@@ -1,9 +1,12 @@
 #pragma once
 /// @file
-/// The simulated differential-drive robot: two driven wheels and a passive caster on a flat floor
+/// The simulated differential-drive robot: two driven wheels and a passive caster on the floor
 /// (z up). Wheel speeds are the input; each wheel follows its command within an acceleration
-/// limit; a slip ratio per wheel separates the wheel's rotation (what the encoder sees) from its
-/// ground contact speed (what moves the body).
+/// limit. What moves the body is each wheel's ground contact speed, which differs from its
+/// rotation (what the encoder sees) in two ways: a slip ratio forced by a scenario event, and the
+/// traction limit of the floor: the contact speed cannot change faster than mu * g, so a wheel
+/// accelerated harder than that on a low-friction floor ("snowy road") spins, and one braked
+/// harder skids.
 
 #include <Eigen/Core>
 
@@ -49,7 +52,12 @@ class DiffDriveRobot {
   void reset(double x_m, double y_m, double yaw_rad);
   /// Commanded wheel rates (rad/s); clamped to the speed limit.
   void set_wheel_speeds(double left_radps, double right_radps);
+  /// A forced slip ratio per wheel (scenario events); zero lets the friction model decide.
   void set_slip(const WheelSlip& slip) { slip_ = slip; }
+  /// Friction coefficient under each wheel (default 0.8: dry indoor floor).
+  void set_friction(double mu_left, double mu_right);
+  /// Horizontal fraction of the distance driven along the surface (cos of the pitch on a ramp).
+  void set_ground_scale(double scale) { ground_scale_ = scale; }
   /// Advances by dt seconds (use small steps, ~1 ms): wheel rates, contact speeds, exact arc.
   void step(double dt_s);
 
@@ -59,6 +67,12 @@ class DiffDriveRobot {
   double left_rate_radps() const { return left_rate_; }
   double right_rate_radps() const { return right_rate_; }
   const WheelSlip& slip() const { return slip_; }
+  /// Ground contact speed of each wheel (m/s).
+  double left_contact_mps() const { return left_contact_; }
+  double right_contact_mps() const { return right_contact_; }
+  /// |contact speed - rim speed| of the worse wheel (m/s): how much the wheels slip right now.
+  double slip_speed_left_mps() const;
+  double slip_speed_right_mps() const;
   const DiffDriveOptions& options() const { return options_; }
 
   /// Wheel rates (rad/s) that give body speed v and yaw rate omega without slip.
@@ -71,6 +85,9 @@ class DiffDriveRobot {
   double left_cmd_ = 0.0, right_cmd_ = 0.0;
   double left_rate_ = 0.0, right_rate_ = 0.0;
   double left_angle_ = 0.0, right_angle_ = 0.0;
+  double left_contact_ = 0.0, right_contact_ = 0.0;
+  double mu_left_ = 0.8, mu_right_ = 0.8;
+  double ground_scale_ = 1.0;
 };
 
 }  // namespace sim

@@ -68,17 +68,4 @@ class EncoderModel {
   EncoderModelOptions options_;
 };
 
-/// True IMU readings of a rigid body moving on the floor, for an IMU mounted at T_body_imu.
-/// Inputs are the body's mean planar motion over the sample interval.
-struct PlanarMotion {
-  double v_mps = 0.0;         ///< forward speed
-  double accel_mps2 = 0.0;    ///< forward acceleration
-  double omega_radps = 0.0;   ///< yaw rate
-  double alpha_radps2 = 0.0;  ///< yaw acceleration
-  double centripetal_mps2 = 0.0;  ///< v * omega (lateral acceleration)
-};
-void true_imu_reading(const PlanarMotion& motion, const Eigen::Isometry3d& T_body_imu,
-                      double gravity_mps2, Eigen::Vector3d* omega_imu,
-                      Eigen::Vector3d* specific_force_imu);
-
 }  // namespace sim

@@ -47,6 +47,13 @@ struct WorldOptions {
   double imu_time_offset_s = 0.0;
   double camera_time_offset_s = 0.0;
   std::vector<SlipEvent> slip_events;
+  /// Floor height (m) at a world point; default flat at z = 0. Ramps come from the scene.
+  std::function<double(double x_m, double y_m)> floor_height_m;
+  /// Friction coefficient of the floor at a world point; default 0.8 everywhere.
+  std::function<double(double x_m, double y_m)> floor_friction;
+  /// A wheel counts as slipping in the ground truth (slip.txt) when its contact speed and rim
+  /// speed differ by more than this (m/s).
+  double slip_report_threshold_mps = 0.05;
   api::Time start_time = api::Time::from_ns(1'000'000'000);  ///< stamp of sim time 0
   std::uint64_t seed = 1;
 };
@@ -84,13 +91,16 @@ class World {
   Eigen::Isometry3d T_world_body() const;
   /// The calibration a dataset of this world carries (camera intrinsics are the renderer's).
   api::Calibration calibration(const api::CameraIntrinsics& intrinsics) const;
-  /// Ground-truth slip intervals (the events, as slip.txt lists them).
+  /// Ground-truth slip intervals so far, as slip.txt lists them: the forced events and the
+  /// intervals in which a wheel lost traction on the floor.
   std::vector<api::SlipInterval> slip_intervals() const;
   const WorldOptions& options() const { return options_; }
 
  private:
   void emit_due(double t_s);
   WheelSlip slip_at(double t_s) const;
+  void update_pose_3d();
+  void track_traction_slip(double t_s);
 
   WorldOptions options_;
   DiffDriveRobot robot_;
@@ -99,9 +109,18 @@ class World {
   WorldCallbacks callbacks_;
   Controller controller_;
   std::int64_t step_ = 0;
-  // Accumulators of the motion over the current IMU interval.
-  PlanarMotion imu_sum_;
+  // The body's pose in 3D (on the floor surface) and the IMU's motion, by finite differences.
+  Eigen::Isometry3d T_world_body_ = Eigen::Isometry3d::Identity();
+  Eigen::Vector3d p_imu_prev_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d v_imu_prev_ = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d R_world_imu_prev_ = Eigen::Matrix3d::Identity();
+  // Sums over the current IMU interval (IMU frame): angle increments and specific force * dt.
+  Eigen::Vector3d imu_angle_sum_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d imu_force_sum_ = Eigen::Vector3d::Zero();
   double imu_sum_dt_ = 0.0;
+  // Traction slips seen so far, per wheel: open interval start or -1.
+  std::vector<api::SlipInterval> traction_slips_;
+  double slip_open_left_ = -1.0, slip_open_right_ = -1.0;
   std::int64_t next_imu_ = 0, next_wheels_ = 0, next_camera_ = 0, next_gt_ = 0, next_control_ = 0;
 };
 

@@ -69,28 +69,5 @@ TEST(EncoderModelTest, ZeroNoiseEncodersGiveTheWheelAngleToOneCount) {
   EXPECT_DOUBLE_EQ(enc.angle(4096), 2.0 * M_PI);
 }
 
-TEST(TrueImuReadingTest, GravityTurnAndLeverArm) {
-  Eigen::Vector3d w, f;
-  true_imu_reading({}, Eigen::Isometry3d::Identity(), 9.81, &w, &f);
-  EXPECT_TRUE(f.isApprox(Eigen::Vector3d(0, 0, 9.81)));  // at rest: the up-pointing reaction
-  PlanarMotion m;
-  m.v_mps = 1.0;
-  m.omega_radps = 0.5;
-  m.centripetal_mps2 = 0.5;
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.translation() = Eigen::Vector3d(0.2, 0, 0);
-  true_imu_reading(m, T, 9.81, &w, &f);
-  EXPECT_TRUE(w.isApprox(Eigen::Vector3d(0, 0, 0.5)));
-  // Centripetal at the lever arm: -omega^2 * 0.2 along x.
-  EXPECT_NEAR(f.x(), -0.25 * 0.2, 1e-12);
-  EXPECT_NEAR(f.y(), 0.5, 1e-12);
-  // A rotated IMU sees the same vectors in its own axes.
-  T.linear() = Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX()).toRotationMatrix();
-  Eigen::Vector3d w2, f2;
-  true_imu_reading(m, T, 9.81, &w2, &f2);
-  EXPECT_TRUE((T.linear() * w2).isApprox(w));
-  EXPECT_TRUE((T.linear() * f2).isApprox(f));
-}
-
 }  // namespace
 }  // namespace sim

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "slam/odometry/wheel_odometry.hpp"
@@ -154,6 +155,67 @@ TEST(WorldTest, SlipShowsAsEncoderGyroDisagreementOnlyDuringTheEvent) {
   ASSERT_EQ(intervals.size(), 1u);
   EXPECT_EQ(intervals[0].wheel, api::SlipInterval::Wheel::kLeft);
   EXPECT_EQ(intervals[0].t_start, o.start_time + 5.0);
+}
+
+TEST(WorldTest, OnARampTheBodyClimbsAndTheImuSeesTheSlope) {
+  WorldOptions o = body_imu_options();
+  o.imu.noise_enabled = false;
+  o.imu.initial_gyro_bias_radps.setZero();
+  o.imu.initial_accel_bias_mps2.setZero();
+  // A 10% ramp from x = 2 m to x = 12 m, flat before and after (smoothed edges).
+  o.floor_height_m = [](double x, double) { return 0.1 * std::clamp(x - 2.0, 0.0, 10.0); };
+  World world(o, 0, 0, 0);
+  DiffDriveRobot kinematics(o.robot);
+  world.set_controller([&](double, const BodyState&) { return kinematics.wheel_rates_for(0.5, 0.0); });
+  std::vector<api::ImuSample> imu;
+  world.set_callbacks({[&](const api::ImuSample& s) { imu.push_back(s); }, nullptr, nullptr, nullptr});
+  world.advance_to(14.0);  // well onto the ramp
+  const Eigen::Isometry3d T = world.T_world_body();
+  const double x = T.translation().x();
+  ASSERT_GT(x, 3.0);
+  ASSERT_LT(x, 11.0);
+  EXPECT_NEAR(T.translation().z(), 0.1 * (x - 2.0), 1e-9);
+  const double pitch = std::atan(0.1);
+  EXPECT_NEAR(std::asin(T.linear()(2, 0)), pitch, 1e-6);  // body x points up the slope
+  // At constant speed on the slope the accelerometer reads gravity tilted by the pitch.
+  const Eigen::Vector3d f = imu.back().accel_mps2;
+  EXPECT_NEAR(f.x(), 9.81 * std::sin(pitch), 1e-3);
+  EXPECT_NEAR(f.z(), 9.81 * std::cos(pitch), 1e-3);
+  // The wheels roll along the surface: driven distance = surface distance.
+  const double surface = (x - 2.0) / std::cos(pitch) + 2.0;
+  EXPECT_NEAR(world.robot().left_angle_rad() * o.robot.wheel_radius_m, surface, 0.02);
+}
+
+TEST(WorldTest, HardAccelerationOnALowFrictionFloorSpinsTheWheels) {
+  WorldOptions o = body_imu_options();
+  o.imu.noise_enabled = false;
+  o.floor_friction = [](double x, double) { return x > 1.0 ? 0.05 : 0.8; };  // ice after 1 m
+  World world(o, 0, 0, 0);
+  DiffDriveRobot kinematics(o.robot);
+  world.set_controller([&](double t, const BodyState&) {
+    return kinematics.wheel_rates_for(t < 4.0 ? 0.3 : 1.2, 0.0);  // floor it at t = 4 s, on ice
+  });
+  world.advance_to(8.0);
+  const auto slips = world.slip_intervals();
+  ASSERT_FALSE(slips.empty());
+  EXPECT_GE(api::seconds_between(slips.front().t_start, o.start_time), 4.0);
+  EXPECT_LT(api::seconds_between(slips.front().t_start, o.start_time), 4.1);
+  // Rim speed ran ahead of the ground: the encoders overstate the distance.
+  const double rim = world.robot().left_angle_rad() * o.robot.wheel_radius_m;
+  EXPECT_GT(rim, world.T_world_body().translation().x() + 0.05);
+}
+
+TEST(WorldTest, IdealImuWithALeverArmIntegratesToTheImuMotion) {
+  WorldOptions o;  // default mount: IMU 0.18 m forward, 0.55 m up
+  o.imu.noise_enabled = false;
+  const Recorded rec = run(o, 12.0);
+  const Integrated s = integrate(rec.imu, o.imu.initial_gyro_bias_radps, o.imu.initial_accel_bias_mps2,
+                                 o.imu.gravity_mps2, rec.gt.back().first);
+  const Eigen::Isometry3d T_start = rec.gt.front().second * o.T_body_imu;
+  const Eigen::Isometry3d T_end = rec.gt.back().second * o.T_body_imu;
+  const Eigen::Vector3d moved = T_end.translation() - T_start.translation();
+  EXPECT_NEAR(s.x, moved.x(), 0.01);
+  EXPECT_NEAR(s.y, moved.y(), 0.01);
 }
 
 TEST(WheelOdometryTest, FollowsTheTrueMotionAndTheGyroResistsSlip) {
