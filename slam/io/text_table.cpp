@@ -2,6 +2,7 @@
 
 #include <charconv>
 #include <cmath>
+#include <utility>
 
 namespace slam::io {
 namespace {
@@ -31,13 +32,13 @@ bool TextTable::next() {
     while (i < rest.size()) {
       std::size_t j = i;
       while (j < rest.size() && !is_separator(rest[j])) ++j;
-      fields_.push_back(rest.substr(i, j - i));
+      fields_.push_back({i, j - i});
       i = j;
       while (i < rest.size() && is_separator(rest[i])) ++i;
     }
     if (!seen_data_) {
       seen_data_ = true;
-      if (!looks_numeric(fields_.front())) continue;  // a CSV header such as "timestamp,x,y"
+      if (!looks_numeric(field(0))) continue;  // a CSV header such as "timestamp,x,y"
     }
     return true;
   }
@@ -61,7 +62,7 @@ void TextTable::expect_fields(std::size_t min, std::size_t max) const {
 
 double TextTable::number(std::size_t i) const {
   if (i >= fields_.size()) fail("missing field " + std::to_string(i + 1));
-  const std::string_view s = fields_[i];
+  const std::string_view s = field(i);
   double value = 0.0;
   const auto* first = s.data();
   const auto* last = s.data() + s.size();
@@ -76,16 +77,16 @@ double TextTable::number(std::size_t i) const {
 api::Time TextTable::seconds(std::size_t i) const {
   if (i >= fields_.size()) fail("missing timestamp");
   try {
-    return api::Time::parse_seconds(fields_[i]);
+    return api::Time::parse_seconds(field(i));
   } catch (const std::invalid_argument&) {
     fail("field " + std::to_string(i + 1) + " is not a timestamp in seconds: '" +
-         std::string(fields_[i]) + "'");
+         std::string(field(i)) + "'");
   }
 }
 
 api::Time TextTable::nanoseconds(std::size_t i) const {
   if (i >= fields_.size()) fail("missing timestamp");
-  const std::string_view s = fields_[i];
+  const std::string_view s = field(i);
   std::int64_t ns = 0;
   const auto [ptr, ec] = std::from_chars(s.data(), s.data() + s.size(), ns);
   if (ec != std::errc() || ptr != s.data() + s.size()) {
@@ -93,6 +94,31 @@ api::Time TextTable::nanoseconds(std::size_t i) const {
          std::string(s) + "'");
   }
   return api::Time::from_ns(ns);
+}
+
+StampedTable::StampedTable(std::filesystem::path path, StampUnit unit)
+    : table_(std::move(path)), unit_(unit) {
+  report_.path = table_.path();
+}
+
+bool StampedTable::next() {
+  while (table_.next()) {
+    const api::Time t =
+        unit_ == StampUnit::kSeconds ? table_.seconds(0) : table_.nanoseconds(0);
+    if (has_previous_ && t < stamp_) {
+      table_.fail("timestamp " + t.to_string() + " s is earlier than the previous row's " +
+                  stamp_.to_string() + " s (stamps must not decrease)");
+    }
+    if (has_previous_ && t == stamp_) {
+      ++report_.repeated_stamps;
+      continue;
+    }
+    stamp_ = t;
+    has_previous_ = true;
+    ++report_.samples;
+    return true;
+  }
+  return false;
 }
 
 }  // namespace slam::io

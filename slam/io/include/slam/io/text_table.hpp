@@ -5,6 +5,7 @@
 /// optional header line. Errors name the file and line.
 
 #include <cstddef>
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
 #include <stdexcept>
@@ -34,7 +35,11 @@ class TextTable {
   bool next();
 
   std::size_t size() const { return fields_.size(); }
-  std::string_view field(std::size_t i) const { return fields_.at(i); }
+  /// Field i of the current row (valid until the next call to next()); throws std::out_of_range.
+  std::string_view field(std::size_t i) const {
+    const Span& f = fields_.at(i);
+    return std::string_view(line_).substr(f.begin, f.size);
+  }
   /// Throws DatasetError (with file:line) unless the row has between min and max fields.
   void expect_fields(std::size_t min, std::size_t max) const;
   /// Field i as a finite double; throws DatasetError naming file:line on failure.
@@ -53,9 +58,51 @@ class TextTable {
   std::filesystem::path path_;
   std::ifstream in_;
   std::string line_;
-  std::vector<std::string_view> fields_;
+  struct Span {
+    std::size_t begin;
+    std::size_t size;
+  };
+  std::vector<Span> fields_;  // offsets into line_, so that a moved table stays valid
   std::size_t line_number_ = 0;
   bool seen_data_ = false;
+};
+
+/// How a sensor file writes its stamps.
+enum class StampUnit : std::uint8_t {
+  kSeconds,      ///< decimal seconds, e.g. 1305031102.175304 (TUM and this project's files)
+  kNanoseconds,  ///< integer nanoseconds, e.g. 1403715273262142976 (EuRoC/ASL)
+};
+
+/// What reading one sensor stream took in stride; counts so far, for the caller to log.
+struct StreamReport {
+  std::filesystem::path path;
+  std::size_t samples = 0;          ///< rows delivered
+  std::size_t repeated_stamps = 0;  ///< rows dropped because they repeat the previous row's stamp
+  std::size_t missing_files = 0;    ///< image rows skipped because their image file is absent
+};
+
+/// The data rows of a sensor stream file (stamp in field 0), one at a time, with the stamp rules
+/// every stream follows: a row whose stamp equals the previous row's is dropped and counted (the
+/// earlier row wins); a stamp earlier than the previous row's throws DatasetError (file:line).
+class StampedTable {
+ public:
+  /// Opens `path`; throws DatasetError when it cannot be opened.
+  StampedTable(std::filesystem::path path, StampUnit unit);
+
+  /// Advances to the next row with a later stamp; false at end of file.
+  bool next();
+  /// Stamp of the current row.
+  api::Time stamp() const { return stamp_; }
+  /// The current row's fields (field 0 is the stamp), for parsing and for fail().
+  const TextTable& row() const { return table_; }
+  const StreamReport& report() const { return report_; }
+
+ private:
+  TextTable table_;
+  StampUnit unit_;
+  api::Time stamp_;
+  bool has_previous_ = false;
+  StreamReport report_;
 };
 
 }  // namespace slam::io
