@@ -1,1 +1,7 @@
-
+robot_add_test(slam_eval_test
+  SOURCES association_test.cpp statistics_test.cpp ate_test.cpp rpe_test.cpp report_test.cpp
+          plot_test.cpp slam_eval_cli_test.cpp
+  DEPS robot::slam_eval robot::slam_io nlohmann_json::nlohmann_json)
+# The end-to-end tests run the built CLI.
+add_dependencies(slam_eval_test slam_eval)
+target_compile_definitions(slam_eval_test PRIVATE SLAM_EVAL_BIN="$<TARGET_FILE:slam_eval>")

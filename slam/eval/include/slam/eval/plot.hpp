@@ -1,0 +1,50 @@
+#pragma once
+/// @file
+/// A self-contained SVG picture of an ATE evaluation: ground truth and aligned estimate seen from
+/// above (or along another axis), the error of every associated pair as a thin segment, a metre
+/// grid, a scale bar, start and end markers and a legend.
+
+#include <filesystem>
+#include <span>
+#include <string>
+#include <string_view>
+
+#include "api/samples.hpp"
+#include "slam/eval/ate.hpp"
+
+namespace slam::eval {
+
+/// The axis-aligned plane a plot projects onto.
+enum class PlotPlane {
+  kXY,  ///< top-down for a z-up world (the robot's)
+  kXZ,
+  kYZ,
+};
+
+/// "xy", "xz" or "yz".
+std::string_view to_string(PlotPlane plane);
+
+/// The axis-aligned plane in which `poses` spread most: the two coordinate axes of largest
+/// position variance. kXY when there are no poses.
+PlotPlane dominant_plane(std::span<const api::StampedPose> poses);
+
+/// Options of render_trajectory_svg().
+struct PlotOptions {
+  PlotPlane plane = PlotPlane::kXY;  ///< (default: top-down)
+  int width_px = 900;                ///< (default: 900; at least 300)
+  int height_px = 700;               ///< (default: 700; at least 250)
+  std::string groundtruth_label;     ///< shown in the title, typically the file name
+  std::string estimate_label;        ///< shown in the title, typically the file name
+};
+
+/// The SVG document (UTF-8 text). `ate` must come from evaluate_ate(gt, est, ...).
+std::string render_trajectory_svg(std::span<const api::StampedPose> gt,
+                                  std::span<const api::StampedPose> est, const AteResult& ate,
+                                  const PlotOptions& options = {});
+
+/// Renders and writes the SVG to `path`. Throws EvalError when it cannot be written.
+void write_trajectory_svg(const std::filesystem::path& path, std::span<const api::StampedPose> gt,
+                          std::span<const api::StampedPose> est, const AteResult& ate,
+                          const PlotOptions& options = {});
+
+}  // namespace slam::eval
