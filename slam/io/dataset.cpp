@@ -109,7 +109,8 @@ class DatasetPlayer::Impl {
         frame_head_ = next_frame();
         return s;
       }
-      default: return std::nullopt;
+      default:
+        return std::nullopt;
     }
   }
 
@@ -195,8 +196,8 @@ class DatasetPlayer::Impl {
     api::Calibration c;
     c.camera = tum_intrinsics(camera);
     calibration_ = c;
-    warnings_.push_back("no calibration.json: published " + camera + " intrinsics (from " +
-                        source + "), every other calibration field at its default");
+    warnings_.push_back("no calibration.json: published " + camera + " intrinsics (from " + source +
+                        "), every other calibration field at its default");
   }
 
   void open_streams() {

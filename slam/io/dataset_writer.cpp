@@ -73,7 +73,8 @@ class DatasetWriter::Impl {
     }
     fs::create_directories(current_, ec);
     if (ec) fail("cannot create folder: " + ec.message());
-    detail::write_text_file(current_ / kMarker, "written by slam::io::DatasetWriter; not finished\n");
+    detail::write_text_file(current_ / kMarker,
+                            "written by slam::io::DatasetWriter; not finished\n");
     write_calibration_json(current_ / "calibration.json", calibration_);
   }
 

@@ -41,8 +41,7 @@ class SensorYaml {
     }
     return out;
   }
-  std::vector<double> numbers(const char* key, std::size_t min_count,
-                              std::size_t max_count) const {
+  std::vector<double> numbers(const char* key, std::size_t min_count, std::size_t max_count) const {
     return numbers(fs_[key], key, min_count, max_count);
   }
 
@@ -129,8 +128,8 @@ EurocImu read_euroc_imu_yaml(const std::filesystem::path& path) {
   n.gyro_random_walk = yaml.number("gyroscope_random_walk", n.gyro_random_walk);
   n.accel_noise_density = yaml.number("accelerometer_noise_density", n.accel_noise_density);
   n.accel_random_walk = yaml.number("accelerometer_random_walk", n.accel_random_walk);
-  for (double v : {n.gyro_noise_density, n.gyro_random_walk, n.accel_noise_density,
-                   n.accel_random_walk}) {
+  for (double v :
+       {n.gyro_noise_density, n.gyro_random_walk, n.accel_noise_density, n.accel_random_walk}) {
     if (!(v > 0.0)) yaml.fail("noise figures must be > 0");
   }
   return imu;

@@ -47,8 +47,8 @@ cv::Mat view(const std::filesystem::path& path, const api::Image& image, int cv_
   if (image.empty() || image.step < row || image.data->size() < image.step * image.height) {
     fail(path, "cannot write an empty or inconsistent image buffer");
   }
-  return cv::Mat(image.height, image.width, cv_type,
-                 const_cast<std::uint8_t*>(image.data->data()), image.step);
+  return cv::Mat(image.height, image.width, cv_type, const_cast<std::uint8_t*>(image.data->data()),
+                 image.step);
 }
 
 void write(const std::filesystem::path& path, const cv::Mat& m) {
@@ -87,8 +87,10 @@ api::Image read_depth_png(const std::filesystem::path& path, double depth_scale)
 
 void write_color_png(const std::filesystem::path& path, const api::Image& image) {
   switch (image.format) {
-    case api::PixelFormat::kBgr8: return write(path, view(path, image, CV_8UC3));
-    case api::PixelFormat::kMono8: return write(path, view(path, image, CV_8UC1));
+    case api::PixelFormat::kBgr8:
+      return write(path, view(path, image, CV_8UC3));
+    case api::PixelFormat::kMono8:
+      return write(path, view(path, image, CV_8UC1));
     case api::PixelFormat::kRgb8: {
       const cv::Mat rgb = view(path, image, CV_8UC3);
       cv::Mat bgr(rgb.rows, rgb.cols, CV_8UC3);
@@ -101,7 +103,8 @@ void write_color_png(const std::filesystem::path& path, const api::Image& image)
       return write(path, bgr);
     }
     case api::PixelFormat::kDepthU16:
-    case api::PixelFormat::kDepthF32: break;
+    case api::PixelFormat::kDepthF32:
+      break;
   }
   fail(path, "write_color_png takes kBgr8, kRgb8 or kMono8 images, not depth");
 }

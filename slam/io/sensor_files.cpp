@@ -115,17 +115,19 @@ std::vector<api::SlipInterval> read_slip_intervals(const std::filesystem::path& 
     }
     out.push_back(s);
   }
-  std::stable_sort(out.begin(), out.end(), [](const auto& a, const auto& b) {
-    return a.t_start < b.t_start;
-  });
+  std::stable_sort(out.begin(), out.end(),
+                   [](const auto& a, const auto& b) { return a.t_start < b.t_start; });
   return out;
 }
 
 std::string to_string(api::SlipInterval::Wheel wheel) {
   switch (wheel) {
-    case api::SlipInterval::Wheel::kLeft: return "left";
-    case api::SlipInterval::Wheel::kRight: return "right";
-    case api::SlipInterval::Wheel::kBoth: return "both";
+    case api::SlipInterval::Wheel::kLeft:
+      return "left";
+    case api::SlipInterval::Wheel::kRight:
+      return "right";
+    case api::SlipInterval::Wheel::kBoth:
+      return "both";
   }
   return "both";
 }

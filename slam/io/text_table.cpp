@@ -18,13 +18,17 @@ bool looks_numeric(std::string_view s) {
 }  // namespace
 
 TextTable::TextTable(std::filesystem::path path) : path_(std::move(path)), in_(path_) {
-  if (!in_) throw DatasetError(path_.string() + ": cannot open file");
+  if (!in_ || std::filesystem::is_directory(path_)) {
+    throw DatasetError(path_.string() + ": cannot open file");
+  }
 }
 
 bool TextTable::next() {
   while (std::getline(in_, line_)) {
     ++line_number_;
     fields_.clear();
+    // A UTF-8 byte-order mark (files saved on Windows) would make the first row look like a header.
+    if (line_number_ == 1 && line_.starts_with("\xEF\xBB\xBF")) line_.erase(0, 3);
     std::string_view rest(line_);
     std::size_t i = 0;
     while (i < rest.size() && is_separator(rest[i])) ++i;
@@ -42,8 +46,8 @@ bool TextTable::next() {
     }
     return true;
   }
-  if (in_.bad()) throw DatasetError(path_.string() + ": read error after line " +
-                                    std::to_string(line_number_));
+  if (in_.bad())
+    throw DatasetError(path_.string() + ": read error after line " + std::to_string(line_number_));
   fields_.clear();
   return false;
 }
@@ -54,8 +58,8 @@ void TextTable::fail(const std::string& message) const {
 
 void TextTable::expect_fields(std::size_t min, std::size_t max) const {
   if (fields_.size() < min || fields_.size() > max) {
-    const std::string want = min == max ? std::to_string(min)
-                                        : std::to_string(min) + " to " + std::to_string(max);
+    const std::string want =
+        min == max ? std::to_string(min) : std::to_string(min) + " to " + std::to_string(max);
     fail("expected " + want + " fields, found " + std::to_string(fields_.size()));
   }
 }
@@ -103,8 +107,7 @@ StampedTable::StampedTable(std::filesystem::path path, StampUnit unit)
 
 bool StampedTable::next() {
   while (table_.next()) {
-    const api::Time t =
-        unit_ == StampUnit::kSeconds ? table_.seconds(0) : table_.nanoseconds(0);
+    const api::Time t = unit_ == StampUnit::kSeconds ? table_.seconds(0) : table_.nanoseconds(0);
     if (has_previous_ && t < stamp_) {
       table_.fail("timestamp " + t.to_string() + " s is earlier than the previous row's " +
                   stamp_.to_string() + " s (stamps must not decrease)");

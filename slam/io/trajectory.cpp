@@ -84,8 +84,9 @@ std::string format_tum_pose(const api::StampedPose& p) {
     throw DatasetError("cannot write a non-finite pose (t = " + p.t.to_string() + " s)");
   }
   char buf[512];
-  const int n = std::snprintf(buf, sizeof buf, "%s %.9f %.9f %.9f %.9f %.9f %.9f %.9f", p.t.to_string().c_str(),
-                p.p.x(), p.p.y(), p.p.z(), p.q_xyzw[0], p.q_xyzw[1], p.q_xyzw[2], p.q_xyzw[3]);
+  const int n = std::snprintf(buf, sizeof buf, "%s %.9f %.9f %.9f %.9f %.9f %.9f %.9f",
+                              p.t.to_string().c_str(), p.p.x(), p.p.y(), p.p.z(), p.q_xyzw[0],
+                              p.q_xyzw[1], p.q_xyzw[2], p.q_xyzw[3]);
   if (n < 0 || n >= static_cast<int>(sizeof buf)) {
     throw DatasetError("pose at t = " + p.t.to_string() + " s is too large to write");
   }

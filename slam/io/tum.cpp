@@ -43,8 +43,7 @@ std::optional<std::string_view> tum_camera_from_folder(const std::filesystem::pa
   if (p.filename().empty()) p = p.parent_path();  // "dir/" names "dir"
   const std::string name = p.filename().string();
   for (const auto& entry : published()) {
-    if (entry.names[0].starts_with("freiburg") &&
-        name.find(entry.names[0]) != std::string::npos) {
+    if (entry.names[0].starts_with("freiburg") && name.find(entry.names[0]) != std::string::npos) {
       return entry.names[0];
     }
   }
@@ -135,10 +134,10 @@ std::optional<AssociatedImages> AssociatedImageReader::next() {
 void AssociatedImageReader::read_block() {
   std::vector<ImageEntry> color, depth;
   const auto closed = [&] {
-    const bool color_done =
-        color.empty() || !next_depth_ || next_depth_->t.ns() - color.back().t.ns() >= max_difference_ns_;
-    const bool depth_done =
-        depth.empty() || !next_color_ || next_color_->t.ns() - depth.back().t.ns() >= max_difference_ns_;
+    const bool color_done = color.empty() || !next_depth_ ||
+                            next_depth_->t.ns() - color.back().t.ns() >= max_difference_ns_;
+    const bool depth_done = depth.empty() || !next_color_ ||
+                            next_color_->t.ns() - depth.back().t.ns() >= max_difference_ns_;
     return color_done && depth_done;
   };
   do {

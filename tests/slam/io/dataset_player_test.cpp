@@ -1,10 +1,9 @@
-#include "slam/io/dataset.hpp"
-
 #include <gtest/gtest.h>
 
 #include <numbers>
 
 #include "dataset_fixture.hpp"
+#include "slam/io/dataset.hpp"
 #include "slam/io/dataset_writer.hpp"
 #include "test_util.hpp"
 
@@ -19,9 +18,9 @@ using testing::fixture;
 std::vector<std::string> sequence(DatasetPlayer& player) {
   std::vector<std::string> out;
   while (auto s = player.next()) {
-    const char* kind = std::holds_alternative<api::ImageFrame>(*s)   ? "image"
+    const char* kind = std::holds_alternative<api::ImageFrame>(*s)  ? "image"
                        : std::holds_alternative<api::ImuSample>(*s) ? "imu"
-                                                                     : "wheels";
+                                                                    : "wheels";
     out.push_back(std::string(kind) + "@" + sample_time(*s).to_string());
   }
   return out;
@@ -81,8 +80,8 @@ TEST(DatasetPlayer, RoundTripsWhatTheWriterWrote) {
   ASSERT_TRUE(body && camera);
   ASSERT_EQ(camera->poses.size(), 2u);
   // groundtruth.txt = T_world_body * T_body_camera.
-  const Eigen::Vector3d expected = Eigen::Vector3d(0.1, 0.0, 0.0) +
-                                   calibration.T_body_camera.translation();
+  const Eigen::Vector3d expected =
+      Eigen::Vector3d(0.1, 0.0, 0.0) + calibration.T_body_camera.translation();
   EXPECT_LT((camera->poses[1].p - expected).norm(), 1e-9);
   EXPECT_EQ(body->poses[1].p.x(), 0.1);
 }
@@ -126,9 +125,9 @@ TEST(DatasetPlayer, MissingOrEmptyFolderIsAnError) {
 TEST(DatasetPlayer, MissingImageIsAnErrorWhenReached) {
   const testing::TempDir dir;
   testing::write_text(dir / "rgb.txt", "1.00 rgb/a.png\n");
-  expect_error_containing([&] { DatasetPlayer player(dir.path()); },
-                          "rgb.txt:1: image file " + (dir / "rgb/a.png").string() +
-                              " does not exist");
+  expect_error_containing(
+      [&] { DatasetPlayer player(dir.path()); },
+      "rgb.txt:1: image file " + (dir / "rgb/a.png").string() + " does not exist");
   PlayerOptions skip;
   skip.skip_missing_images = true;
   DatasetPlayer skipping(dir.path(), skip);

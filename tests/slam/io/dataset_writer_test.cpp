@@ -5,6 +5,7 @@
 #include <map>
 
 #include "dataset_fixture.hpp"
+#include "slam/io/calibration_file.hpp"
 #include "slam/io/dataset.hpp"
 #include "slam/io/text_table.hpp"
 #include "test_util.hpp"
@@ -44,8 +45,7 @@ TEST(DatasetWriter, SameInputGivesTheSameBytes) {
   EXPECT_EQ(a.at("rgb.txt"),
             "# timestamp filename\n1.000000000 rgb/1.000000000.png\n"
             "1.100000000 rgb/1.100000000.png\n");
-  EXPECT_EQ(a.at("wheels.txt"),
-            "# timestamp left right\n1.000000000 0 0\n1.100000000 0.5 0.25\n");
+  EXPECT_EQ(a.at("wheels.txt"), "# timestamp left right\n1.000000000 0 0\n1.100000000 0.5 0.25\n");
   EXPECT_EQ(a.at("slip.txt"), "# t_start t_end wheel\n1.020000000 1.080000000 left\n");
 }
 
@@ -92,11 +92,16 @@ TEST(DatasetWriter, RejectsStampsThatDoNotIncrease) {
   const testing::TempDir dir;
   DatasetWriter writer(dir / "run", api::Calibration{});
   writer.add(api::ImuSample{at(1.0), {}, {}});
-  expect_error_containing([&] { writer.add(api::ImuSample{at(1.0), {}, {}}); },
-                          "imu.txt: stamp 1.000000000 s is not after the previous one");
+  expect_error_containing(
+      [&] {
+        writer.add(api::ImuSample{at(1.0), {}, {}});
+      },
+      "imu.txt: stamp 1.000000000 s is not after the previous one");
   writer.add(api::WheelSample{at(0.5), 0.0, 0.0});  // streams are independent
   expect_error_containing(
-      [&] { writer.add(api::SlipInterval{at(2.0), at(1.0), api::SlipInterval::Wheel::kBoth}); },
+      [&] {
+        writer.add(api::SlipInterval{at(2.0), at(1.0), api::SlipInterval::Wheel::kBoth});
+      },
       "ends");
 }
 
@@ -112,6 +117,25 @@ TEST(DatasetWriter, WheelsInTicksWhenTheCalibrationSaysSo) {
   DatasetPlayer player(dir / "run");
   const auto w = std::get<api::WheelSample>(*player.next());
   EXPECT_DOUBLE_EQ(w.left_rad, 2.0 * 3.14159265358979323846);
+}
+
+TEST(DatasetWriter, CalibrationJsonRoundTripsAndTheDocumentedExampleReads) {
+  const api::Calibration example =
+      read_calibration_json(testing::fixture("calibration_example.json"));
+  EXPECT_EQ(example.camera.fx, 615.0);
+  EXPECT_EQ(example.encoder_ticks_per_rev, 4096.0);
+  // camera z = body x, camera x = -body y, camera y = -body z.
+  const Eigen::Matrix3d R = example.T_body_camera.rotation();
+  EXPECT_LT((R.col(2) - Eigen::Vector3d::UnitX()).norm(), 1e-12);
+  EXPECT_LT((R.col(0) + Eigen::Vector3d::UnitY()).norm(), 1e-12);
+
+  const testing::TempDir dir;
+  write_calibration_json(dir / "calibration.json", example);
+  const api::Calibration back = read_calibration_json(dir / "calibration.json");
+  EXPECT_EQ(back.camera.fx, example.camera.fx);
+  EXPECT_EQ(back.track_width_m, example.track_width_m);
+  EXPECT_TRUE(back.T_body_camera.isApprox(example.T_body_camera, 1e-15));
+  EXPECT_EQ(back.imu.gyro_random_walk, example.imu.gyro_random_walk);
 }
 
 }  // namespace

@@ -12,8 +12,8 @@ using testing::expect_error_containing;
 
 std::filesystem::path micro() { return testing::shared_data("euroc_V1_01_easy_micro"); }
 
-#define SKIP_WITHOUT_EUROC()                                                   \
-  if (!std::filesystem::exists(micro())) {                                     \
+#define SKIP_WITHOUT_EUROC()                                                      \
+  if (!std::filesystem::exists(micro())) {                                        \
     GTEST_SKIP() << "shared data absent: " << micro() << " (EuRoC micro sample)"; \
   }
 
@@ -36,7 +36,9 @@ TEST(EurocReader, CalibrationFromSensorYaml) {
   EXPECT_NEAR(T(1, 3), -0.064676986768, 1e-12);
   EXPECT_NEAR(T(2, 3), 0.00981073058949, 1e-12);
   EXPECT_LT((c.T_body_camera.rotation().transpose() * c.T_body_camera.rotation() -
-             Eigen::Matrix3d::Identity()).norm(), 1e-12);
+             Eigen::Matrix3d::Identity())
+                .norm(),
+            1e-12);
   EXPECT_TRUE(c.T_body_imu.isApprox(Eigen::Isometry3d::Identity()));
   EXPECT_EQ(c.imu.gyro_noise_density, 1.6968e-04);
   EXPECT_EQ(c.imu.gyro_random_walk, 1.9393e-05);

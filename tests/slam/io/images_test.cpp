@@ -97,8 +97,7 @@ TEST(IoImages, WritesRgbAsNormalColorAndDepthFloatAsUnits) {
   EXPECT_EQ(u16_at(depth, 0, 2), 0);  // no depth
   EXPECT_EQ(u16_at(depth, 0, 3), 0);  // beyond 65535 / 5000 m: no depth, not a clipped value
 
-  expect_error_containing([&] { write_depth_png(dir / "x.png", depth, 1000.0); },
-                          "depth_scale");
+  expect_error_containing([&] { write_depth_png(dir / "x.png", depth, 1000.0); }, "depth_scale");
   expect_error_containing([&] { write_color_png(dir / "x.png", depth); }, "not depth");
 }
 

@@ -97,15 +97,14 @@ TEST(IoSensorFiles, LinesAreExactAndReadBack) {
   imu.t = api::Time::from_ns(1'000'000'001);
   imu.gyro_radps = {0.1, -2.5e-7, 0.0};
   imu.accel_mps2 = {1.0 / 3.0, 9.81, -0.0};
-  EXPECT_EQ(format_imu_line(imu),
-            "1.000000001 0.1 -2.5e-07 0 0.3333333333333333 9.81 -0");
+  EXPECT_EQ(format_imu_line(imu), "1.000000001 0.1 -2.5e-07 0 0.3333333333333333 9.81 -0");
   api::WheelSample w;
   w.t = api::Time::from_ns(2'000'000'000);
   w.left_rad = std::numbers::pi;
   w.right_rad = -0.0001;
   EXPECT_EQ(format_wheel_line(w, 4096.0), "2.000000000 2048 0");
-  EXPECT_EQ(format_slip_line({api::Time::from_ns(1), api::Time::from_ns(2),
-                              api::SlipInterval::Wheel::kRight}),
+  EXPECT_EQ(format_slip_line(
+                {api::Time::from_ns(1), api::Time::from_ns(2), api::SlipInterval::Wheel::kRight}),
             "0.000000001 0.000000002 right");
   imu.gyro_radps.x() = std::numeric_limits<double>::infinity();
   EXPECT_THROW(format_imu_line(imu), DatasetError);

@@ -30,7 +30,8 @@ std::vector<Row> rows(const std::string& name) {
 void expect_three_rows(const std::vector<Row>& r, std::size_t n = 3) {
   ASSERT_EQ(r.size(), n);
   for (std::size_t i = 0; i < n; ++i) {
-    EXPECT_EQ(r[i].t, api::Time::from_ns(1'500'000'000 + static_cast<std::int64_t>(i) * 1'000'000'000));
+    EXPECT_EQ(r[i].t,
+              api::Time::from_ns(1'500'000'000 + static_cast<std::int64_t>(i) * 1'000'000'000));
     EXPECT_EQ(r[i].a, 10.0 + static_cast<double>(i));
     EXPECT_EQ(r[i].b, 20.0 + static_cast<double>(i));
   }
@@ -47,6 +48,8 @@ TEST(IoTextTable, TakesCrlfLineEnds) {
 }
 
 TEST(IoTextTable, TakesMixedSeparators) { expect_three_rows(rows("table_mixed_separators.txt")); }
+
+TEST(IoTextTable, IgnoresAByteOrderMark) { expect_three_rows(rows("table_bom.txt"), 2); }
 
 TEST(IoTextTable, MalformedNumberNamesFileAndLine) {
   expect_error_containing([] { rows("table_malformed.txt"); }, "table_malformed.txt:4:");

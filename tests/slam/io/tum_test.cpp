@@ -47,7 +47,8 @@ TEST(TumAssociation, WindowIsStrictAndTiesGoToTheEarlierStamp) {
 }
 
 TEST(TumAssociation, UnsortedInputGivesTheSameMatches) {
-  const auto m = associate({s("1.130"), s("1.020"), s("1.100")}, {s("1.119"), s("1.012"), s("1.115")});
+  const auto m =
+      associate({s("1.130"), s("1.020"), s("1.100")}, {s("1.119"), s("1.012"), s("1.115")});
   ASSERT_EQ(m.size(), 3u);
   EXPECT_EQ(m[0], std::make_pair(std::size_t{1}, std::size_t{1}));  // sorted by color stamp
   EXPECT_EQ(m[1], std::make_pair(std::size_t{2}, std::size_t{2}));

@@ -14,7 +14,6 @@ api::Calibration read_calibration_json(const std::filesystem::path& path);
 
 /// Writes calibration.json: two-space indented, keys sorted, numbers in nlohmann-json's
 /// shortest round-trip form, so equal calibrations give equal bytes.
-void write_calibration_json(const std::filesystem::path& path,
-                            const api::Calibration& calibration);
+void write_calibration_json(const std::filesystem::path& path, const api::Calibration& calibration);
 
 }  // namespace slam::io

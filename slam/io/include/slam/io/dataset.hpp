@@ -27,16 +27,16 @@ enum class DatasetLayout : std::uint8_t {
 /// The files of a dataset folder; each optional is set when that file exists.
 struct DatasetFiles {
   DatasetLayout layout = DatasetLayout::kTum;
-  std::filesystem::path root;  ///< the folder given
+  std::filesystem::path root;            ///< the folder given
   StampUnit unit = StampUnit::kSeconds;  ///< how the sensor files write stamps
 
   std::optional<std::filesystem::path> color_index;  ///< rgb.txt | mav0/cam0/data.csv
   std::filesystem::path color_dir;  ///< folder the color_index names are relative to
-  std::optional<std::filesystem::path> depth_index;  ///< depth.txt (names relative to root)
-  std::optional<std::filesystem::path> cam1_index;   ///< EuRoC mav0/cam1/data.csv
-  std::filesystem::path cam1_dir;                    ///< EuRoC mav0/cam1/data
-  std::optional<std::filesystem::path> imu;          ///< imu.txt | mav0/imu0/data.csv
-  std::optional<std::filesystem::path> wheels;       ///< wheels.txt
+  std::optional<std::filesystem::path> depth_index;    ///< depth.txt (names relative to root)
+  std::optional<std::filesystem::path> cam1_index;     ///< EuRoC mav0/cam1/data.csv
+  std::filesystem::path cam1_dir;                      ///< EuRoC mav0/cam1/data
+  std::optional<std::filesystem::path> imu;            ///< imu.txt | mav0/imu0/data.csv
+  std::optional<std::filesystem::path> wheels;         ///< wheels.txt
   std::optional<std::filesystem::path> accelerometer;  ///< TUM accelerometer.txt
   std::optional<std::filesystem::path> slip;           ///< slip.txt
   /// calibration.json (TUM layout) | the mav0 folder holding the sensor.yaml files (EuRoC).

@@ -32,10 +32,9 @@ inline constexpr double kTumMaxDifferenceS = 0.02;
 /// with |a - b| < max_difference_s, sorted by (difference, a, b), taken greedily with each stamp
 /// used once; the result (indices into first and second) sorted by first stamp. Stamps need not be
 /// sorted; differences are exact integer nanoseconds where the Python script uses doubles.
-std::vector<std::pair<std::size_t, std::size_t>> associate(const std::vector<api::Time>& first,
-                                                           const std::vector<api::Time>& second,
-                                                           double max_difference_s =
-                                                               kTumMaxDifferenceS);
+std::vector<std::pair<std::size_t, std::size_t>> associate(
+    const std::vector<api::Time>& first, const std::vector<api::Time>& second,
+    double max_difference_s = kTumMaxDifferenceS);
 
 /// A color image and the depth image associated with it.
 struct AssociatedImages {
