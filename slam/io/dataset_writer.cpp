@@ -27,16 +27,16 @@ class Stream {
 
   void append(const fs::path& dir, std::optional<api::Time> t, const std::string& line) {
     if (t) {
-      check(*t);
+      check(dir, *t);
       last_ = t;
     }
     if (!file_) file_ = std::make_unique<detail::LineFile>(dir / name_, header_);
     file_->append(line);
   }
-  // The order check alone, before writing the files a line refers to.
-  void check(api::Time t) const {
+  // The order check alone, to run before writing anything a line refers to.
+  void check(const fs::path& dir, api::Time t) const {
     if (last_ && t <= *last_) {
-      throw DatasetError(std::string(name_) + ": stamp " + t.to_string() +
+      throw DatasetError((dir / name_).string() + ": stamp " + t.to_string() +
                          " s is not after the previous one, " + last_->to_string() + " s");
     }
   }
@@ -83,14 +83,15 @@ class DatasetWriter::Impl {
     if (frame.color.empty() && frame.depth.empty()) {
       throw DatasetError("frame at " + frame.t.to_string() + " s has neither color nor depth");
     }
+    // Both order checks first, so that a rejected frame writes nothing.
+    if (!frame.color.empty()) rgb_.check(current_, frame.t);
+    if (!frame.depth.empty()) depth_.check(current_, frame.t);
     const std::string name = frame.t.to_string() + ".png";
     if (!frame.color.empty()) {
-      rgb_.check(frame.t);
       write_image("rgb", name, [&](const fs::path& p) { write_color_png(p, frame.color); });
       rgb_.append(current_, frame.t, format_image_index_line(frame.t, "rgb/" + name));
     }
     if (!frame.depth.empty()) {
-      depth_.check(frame.t);
       write_image("depth", name, [&](const fs::path& p) {
         write_depth_png(p, frame.depth, calibration_.depth_scale);
       });
@@ -131,7 +132,7 @@ class DatasetWriter::Impl {
     camera.q_xyzw = Eigen::Vector4d(qc.x(), qc.y(), qc.z(), qc.w());
     const std::string body_line = format_tum_pose(T_world_body);
     const std::string camera_line = format_tum_pose(camera);
-    gt_camera_.check(camera.t);
+    gt_camera_.check(current_, camera.t);
     gt_body_.append(current_, T_world_body.t, body_line);
     gt_camera_.append(current_, camera.t, camera_line);
   }

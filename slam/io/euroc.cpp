@@ -137,12 +137,15 @@ EurocImu read_euroc_imu_yaml(const std::filesystem::path& path) {
 
 api::Calibration read_euroc_calibration(const std::filesystem::path& mav0) {
   const EurocCamera cam = read_euroc_camera_yaml(mav0 / "cam0" / "sensor.yaml");
-  const EurocImu imu = read_euroc_imu_yaml(mav0 / "imu0" / "sensor.yaml");
   api::Calibration c;
   c.camera = cam.intrinsics;
   c.T_body_camera = cam.T_body_camera;
-  c.T_body_imu = imu.T_body_imu;
-  c.imu = imu.noise;
+  const std::filesystem::path imu_yaml = mav0 / "imu0" / "sensor.yaml";
+  if (std::filesystem::exists(imu_yaml)) {
+    const EurocImu imu = read_euroc_imu_yaml(imu_yaml);
+    c.T_body_imu = imu.T_body_imu;
+    c.imu = imu.noise;
+  }
   return c;
 }
 

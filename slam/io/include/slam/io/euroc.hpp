@@ -35,7 +35,8 @@ EurocImu read_euroc_imu_yaml(const std::filesystem::path& path);
 
 /// The calibration of an EuRoC sequence from mav0/cam0/sensor.yaml and mav0/imu0/sensor.yaml:
 /// camera intrinsics, T_body_camera = cam0's T_BS, T_body_imu = imu0's T_BS, IMU noise; the
-/// wheel and depth fields keep their defaults (EuRoC has neither). `mav0` is the mav0 folder.
+/// wheel and depth fields keep their defaults (EuRoC has neither), and so do T_body_imu and the
+/// IMU noise when there is no imu0/sensor.yaml. `mav0` is the mav0 folder.
 api::Calibration read_euroc_calibration(const std::filesystem::path& mav0);
 
 }  // namespace slam::io
