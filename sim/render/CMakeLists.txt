@@ -1,1 +1,12 @@
-# sim_render: scene and RGB-D renderer (being written)
+# sim_render: the simulator's scene (procedural textures, world layouts) and RGB-D renderer.
+# OpenCV is private (only the top-down preview uses it); public headers need Eigen, api, geometry.
+robot_add_library(sim_render ALIAS sim_render
+  SOURCES texture.cpp texture_gen.cpp scene.cpp scene_builder.cpp worlds.cpp renderer.cpp
+          preview.cpp
+  DEPS robot::api robot::slam_geometry Eigen3::Eigen
+  PRIVATE_DEPS opencv_core opencv_imgproc)
+
+# Benchmark (not a test): renders 300 frames of the indoor world along its loop.
+robot_add_executable(sim_render_bench
+  SOURCES bench/render_bench.cpp
+  DEPS robot::sim_render opencv_core opencv_imgproc opencv_imgcodecs)

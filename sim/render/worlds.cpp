@@ -1,0 +1,477 @@
+// The ready-made layouts. The numbers here are the ones documented in scene_builder.hpp; the
+// tests (tests/sim/render/worlds_test.cpp) check the documented free driving regions.
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "sim/render/scene_builder.hpp"
+
+namespace sim::render {
+
+using Eigen::AlignedBox2d;
+using Eigen::Vector2d;
+using Eigen::Vector3d;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+AlignedBox2d box(double x0, double y0, double x1, double y1) {
+  return AlignedBox2d(Vector2d(x0, y0), Vector2d(x1, y1));
+}
+
+Lighting outdoor_lighting(bool overcast) {
+  Lighting l;
+  l.to_light_world = Vector3d(0.45, -0.35, 0.8).normalized();
+  l.ambient = overcast ? 0.72f : 0.52f;
+  l.diffuse = overcast ? 0.22f : 0.50f;
+  l.headlight = 0.04f;
+  l.headlight_range_m = 10.0f;
+  l.sky_zenith = overcast ? Rgb{200, 205, 212} : Rgb{95, 140, 210};
+  l.sky_horizon = overcast ? Rgb{225, 228, 232} : Rgb{200, 215, 232};
+  return l;
+}
+
+// Furniture along one inner wall face: the strip of depth <= 0.6 m in front of the wall from
+// s = 0 to `length` (a + dir * s), facing `inward`. `keep_out` are intervals of s to leave free.
+void furnish_wall(SceneBuilder& b, const Vector2d& a, const Vector2d& dir, double length,
+                  const Vector2d& inward, std::vector<std::pair<double, double>> keep_out,
+                  double density) {
+  Rng& rng = b.rng();
+  const bool sparse = b.style() == SurfaceStyle::kSparse;
+  const double yaw_in = std::atan2(inward.y(), inward.x());
+  double s = rng.uniform(0.15, 0.8);
+  while (s < length - 0.3) {
+    if (!rng.chance(density)) {
+      s += rng.uniform(0.4, 1.2);
+      continue;
+    }
+    const int kind = sparse ? 1 : rng.uniform_int(0, 9);
+    double w, d;
+    if (kind <= 3) { w = rng.uniform(0.8, 1.4); d = 0.35; }        // bookshelf
+    else if (kind <= 5) { w = rng.uniform(0.6, 1.0); d = 0.45; }   // cabinet
+    else if (kind <= 7) { w = rng.uniform(0.4, 0.55); d = w; }     // cardboard boxes
+    else { w = 0.4; d = 0.4; }                                     // plant
+    if (sparse) { w = rng.uniform(0.7, 1.2); d = 0.45; }
+    const double s0 = s, s1 = s + w;
+    bool ok = s1 < length - 0.1;
+    for (const auto& [k0, k1] : keep_out) ok = ok && (s1 < k0 || s0 > k1);
+    if (!ok) {
+      s += 0.25;
+      continue;
+    }
+    const Vector2d c = a + dir * ((s0 + s1) / 2) + inward * (d / 2 + 0.02);
+    if (kind <= 3 && !sparse) {
+      b.add_shelf(c, w, d, rng.uniform(1.5, 2.0), yaw_in);
+    } else if (kind <= 5 || sparse) {
+      const Material m = b.material(Role::kFurniture, rng.uniform_int(0, 4));
+      b.add_box(c, {d, w, rng.uniform(0.75, 1.0)}, yaw_in, m, m, 0.0, "cabinet");
+    } else if (kind <= 7) {
+      const Material card = b.material(Role::kCardboard, rng.uniform_int(0, 3));
+      const double h = w * rng.uniform(0.8, 1.0);
+      b.add_box(c, {d, w, h}, yaw_in + rng.uniform(-0.1, 0.1), card, card, 0.0, "boxes");
+      if (rng.chance(0.5)) {
+        const double w2 = w * 0.8;
+        b.add_box(c, {w2, w2, w2 * 0.9}, yaw_in + rng.uniform(-0.3, 0.3), card, card, h, "boxes");
+      }
+    } else {
+      const Material pot = b.material(Role::kFurniture, 4);
+      const Material leaves = b.material(Role::kFoliage);
+      b.add_box(c, {0.35, 0.35, 0.4}, yaw_in, pot, pot, 0.0, "plant pot");
+      b.add_box(c, {0.4, 0.4, 0.6}, yaw_in + 0.4, leaves, leaves, 0.4, "plant");
+    }
+    s = s1 + rng.uniform(0.1, 0.9);
+  }
+}
+
+}  // namespace
+
+World make_indoor_world(SurfaceStyle style, std::uint64_t seed) {
+  if (style == SurfaceStyle::kOutdoor) style = SurfaceStyle::kRegular;
+  SceneBuilder b(style, seed);
+  constexpr double kH = 2.6;
+  b.add_ground(box(-5.5, -4.5, 5.5, 4.5), Role::kFloor);
+  b.add_ceiling(box(-5.0, -4.0, 5.0, 4.0), kH);
+
+  // Outer room: inner faces at x = +-5, y = +-4.
+  RoomOptions outer;
+  outer.height_m = kH;
+  outer.thickness_m = 0.15;
+  outer.decorate_inside = true;
+  b.add_room(box(-5.0, -4.0, 5.0, 4.0), outer);
+
+  // Central block: outer faces at x = +-2.5, y = +-1.5, doors at x = 0 north and south.
+  RoomOptions block;
+  block.height_m = kH;
+  block.walls_inward = true;
+  block.decorate_inside = true;
+  block.decorate_outside = true;
+  block.material_variant = 1;
+  block.doors = {{RoomDoor::Side::kSouth, 0.0, 0.9, 2.05}, {RoomDoor::Side::kNorth, 0.0, 0.9, 2.05}};
+  b.add_room(box(-2.5, -1.5, 2.5, 1.5), block);
+
+  // Partitions with 1.6 m doorways on the loop.
+  for (double sx : {-1.0, 1.0}) {
+    for (double sy : {-1.0, 1.0}) {
+      WallOptions w;
+      w.height_m = kH;
+      w.thickness_m = 0.12;
+      w.material_variant = 2;
+      w.openings = {{1.0, 1.6, 2.1}};
+      b.add_wall({sx * 2.5, sy * 1.5}, {sx * 2.5, sy * 4.0}, w);
+    }
+  }
+
+  // Closed doors (decals) on the outer walls, with trims.
+  const Material door = b.material(Role::kDoor);
+  const Material frame = b.material(Role::kDoorFrame);
+  struct DoorDecal {
+    Vector2d centre, inward;
+  };
+  const std::array<DoorDecal, 4> doors = {{{{0.0, -4.0}, {0, 1}}, {{0.0, 4.0}, {0, -1}},
+                                           {{-5.0, 0.0}, {1, 0}}, {{5.0, -1.0}, {-1, 0}}}};
+  for (const DoorDecal& d : doors) {
+    // Seen from inside (looking along -inward) the viewer's right is `right`.
+    const Vector3d right(-d.inward.y(), d.inward.x(), 0.0);
+    auto at = [&](double offset) {
+      const Vector2d p = d.centre + d.inward * offset;
+      return Vector3d(p.x(), p.y(), 0.0);
+    };
+    Object o;
+    o.name = "door";
+    o.faces.push_back(b.scene().quad(at(0.006) - right * 0.45 + Vector3d(0, 0, 2.05), right * 0.9,
+                                     Vector3d(0, 0, -2.05), door, SurfaceKind::kDecal));
+    for (double side : {-1.0, 1.0}) {
+      o.faces.push_back(b.scene().quad(at(0.005) + right * (side * 0.48 - 0.03) + Vector3d(0, 0, 2.11),
+                                       right * 0.06, Vector3d(0, 0, -2.11), frame, SurfaceKind::kDecal));
+    }
+    o.faces.push_back(b.scene().quad(at(0.005) - right * 0.51 + Vector3d(0, 0, 2.11), right * 1.02,
+                                     Vector3d(0, 0, -0.06), frame, SurfaceKind::kDecal));
+    b.scene().add_static(std::move(o));
+  }
+
+  // Furniture strips along the outer walls (<= 0.6 m deep), clear of partitions and doors.
+  const double density = style == SurfaceStyle::kSparse ? 0.12 : 0.8;
+  // South wall, from west to east, s = x + 5.
+  furnish_wall(b, {-5, -4}, {1, 0}, 10.0, {0, 1}, {{2.3, 2.7}, {4.4, 5.6}, {7.3, 7.7}}, density);
+  // North wall, from east to west, s = 5 - x.
+  furnish_wall(b, {5, 4}, {-1, 0}, 10.0, {0, -1}, {{2.3, 2.7}, {4.4, 5.6}, {7.3, 7.7}}, density);
+  // East wall, south to north, s = y + 4; door at y = -1.
+  furnish_wall(b, {5, -4}, {0, 1}, 8.0, {-1, 0}, {{0.0, 0.62}, {2.4, 3.6}, {7.38, 8.0}}, density);
+  // West wall, north to south, s = 4 - y; door at y = 0.
+  furnish_wall(b, {-5, 4}, {0, -1}, 8.0, {1, 0}, {{0.0, 0.62}, {3.4, 4.6}, {7.38, 8.0}}, density);
+
+  // Inside the central block.
+  b.add_table({-1.2, 0.1}, {1.2, 0.8}, 0.75, 0.0);
+  b.add_shelf({2.15, 0.0}, 1.6, 0.35, 1.8, kPi);
+  const Material card = b.material(Role::kCardboard, 1);
+  b.add_box({-2.0, -1.0}, {0.5, 0.5, 0.45}, 0.3, card, card, 0.0, "boxes");
+  if (style == SurfaceStyle::kRegular) {
+    b.add_table({1.0, 0.9}, {0.8, 0.6}, 0.72, 0.2);
+    b.add_shelf({-2.15, 0.6}, 0.9, 0.35, 1.6, 0.0);
+  }
+
+  World w;
+  w.scene = b.take();
+  w.description = std::string("indoor 10 x 8 m, ") +
+                  (style == SurfaceStyle::kSparse ? "sparse" : "regular") +
+                  " style: rooms and halls around a central block, loop through four doorways";
+  w.free_path = {{-3.5, -2.5}, {3.5, -2.5}, {3.5, 2.5}, {-3.5, 2.5}};
+  w.free_path_closed = true;
+  w.free_half_width_m = 0.75;
+  w.start_xy = {0.0, -2.5};
+  w.start_yaw_rad = 0.0;
+  return w;
+}
+
+World make_outdoor_world(std::uint64_t seed) {
+  SceneBuilder b(SurfaceStyle::kOutdoor, seed);
+  b.scene().lighting() = outdoor_lighting(false);
+  b.add_ground(box(-120, -80, 120, 100), Role::kPavement);
+  // Lawn north of the loop (above the pavement by 1 mm).
+  b.add_ground(box(-30, 36, 30, 42), Role::kGrass, 0.001);
+
+  b.add_building(box(-20, 8, 20, 28), 12.0);
+  b.add_building(box(-45, -40, -12, -12), 9.0);
+  b.add_building(box(-8, -34, 16, -12), 15.0);
+  b.add_building(box(20, -38, 60, -12), 7.0);
+  b.add_building(box(-70, 6, -34, 40), 10.0);
+  b.add_building(box(-30, 44, 30, 60), 18.0);
+  b.add_building(box(46, 10, 66, 30), 12.0);
+
+  RoadOptions road;
+  road.sidewalk_width_m = 0.0;  // the plaza pavement meets the curb
+  b.add_road({-120, -3.5}, {120, -3.5}, road);
+  for (double x : {-40.0, -25.0, 10.0, 35.0}) b.add_parked_car({x, -5.5}, 0.0);
+
+  for (double x = -36.0; x <= 36.0; x += 12.0) b.add_lamp_post({x, 1.0});
+  for (double x : {-14.0, -6.0, 6.0, 14.0}) b.add_bench({x, 7.0}, kPi);
+  for (double x : {-20.0, -8.0, 4.0, 16.0}) b.add_tree({x, 38.0});
+  for (double y : {10.0, 18.0, 26.0}) b.add_tree({-30.0, y});
+
+  b.add_ramp({30.0, 4.0}, 0.0, RampOptions{});
+
+  World w;
+  w.scene = b.take();
+  w.description = "outdoor: 40 x 20 m building in a block, road with curbs, ramp east of the loop";
+  w.free_path = {{-24, 4}, {24, 4}, {24, 32}, {-24, 32}};
+  w.free_path_closed = true;
+  w.free_half_width_m = 2.0;
+  w.start_xy = {-12, 4};
+  w.start_yaw_rad = 0.0;
+  return w;
+}
+
+World make_road_world(std::uint64_t seed, const RoadWorldOptions& options) {
+  SceneBuilder b(SurfaceStyle::kOutdoor, seed);
+  b.scene().lighting() = outdoor_lighting(options.snowy);
+  const double L = options.length_m;
+  b.add_ground(box(-60, -80, L + 60, 80), options.snowy ? Role::kSnow : Role::kGrass);
+  RoadOptions road;
+  road.snowy = options.snowy;
+  b.add_road({-30, 0}, {L + 30, 0}, road);
+  for (double x = 0.0; x <= L + 20; x += 20.0) {
+    b.add_lamp_post({x, 4.3});
+    b.add_lamp_post({x + 10.0, -4.3});
+  }
+  Rng& rng = b.rng();
+  for (double x = 7.0; x <= L + 20; x += 15.0) {
+    b.add_tree({x + rng.uniform(-2.0, 2.0), 5.8});
+    b.add_tree({x + rng.uniform(-2.0, 2.0), -5.8});
+  }
+  for (double side : {1.0, -1.0}) {
+    double x = -40.0 + rng.uniform(0.0, 10.0);
+    while (x < L + 40) {
+      const double len = rng.uniform(20.0, 60.0);
+      const double depth = rng.uniform(10.0, 20.0);
+      const double y0 = 12.0 + rng.uniform(0.0, 4.0);
+      const double h = rng.uniform(6.0, 18.0);
+      if (side > 0) b.add_building(box(x, y0, x + len, y0 + depth), h);
+      else b.add_building(box(x, -y0 - depth, x + len, -y0), h);
+      x += len + rng.uniform(4.0, 15.0);
+    }
+  }
+  World w;
+  w.scene = b.take();
+  w.description = options.snowy ? "snowy straight road with curbs and buildings"
+                                : "straight road with curbs, sidewalks and buildings";
+  w.free_path = {{0, 0}, {L, 0}};
+  w.free_path_closed = false;
+  w.free_half_width_m = 3.2;
+  w.start_xy = {0, 0};
+  w.start_yaw_rad = 0.0;
+  return w;
+}
+
+// ---------------------------------------------------------------------------------------------
+// make_world_around_path
+
+namespace {
+
+double cross2(const Vector2d& a, const Vector2d& b) { return a.x() * b.y() - a.y() * b.x(); }
+
+double point_segment(const Vector2d& p, const Vector2d& a, const Vector2d& b) {
+  const Vector2d ab = b - a;
+  const double len2 = ab.squaredNorm();
+  const double s = len2 > 0.0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+  return (a + s * ab - p).norm();
+}
+
+double segment_segment(const Vector2d& a, const Vector2d& b, const Vector2d& c, const Vector2d& d) {
+  const double d1 = cross2(b - a, c - a), d2 = cross2(b - a, d - a);
+  const double d3 = cross2(d - c, a - c), d4 = cross2(d - c, b - c);
+  if (((d1 > 0 && d2 < 0) || (d1 < 0 && d2 > 0)) && ((d3 > 0 && d4 < 0) || (d3 < 0 && d4 > 0))) {
+    return 0.0;
+  }
+  return std::min({point_segment(a, c, d), point_segment(b, c, d), point_segment(c, a, b),
+                   point_segment(d, a, b)});
+}
+
+bool inside(const Vector2d& p, const std::array<Vector2d, 4>& poly) {
+  bool in = false;
+  for (std::size_t i = 0, j = 3; i < 4; j = i++) {
+    if ((poly[i].y() > p.y()) != (poly[j].y() > p.y())) {
+      const double x = poly[i].x() + (p.y() - poly[i].y()) * (poly[j].x() - poly[i].x()) /
+                                         (poly[j].y() - poly[i].y());
+      if (p.x() < x) in = !in;
+    }
+  }
+  return in;
+}
+
+// Distance between a rectangle and a polyline (0 when they touch or overlap).
+double rect_polyline(const std::array<Vector2d, 4>& rect, const std::vector<Vector2d>& path) {
+  double d = std::numeric_limits<double>::infinity();
+  for (const Vector2d& p : path) {
+    if (inside(p, rect)) return 0.0;
+  }
+  for (std::size_t i = 0; i + 1 < path.size(); ++i) {
+    for (std::size_t k = 0; k < 4; ++k) {
+      d = std::min(d, segment_segment(rect[k], rect[(k + 1) % 4], path[i], path[i + 1]));
+    }
+  }
+  return d;
+}
+
+bool rects_overlap(const std::array<Vector2d, 4>& p, const std::array<Vector2d, 4>& q) {
+  for (std::size_t i = 0; i < 4; ++i)
+    for (std::size_t j = 0; j < 4; ++j)
+      if (segment_segment(p[i], p[(i + 1) % 4], q[j], q[(j + 1) % 4]) < 1e-9) return true;
+  return inside(p[0], q) || inside(q[0], p);
+}
+
+// Douglas-Peucker simplification.
+void simplify(const std::vector<Vector2d>& in, std::size_t i0, std::size_t i1, double tol,
+              std::vector<bool>& keep) {
+  if (i1 <= i0 + 1) return;
+  double worst = -1.0;
+  std::size_t k = i0;
+  for (std::size_t i = i0 + 1; i < i1; ++i) {
+    const double d = point_segment(in[i], in[i0], in[i1]);
+    if (d > worst) {
+      worst = d;
+      k = i;
+    }
+  }
+  if (worst > tol) {
+    keep[k] = true;
+    simplify(in, i0, k, tol, keep);
+    simplify(in, k, i1, tol, keep);
+  }
+}
+
+std::array<Vector2d, 4> rect_of(const Vector2d& a, const Vector2d& b, double off0, double off1) {
+  const Vector2d dir = (b - a).normalized();
+  const Vector2d n(-dir.y(), dir.x());
+  return {a + n * off0, b + n * off0, b + n * off1, a + n * off1};
+}
+
+}  // namespace
+
+World make_world_around_path(std::span<const Vector2d> path_in, SurfaceStyle style,
+                             std::uint64_t seed, const AroundPathOptions& options) {
+  if (path_in.size() < 2) {
+    throw std::invalid_argument("make_world_around_path: need at least 2 path points");
+  }
+  const std::vector<Vector2d> original(path_in.begin(), path_in.end());
+  // Simplify (tolerance kTol) and require kTol extra clearance against the simplified path.
+  constexpr double kTol = 0.02, kMargin = 0.03;
+  std::vector<bool> keep(original.size(), false);
+  keep.front() = keep.back() = true;
+  simplify(original, 0, original.size() - 1, kTol, keep);
+  std::vector<Vector2d> path;
+  for (std::size_t i = 0; i < original.size(); ++i) {
+    if (keep[i] && (path.empty() || (original[i] - path.back()).norm() > 1e-9)) path.push_back(original[i]);
+  }
+  if (path.size() < 2) path = {original.front(), original.back() + Vector2d(1e-3, 0)};
+
+  const bool outdoor = style == SurfaceStyle::kOutdoor;
+  SceneBuilder b(style, seed);
+  if (outdoor) b.scene().lighting() = outdoor_lighting(false);
+  AlignedBox2d bounds;
+  for (const Vector2d& p : original) bounds.extend(p);
+  const double clear = options.clearance_m + kTol + kMargin;
+  const double H = options.wall_height_m;
+  const double thickness = outdoor ? 6.0 : 0.12;
+  const double inner = clear + (outdoor ? 1.0 : 0.35);  // wall face distance from the path
+  const double piece = outdoor ? 8.0 : 1.0;
+
+  AlignedBox2d area(bounds.min() - Vector2d(4.5, 4.5), bounds.max() + Vector2d(4.5, 4.5));
+  b.add_ground(outdoor ? AlignedBox2d(area.min() - Vector2d(60, 60), area.max() + Vector2d(60, 60)) : area,
+               outdoor ? Role::kPavement : Role::kFloor);
+  if (!outdoor) {
+    const AlignedBox2d room(bounds.min() - Vector2d(4, 4), bounds.max() + Vector2d(4, 4));
+    b.add_ceiling(room, H);
+    RoomOptions ro;
+    ro.height_m = H;
+    b.add_room(room, ro);
+  }
+
+  // Candidate wall pieces along each segment, on both sides; a run of accepted consecutive pieces
+  // becomes one wall.
+  std::vector<std::array<Vector2d, 4>> accepted;
+  for (std::size_t i = 0; i + 1 < path.size(); ++i) {
+    const Vector2d a = path[i], c = path[i + 1];
+    const double len = (c - a).norm();
+    if (len < 1e-6) continue;
+    const Vector2d dir = (c - a) / len;
+    const int n = std::max(1, static_cast<int>(std::ceil((len + 2 * 0.5) / piece)));
+    const double step = (len + 1.0) / n;
+    for (double side : {1.0, -1.0}) {
+      const double off0 = side * inner, off1 = side * (inner + thickness);
+      int run_start = -1;
+      auto flush = [&](int k_end) {
+        if (run_start < 0) return;
+        const Vector2d p0 = a + dir * (-0.5 + run_start * step);
+        const Vector2d p1 = a + dir * (-0.5 + k_end * step);
+        const Vector2d nrm(-dir.y(), dir.x());
+        const double mid = side * (inner + thickness / 2);
+        if (outdoor) {
+          const double h = b.rng().uniform(6.0, 14.0);
+          const Vector2d q0 = p0 + nrm * off0, q1 = p1 + nrm * off1;
+          // Axis-aligned only when the segment is; otherwise a facade wall of the same depth.
+          if (std::abs(dir.x()) < 1e-9 || std::abs(dir.y()) < 1e-9) {
+            b.add_building(AlignedBox2d(q0.cwiseMin(q1), q0.cwiseMax(q1)), h);
+          } else {
+            WallOptions w;
+            w.height_m = h;
+            w.thickness_m = thickness;
+            w.decorate_left = w.decorate_right = false;
+            b.add_wall(p0 + nrm * mid, p1 + nrm * mid, w);
+          }
+        } else {
+          WallOptions w;
+          w.height_m = H;
+          w.thickness_m = thickness;
+          w.material_variant = static_cast<int>(i % 3);
+          w.decorate_left = side < 0;   // the face towards the path
+          w.decorate_right = side > 0;
+          // The wall runs p0 -> p1 at offset `mid`; its left face points along +nrm.
+          b.add_wall(p0 + nrm * mid, p1 + nrm * mid, w);
+          // Furniture in front of the wall, between the clearance line and the wall face.
+          const double depth = inner - clear - 0.02;
+          if (depth > 0.2 && style == SurfaceStyle::kRegular) {
+            const double span = (p1 - p0).norm();
+            for (double s = 0.3; s + 0.5 < span; s += b.rng().uniform(1.5, 3.5)) {
+              const double fw = b.rng().uniform(0.4, 0.9);
+              const Vector2d fc = p0 + dir * (s + fw / 2) + nrm * side * (inner - depth / 2 - 0.01);
+              const std::array<Vector2d, 4> fr = rect_of(p0 + dir * s, p0 + dir * (s + fw),
+                                                         side * (inner - depth - 0.01), side * (inner - 0.01));
+              if (rect_polyline(fr, path) < clear) continue;
+              const Material m = b.material(Role::kFurniture, b.rng().uniform_int(0, 2));
+              b.add_box(fc, {fw, depth, b.rng().uniform(0.4, 1.0)}, std::atan2(dir.y(), dir.x()), m, m,
+                        0.0, "cabinet");
+            }
+          }
+        }
+        run_start = -1;
+      };
+      for (int k = 0; k < n; ++k) {
+        const Vector2d p0 = a + dir * (-0.5 + k * step), p1 = a + dir * (-0.5 + (k + 1) * step);
+        const auto rect = rect_of(p0, p1, off0, off1);
+        bool ok = rect_polyline(rect, path) >= clear;
+        for (const auto& r : accepted) ok = ok && !rects_overlap(rect, r);
+        if (ok) {
+          accepted.push_back(rect);
+          if (run_start < 0) run_start = k;
+        } else {
+          flush(k);
+        }
+      }
+      flush(n);
+    }
+  }
+
+  World w;
+  w.scene = b.take();
+  w.description = "walls and furniture along a given path";
+  w.free_path = original;
+  w.free_path_closed = false;
+  w.free_half_width_m = options.clearance_m;
+  w.start_xy = original.front();
+  const Vector2d d0 = path[1] - path[0];
+  w.start_yaw_rad = std::atan2(d0.y(), d0.x());
+  return w;
+}
+
+}  // namespace sim::render
