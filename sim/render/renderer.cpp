@@ -85,6 +85,12 @@ int clip_near(const Vector3d* in, int n, double near, Vector3d* out) {
   return m;
 }
 
+// Clamped to [0, 255] and truncated (callers add 0.5 to round): min/max compile to minss/maxss
+// (minps/maxps when vectorized).
+std::uint8_t clamp_u8(float v) {
+  return static_cast<std::uint8_t>(static_cast<int>(std::min(std::max(v, 0.0f), 255.0f)));
+}
+
 // Rounded and clamped to 0..255; integer clamping compiles to branch-free code. |v| < 1e6 here.
 std::uint8_t to_u8(float v) {
   const int i = static_cast<int>(v + 0.5f);  // truncation: values in (-1, 0) give 0 as wanted
@@ -120,6 +126,7 @@ Renderer::Renderer(const RenderOptions& options) : options_(options) {
   const std::size_t n = static_cast<std::size_t>(width_) * height_;
   ray_inv_norm_.resize(n);
   vignette_.resize(n);
+  ones_.assign(n, 1.0f);
   const double r_max2 = std::max(k.cx * k.cx, (width_ - 1 - k.cx) * (width_ - 1 - k.cx)) +
                         std::max(k.cy * k.cy, (height_ - 1 - k.cy) * (height_ - 1 - k.cy));
   for (int v = 0; v < height_; ++v) {
@@ -266,9 +273,10 @@ RenderedFrame Renderer::render(const Scene& scene, api::Time t, const SE3& T_wor
       for (int x = col_begin; x <= col_end; ++x) {
         const float w = w_row + a * static_cast<float>(x);
         const float old = depth_row[x];
+        const std::uint32_t old_id = id_row[x];
         const bool closer = w > old;
         depth_row[x] = closer ? w : old;
-        id_row[x] = closer ? face_id : id_row[x];
+        id_row[x] = closer ? face_id : old_id;
       }
     }
   }
@@ -320,7 +328,11 @@ RenderedFrame Renderer::render(const Scene& scene, api::Time t, const SE3& T_wor
   const float sigma_quad = static_cast<float>(options_.noise.quadratic_per_m);
   const float sigma_z0 = static_cast<float>(options_.noise.z_offset_m);
   const float fscale = static_cast<float>(scale);
-  constexpr int kMaxRun = 16;
+  constexpr int kMaxRun = Texture::LevelView::kMaxRun;
+  float run_z[kMaxRun], run_s[kMaxRun], run_t[kMaxRun], run_cos[kMaxRun], run_gd[kMaxRun], run_gc[kMaxRun];
+  std::uint32_t run_texel[kMaxRun];
+  std::uint16_t run_q[kMaxRun];
+  std::uint8_t run_r[kMaxRun], run_g[kMaxRun], run_b[kMaxRun];
 
   // Mip level at pixel (u, v) of a face: log2 of the larger texel footprint derivative, rounded.
   auto mip_level = [&](const FaceRaster& F, float fu, float fv, float w) {
@@ -376,35 +388,54 @@ RenderedFrame Renderer::render(const Scene& scene, api::Time t, const SE3& T_wor
         dlight = end - 1 > u ? (headlight * falloff(w1) - light0) / (fu1 - fu0) : 0.0f;
       }
       const float tint_r = F.tint[0], tint_g = F.tint[1], tint_b = F.tint[2];
-      for (int x = u; x < end; ++x) {
-        const std::size_t i = row + x;
-        const float fu = static_cast<float>(x);
-        const float w = inv_depth_[i];
+      const int n = end - u;
+      const std::size_t i0 = row + u;
+      // Stage 1 (vectorizable): depth, texture coordinates, incidence.
+      for (int j = 0; j < n; ++j) {
+        const float fu = static_cast<float>(u + j);
+        const float w = inv_depth_[i0 + j];
         const float z = 1.0f / w;
-        const float s = (F.as * fu + F.bs * fv + F.cs) * z;
-        const float tt = (F.at * fu + F.bt * fv + F.ct) * z;
-        const std::uint32_t texel = tex.sample(s, tt);
-        const float cos_inc = std::min(1.0f, w * F.abs_d * ray_inv_norm_[i]);
+        run_z[j] = z;
+        run_s[j] = (F.as * fu + F.bs * fv + F.cs) * z;
+        run_t[j] = (F.at * fu + F.bt * fv + F.ct) * z;
+        run_cos[j] = std::min(1.0f, w * F.abs_d * ray_inv_norm_[i0 + j]);
+      }
+      // Stage 2 (scalar): texture fetches and noise draws.
+      tex.sample_run(run_s, run_t, n, run_texel);
+      for (int j = 0; j < n; ++j) {
         std::uint64_t h = 0;
-        if (depth_noise || color_noise) h = mix64(noise_base + i * 0x9E3779B97F4A7C15ULL);
-        const float cn = color_noise ? color_sigma * gauss[(h >> 20) & kGaussMask] : 0.0f;
-        float lum = 1.0f;
-        if (shading) lum = (F.shade + (light0 + dlight * (fu - fu0)) * cos_inc) * vignette_[i];
-        rgb[3 * i + 0] = to_u8(static_cast<float>(texel & 0xFFu) * tint_r * lum + cn);
-        rgb[3 * i + 1] = to_u8(static_cast<float>((texel >> 8) & 0xFFu) * tint_g * lum + cn);
-        rgb[3 * i + 2] = to_u8(static_cast<float>((texel >> 16) & 0xFFu) * tint_b * lum + cn);
-        std::uint16_t q = 0;
-        if (z >= min_z && z <= max_z && cos_inc >= cos_limit) {
-          float zn = z;
-          if (depth_noise) {
-            const float dz = z - sigma_z0;
-            zn += (sigma_base + sigma_quad * dz * dz) * gauss[h & kGaussMask];
-          }
-          const int units = static_cast<int>(zn * fscale + 0.5f);  // zn < 20 m: no overflow
-          q = static_cast<std::uint16_t>(units < 0 ? 0 : (units > 65535 ? 65535 : units));
-        }
-        std::memcpy(dep + 2 * i, &q, sizeof q);
-        if (options_.output_labels) out.labels[i] = F.object;
+        if (depth_noise || color_noise) h = mix64(noise_base + (i0 + j) * 0x9E3779B97F4A7C15ULL);
+        run_gd[j] = depth_noise ? gauss[h & kGaussMask] : 0.0f;
+        run_gc[j] = color_noise ? color_sigma * gauss[(h >> 20) & kGaussMask] : 0.0f;
+      }
+      // Stage 3 (vectorizable): shading, colour, depth model.
+      const float shade = shading ? F.shade : 1.0f;
+      const float light_step = shading ? dlight : 0.0f;
+      const float light_base = shading ? light0 : 0.0f;
+      const float* vig = shading ? vignette_.data() + i0 : ones_.data();
+      for (int j = 0; j < n; ++j) {
+        const float lum = (shade + (light_base + light_step * static_cast<float>(j)) * run_cos[j]) * vig[j];
+        const std::uint32_t texel = run_texel[j];
+        const float cn = run_gc[j] + 0.5f;
+        run_r[j] = clamp_u8(static_cast<float>(texel & 0xFFu) * (tint_r * lum) + cn);
+        run_g[j] = clamp_u8(static_cast<float>((texel >> 8) & 0xFFu) * (tint_g * lum) + cn);
+        run_b[j] = clamp_u8(static_cast<float>((texel >> 16) & 0xFFu) * (tint_b * lum) + cn);
+        const float z = run_z[j];
+        const float dz = z - sigma_z0;
+        const float zn = z + (sigma_base + sigma_quad * dz * dz) * run_gd[j];
+        const float units = std::min(std::max(zn * fscale + 0.5f, 0.0f), 65535.0f);
+        const bool valid = z >= min_z && z <= max_z && run_cos[j] >= cos_limit;
+        run_q[j] = valid ? static_cast<std::uint16_t>(static_cast<int>(units)) : std::uint16_t{0};
+      }
+      std::uint8_t* out_rgb = rgb + 3 * i0;
+      for (int j = 0; j < n; ++j) {
+        out_rgb[3 * j + 0] = run_r[j];
+        out_rgb[3 * j + 1] = run_g[j];
+        out_rgb[3 * j + 2] = run_b[j];
+      }
+      std::memcpy(dep + 2 * i0, run_q, 2 * static_cast<std::size_t>(n));
+      if (options_.output_labels) {
+        for (int j = 0; j < n; ++j) out.labels[i0 + j] = F.object;
       }
       u = end;
     }

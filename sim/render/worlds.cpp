@@ -374,7 +374,8 @@ World make_world_around_path(std::span<const Vector2d> path_in, SurfaceStyle sty
   const double H = options.wall_height_m;
   const double thickness = outdoor ? 6.0 : 0.12;
   const double inner = clear + (outdoor ? 1.0 : 0.35);  // wall face distance from the path
-  const double piece = outdoor ? 8.0 : 1.0;
+  const double piece = outdoor ? 4.0 : 1.0;  // chord length along the offset curve (m)
+  const double joint = std::min(thickness / 2, 0.3);  // chords overlap by this at joints
 
   AlignedBox2d area(bounds.min() - Vector2d(4.5, 4.5), bounds.max() + Vector2d(4.5, 4.5));
   b.add_ground(outdoor ? AlignedBox2d(area.min() - Vector2d(60, 60), area.max() + Vector2d(60, 60)) : area,
@@ -387,78 +388,126 @@ World make_world_around_path(std::span<const Vector2d> path_in, SurfaceStyle sty
     b.add_room(room, ro);
   }
 
-  // Candidate wall pieces along each segment, on both sides; a run of accepted consecutive pieces
-  // becomes one wall.
-  std::vector<std::array<Vector2d, 4>> accepted;
+  // Walls follow offset curves of the path on both sides: the path is resampled every 0.25 m,
+  // offset along its (smoothed) normals to the wall's centre line, and cut into chords of about
+  // `piece` metres. A chord becomes a wall piece when its footprint keeps `clear` from the path
+  // and does not overlap a piece of another part of the layout; consecutive, collinear chords are
+  // merged into one wall.
+  std::vector<Vector2d> dense;
   for (std::size_t i = 0; i + 1 < path.size(); ++i) {
     const Vector2d a = path[i], c = path[i + 1];
-    const double len = (c - a).norm();
-    if (len < 1e-6) continue;
-    const Vector2d dir = (c - a) / len;
-    const int n = std::max(1, static_cast<int>(std::ceil((len + 2 * 0.5) / piece)));
-    const double step = (len + 1.0) / n;
-    for (double side : {1.0, -1.0}) {
-      const double off0 = side * inner, off1 = side * (inner + thickness);
-      int run_start = -1;
-      auto flush = [&](int k_end) {
-        if (run_start < 0) return;
-        const Vector2d p0 = a + dir * (-0.5 + run_start * step);
-        const Vector2d p1 = a + dir * (-0.5 + k_end * step);
-        const Vector2d nrm(-dir.y(), dir.x());
-        const double mid = side * (inner + thickness / 2);
-        if (outdoor) {
-          const double h = b.rng().uniform(6.0, 14.0);
-          const Vector2d q0 = p0 + nrm * off0, q1 = p1 + nrm * off1;
-          // Axis-aligned only when the segment is; otherwise a facade wall of the same depth.
-          if (std::abs(dir.x()) < 1e-9 || std::abs(dir.y()) < 1e-9) {
-            b.add_building(AlignedBox2d(q0.cwiseMin(q1), q0.cwiseMax(q1)), h);
-          } else {
-            WallOptions w;
-            w.height_m = h;
-            w.thickness_m = thickness;
-            w.decorate_left = w.decorate_right = false;
-            b.add_wall(p0 + nrm * mid, p1 + nrm * mid, w);
-          }
-        } else {
-          WallOptions w;
-          w.height_m = H;
-          w.thickness_m = thickness;
-          w.material_variant = static_cast<int>(i % 3);
-          w.decorate_left = side < 0;   // the face towards the path
-          w.decorate_right = side > 0;
-          // The wall runs p0 -> p1 at offset `mid`; its left face points along +nrm.
-          b.add_wall(p0 + nrm * mid, p1 + nrm * mid, w);
-          // Furniture in front of the wall, between the clearance line and the wall face.
-          const double depth = inner - clear - 0.02;
-          if (depth > 0.2 && style == SurfaceStyle::kRegular) {
-            const double span = (p1 - p0).norm();
-            for (double s = 0.3; s + 0.5 < span; s += b.rng().uniform(1.5, 3.5)) {
-              const double fw = b.rng().uniform(0.4, 0.9);
-              const Vector2d fc = p0 + dir * (s + fw / 2) + nrm * side * (inner - depth / 2 - 0.01);
-              const std::array<Vector2d, 4> fr = rect_of(p0 + dir * s, p0 + dir * (s + fw),
-                                                         side * (inner - depth - 0.01), side * (inner - 0.01));
-              if (rect_polyline(fr, path) < clear) continue;
-              const Material m = b.material(Role::kFurniture, b.rng().uniform_int(0, 2));
-              b.add_box(fc, {fw, depth, b.rng().uniform(0.4, 1.0)}, std::atan2(dir.y(), dir.x()), m, m,
-                        0.0, "cabinet");
-            }
-          }
-        }
-        run_start = -1;
-      };
-      for (int k = 0; k < n; ++k) {
-        const Vector2d p0 = a + dir * (-0.5 + k * step), p1 = a + dir * (-0.5 + (k + 1) * step);
-        const auto rect = rect_of(p0, p1, off0, off1);
-        bool ok = rect_polyline(rect, path) >= clear;
-        for (const auto& r : accepted) ok = ok && !rects_overlap(rect, r);
-        if (ok) {
-          accepted.push_back(rect);
-          if (run_start < 0) run_start = k;
-        } else {
-          flush(k);
-        }
+    const int n = std::max(1, static_cast<int>(std::ceil((c - a).norm() / 0.25)));
+    for (int k = 0; k < n; ++k) dense.push_back(a + (c - a) * (static_cast<double>(k) / n));
+  }
+  dense.push_back(path.back());
+  // Extend both ends by 0.5 m so the corridor does not end exactly at the path's ends.
+  {
+    const Vector2d d0 = (dense[1] - dense[0]).normalized();
+    const Vector2d d1 = (dense[dense.size() - 1] - dense[dense.size() - 2]).normalized();
+    dense.insert(dense.begin(), dense.front() - 0.5 * d0);
+    dense.push_back(dense.back() + 0.5 * d1);
+  }
+  std::vector<Vector2d> normals(dense.size());
+  for (std::size_t i = 0; i < dense.size(); ++i) {
+    const std::size_t i0 = i >= 2 ? i - 2 : 0, i1 = std::min(dense.size() - 1, i + 2);
+    Vector2d tangent = dense[i1] - dense[i0];
+    if (tangent.norm() < 1e-9) tangent = Vector2d(1, 0);
+    tangent.normalize();
+    normals[i] = Vector2d(-tangent.y(), tangent.x());
+  }
+
+  struct Piece {
+    std::array<Vector2d, 4> rect;
+    int curve;
+    int index;
+  };
+  std::vector<Piece> accepted;
+  const double mid_off = inner + thickness / 2;
+  int curve_id = 0;
+  for (double side : {1.0, -1.0}) {
+    const int curve = curve_id++;
+    std::vector<Vector2d> offset(dense.size());
+    for (std::size_t i = 0; i < dense.size(); ++i) offset[i] = dense[i] + normals[i] * (side * mid_off);
+    // Chord end points along the offset curve.
+    std::vector<Vector2d> ends = {offset.front()};
+    double acc = 0.0;
+    for (std::size_t i = 1; i < offset.size(); ++i) {
+      acc += (offset[i] - offset[i - 1]).norm();
+      if (acc >= piece || i + 1 == offset.size()) {
+        ends.push_back(offset[i]);
+        acc = 0.0;
       }
-      flush(n);
+    }
+    // Accept chords, then merge runs.
+    std::vector<bool> ok(ends.size() - 1, false);
+    for (std::size_t k = 0; k + 1 < ends.size(); ++k) {
+      const Vector2d p0 = ends[k], p1 = ends[k + 1];
+      if ((p1 - p0).norm() < 0.05) continue;
+      const Vector2d dir = (p1 - p0).normalized();
+      const auto rect = rect_of(p0 - dir * joint, p1 + dir * joint, -thickness / 2, thickness / 2);
+      bool good = rect_polyline(rect, path) >= clear;
+      for (const Piece& q : accepted) {
+        if (!good) break;
+        const bool neighbour = q.curve == curve && std::abs(q.index - static_cast<int>(k)) <= 1;
+        if (!neighbour && rects_overlap(rect, q.rect)) good = false;
+      }
+      if (good) {
+        ok[k] = true;
+        accepted.push_back({rect, curve, static_cast<int>(k)});
+      }
+    }
+    auto emit = [&](const Vector2d& p0, const Vector2d& p1) {
+      const Vector2d dir = (p1 - p0).normalized();
+      const Vector2d nrm(-dir.y(), dir.x());
+      // Overlap the joints a little (the chords meet at an angle on curves).
+      const Vector2d q0 = p0 - dir * joint, q1 = p1 + dir * joint;
+      WallOptions w;
+      w.height_m = outdoor ? b.rng().uniform(6.0, 14.0) : H;
+      w.thickness_m = thickness;
+      w.material_variant = curve;
+      // The face towards the path: the right face for walls on the path's left (side > 0).
+      w.decorate_left = !outdoor && side < 0;
+      w.decorate_right = !outdoor && side > 0;
+      b.add_wall(q0, q1, w);
+      // Regular style: small cabinets between the clearance line and the wall face.
+      const double depth = inner - clear - 0.03;
+      if (outdoor || style != SurfaceStyle::kRegular || depth < 0.2) return;
+      const double span = (p1 - p0).norm();
+      const Vector2d towards_path = nrm * (-side);
+      for (double s = 0.3; s + 0.6 < span; s += b.rng().uniform(1.5, 3.5)) {
+        const double fw = b.rng().uniform(0.4, 0.9);
+        if (s + fw > span) break;
+        const double back = thickness / 2 + 0.01;  // from the wall centre line to the face
+        const Vector2d f0 = p0 + dir * s + towards_path * back;
+        const Vector2d f1 = p0 + dir * (s + fw) + towards_path * back;
+        const auto fr = rect_of(f0, f1, 0.0, -side * depth);
+        if (rect_polyline(fr, path) < clear) continue;
+        const Material m = b.material(Role::kFurniture, b.rng().uniform_int(0, 2));
+        const Vector2d fc = (f0 + f1) / 2 + towards_path * (depth / 2);
+        b.add_box(fc, {fw, depth, b.rng().uniform(0.4, 1.0)}, std::atan2(dir.y(), dir.x()), m, m,
+                  0.0, "cabinet");
+      }
+    };
+    // Runs of accepted chords; a run is merged greedily into straight walls as long as every
+    // chord end stays within 1 cm of the merged segment (kMargin covers that).
+    std::size_t k = 0;
+    while (k < ok.size()) {
+      if (!ok[k]) {
+        ++k;
+        continue;
+      }
+      const std::size_t start = k;
+      std::size_t stop = k + 1;  // chords start..stop-1
+      while (stop < ok.size() && ok[stop]) {
+        bool straight = true;
+        for (std::size_t j = start + 1; j <= stop && straight; ++j) {
+          straight = point_segment(ends[j], ends[start], ends[stop + 1]) < 0.01;
+        }
+        if (!straight) break;
+        ++stop;
+      }
+      emit(ends[start], ends[stop]);
+      k = stop;
     }
   }
 

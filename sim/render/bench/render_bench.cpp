@@ -2,7 +2,7 @@
 // per-frame render time (median, p99). With --dump DIR it also writes colour, false-colour depth
 // and top-down map PNGs for a look.
 //
-//   sim_render_bench [--frames N] [--world indoor|sparse|outdoor|road|snow|all] [--dump DIR]
+//   sim_render_bench [--frames N] [--world indoor|sparse|outdoor|road|snow|path|all] [--dump DIR]
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -94,12 +94,12 @@ int main(int argc, char** argv) {
     else if (a == "--world" && i + 1 < argc) which = argv[++i];
     else if (a == "--dump" && i + 1 < argc) dump = argv[++i];
     else {
-      std::fprintf(stderr, "usage: %s [--frames N] [--world indoor|sparse|outdoor|road|snow|all] [--dump DIR]\n", argv[0]);
+      std::fprintf(stderr, "usage: %s [--frames N] [--world indoor|sparse|outdoor|road|snow|path|all] [--dump DIR]\n", argv[0]);
       return 2;
     }
   }
   std::vector<std::string> worlds = {which};
-  if (which == "all") worlds = {"indoor", "sparse", "outdoor", "road", "snow"};
+  if (which == "all") worlds = {"indoor", "sparse", "outdoor", "road", "snow", "path"};
 
   sim::render::RenderOptions options;  // 640 x 480, fx = fy = 525
   sim::render::Renderer renderer(options);
@@ -118,6 +118,10 @@ int main(int argc, char** argv) {
       sim::render::add_person(w.scene, sim::render::Motion::constant_velocity({12, -5}, 1.5708, 1.2, api::Time::from_ns(0)), 1);
       sim::render::add_car(w.scene, sim::render::Motion::accelerating({20, 1.75}, 3.14159, 1.5, 8.0, api::Time::from_ns(0)), 2);
       sim::render::add_box_obstacle(w.scene, sim::render::Motion::appearing({9, -0.5}, 0.3, api::Time::from_ns(0)), {0.5, 0.5, 0.4}, 3);
+    } else if (name == "path") {
+      std::vector<Eigen::Vector2d> path;  // an S-bend, as a recorded trajectory might be
+      for (int i = 0; i <= 400; ++i) path.emplace_back(i * 0.1, 2.0 * std::sin(i * 0.1 / 5.0));
+      w = sim::render::make_world_around_path(path, sim::render::SurfaceStyle::kRegular, 7);
     } else {
       std::fprintf(stderr, "unknown world '%s'\n", name.c_str());
       return 2;
@@ -151,7 +155,7 @@ int main(int argc, char** argv) {
       }
     }
     if (!dump.empty()) {
-      const auto view = sim::render::MapView::fit(w.scene.bounds(), name == "indoor" || name == "sparse" ? 60.0 : 4.0, 1.0);
+      const auto view = sim::render::MapView::fit(w.scene.bounds(), name == "indoor" || name == "sparse" || name == "path" ? 40.0 : 4.0, 1.0);
       auto v = view;
       if (v.width > 4000 || v.height > 4000) {
         v = sim::render::MapView::fit(w.scene.bounds(), 4000.0 / std::max(v.width, v.height) * v.px_per_m, 1.0);

@@ -24,7 +24,7 @@ namespace sim::render {
 
 /// Depth noise sigma(z) = sigma_base_m + quadratic_per_m * (z - z_offset_m)^2 (m), the axial noise
 /// model of Nguyen, Izadi & Lovell (3DIMPVT 2012), which also fits a D435i at short range within a
-/// factor of ~2. Defaults: 1.2 mm + 1.9 mm/m^2 (z - 0.4 m)^2: 2 mm at 1 m, 8 mm at 2 m, 25 mm at
+/// factor of ~2. Defaults: 1.2 mm + 1.9 mm/m^2 (z - 0.4 m)^2: 2 mm at 1 m, 6 mm at 2 m, 26 mm at
 /// 4 m, 0.11 m at 8 m. The noise is Gaussian, independent per pixel, truncated at 3.5 sigma.
 struct DepthNoiseModel {
   double sigma_base_m = 0.0012;
@@ -95,6 +95,7 @@ class Renderer {
   int width_ = 0, height_ = 0;
   std::vector<float> ray_inv_norm_;  // 1 / |(x_n, y_n, 1)| per pixel
   std::vector<float> vignette_;      // brightness factor per pixel
+  std::vector<float> ones_;          // 1.0 per pixel (vignette when shading is off)
   std::vector<float> gauss_table_;   // unit-variance Gaussian quantiles
   // Scratch, reused between frames.
   std::vector<float> inv_depth_;     // 1 / z per pixel, 0 = empty

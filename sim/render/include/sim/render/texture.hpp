@@ -69,6 +69,43 @@ class Texture {
       return lerp(lerp(r0[c0], r0[c1], fx), lerp(r1[c0], r1[c1], fx), fy);
     }
 
+    /// sample() for n <= kMaxRun coordinates at once, written as three loops (coordinates,
+    /// texel gather, interpolation) that compilers vectorize; same results as sample().
+    static constexpr int kMaxRun = 64;
+    void sample_run(const float* s, const float* t, int n, std::uint32_t* out) const {
+      std::uint32_t i00[kMaxRun], i01[kMaxRun], i10[kMaxRun], i11[kMaxRun], fxs[kMaxRun], fys[kMaxRun];
+      for (int j = 0; j < n; ++j) {
+        float x = s[j] * scale_ - 0.5f;
+        float y = t[j] * scale_ - 0.5f;
+        x = std::min(std::max(x, -1e8f), 1e8f);
+        y = std::min(std::max(y, -1e8f), 1e8f);
+        int xi = static_cast<int>(x);
+        xi -= x < static_cast<float>(xi);
+        int yi = static_cast<int>(y);
+        yi -= y < static_cast<float>(yi);
+        fxs[j] = static_cast<std::uint32_t>((x - static_cast<float>(xi)) * 256.0f);
+        fys[j] = static_cast<std::uint32_t>((y - static_cast<float>(yi)) * 256.0f);
+        const auto r0 = static_cast<std::uint32_t>(yi & height_mask_) << width_log2_;
+        const auto r1 = static_cast<std::uint32_t>((yi + 1) & height_mask_) << width_log2_;
+        const auto c0 = static_cast<std::uint32_t>(xi & width_mask_);
+        const auto c1 = static_cast<std::uint32_t>((xi + 1) & width_mask_);
+        i00[j] = r0 + c0;
+        i01[j] = r0 + c1;
+        i10[j] = r1 + c0;
+        i11[j] = r1 + c1;
+      }
+      std::uint32_t t00[kMaxRun], t01[kMaxRun], t10[kMaxRun], t11[kMaxRun];
+      for (int j = 0; j < n; ++j) {
+        t00[j] = texels_[i00[j]];
+        t01[j] = texels_[i01[j]];
+        t10[j] = texels_[i10[j]];
+        t11[j] = texels_[i11[j]];
+      }
+      for (int j = 0; j < n; ++j) {
+        out[j] = lerp(lerp(t00[j], t01[j], fxs[j]), lerp(t10[j], t11[j], fxs[j]), fys[j]);
+      }
+    }
+
    private:
     friend class Texture;
     const std::uint32_t* texels_ = nullptr;
@@ -147,9 +184,10 @@ enum class TextureKind : std::uint8_t {
 struct TextureSpec {
   TextureKind kind = TextureKind::kSolid;
   std::uint64_t seed = 0;
-  /// Base colour for kSolid (and the tint reference for kPlainWall / kPlainFloor / kSnow,
-  /// which use it as their base colour when `use_color` is set).
+  /// Base colour for kSolid; with `use_color` also the base colour of kPlainWall, kPlainFloor,
+  /// kSnow and the paint of kCarBody / kCarFront / kCarWindow (otherwise picked from the seed).
   Rgb color = {200, 200, 200};
+  /// See `color`; for kDoor it selects a plain painted door instead of a panelled wooden one.
   bool use_color = false;
 };
 
