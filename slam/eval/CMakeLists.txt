@@ -3,4 +3,4 @@
 robot_add_library(slam_eval_lib ALIAS slam_eval
   SOURCES association.cpp statistics.cpp ate.cpp rpe.cpp evaluation.cpp plot.cpp
   DEPS robot::api robot::slam_geometry Eigen3::Eigen
-  PRIVATE_DEPS nlohmann_json::nlohmann_json)
+  PRIVATE_DEPS robot::slam_io nlohmann_json::nlohmann_json)

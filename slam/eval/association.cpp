@@ -1,10 +1,8 @@
 #include "slam/eval/association.hpp"
 
-#include <algorithm>
-#include <tuple>
-
 #include "internal.hpp"
 #include "slam/eval/error.hpp"
+#include "slam/io/tum.hpp"
 
 namespace slam::eval {
 namespace {
@@ -24,46 +22,22 @@ void check_strictly_increasing(std::span<const api::Time> stamps, const char* wh
 std::vector<Association> associate(std::span<const api::Time> gt_stamps,
                                    std::span<const api::Time> est_stamps,
                                    const AssociationOptions& options) {
-  const std::int64_t max_diff =
-      internal::duration_ns("max difference", options.max_difference_s, true);
+  internal::duration_ns("max difference", options.max_difference_s, true);  // validates
   const std::int64_t offset = internal::duration_ns("time offset", options.offset_s, false);
   check_strictly_increasing(gt_stamps, "ground-truth");
   check_strictly_increasing(est_stamps, "estimate");
 
-  // Candidates (difference, a, b): the ground-truth stamps strictly inside the window around each
-  // shifted estimate stamp. The shifted stamps increase, so the window's start only moves forward.
-  struct Candidate {
-    std::int64_t diff;
-    std::size_t a;
-    std::size_t b;
-  };
-  std::vector<Candidate> candidates;
-  std::size_t lo = 0;
-  for (std::size_t b = 0; b < est_stamps.size(); ++b) {
-    const std::int64_t target = est_stamps[b].ns() + offset;
-    while (lo < gt_stamps.size() && gt_stamps[lo].ns() <= target - max_diff) ++lo;
-    for (std::size_t a = lo; a < gt_stamps.size() && gt_stamps[a].ns() < target + max_diff; ++a) {
-      const std::int64_t d = gt_stamps[a].ns() - target;
-      candidates.push_back({d < 0 ? -d : d, a, b});
-    }
-  }
-  // associate.py sorts (diff, a, b) tuples; indices order as the stamps do.
-  std::sort(candidates.begin(), candidates.end(), [](const Candidate& x, const Candidate& y) {
-    return std::tie(x.diff, x.a, x.b) < std::tie(y.diff, y.a, y.b);
-  });
-
-  std::vector<bool> gt_used(gt_stamps.size(), false);
-  std::vector<bool> est_used(est_stamps.size(), false);
+  // associate.py compares a with b + offset: shifting the estimate stamps by the offset keeps
+  // both the differences and the (difference, a, b) order, so slam::io's offset-free associate()
+  // gives the script's matches.
+  std::vector<api::Time> shifted;
+  shifted.reserve(est_stamps.size());
+  for (const api::Time& t : est_stamps) shifted.push_back(api::Time::from_ns(t.ns() + offset));
+  const std::vector<api::Time> gt(gt_stamps.begin(), gt_stamps.end());
   std::vector<Association> matches;
-  for (const Candidate& c : candidates) {
-    if (gt_used[c.a] || est_used[c.b]) continue;
-    gt_used[c.a] = true;
-    est_used[c.b] = true;
-    matches.push_back({c.a, c.b});
+  for (const auto& [a, b] : io::associate(gt, shifted, options.max_difference_s)) {
+    matches.push_back({a, b});
   }
-  // Each gt stamp is used once, so sorting by a is sorting by (a, b).
-  std::sort(matches.begin(), matches.end(),
-            [](const Association& x, const Association& y) { return x.gt_index < y.gt_index; });
   return matches;
 }
 

@@ -22,6 +22,14 @@ std::string number(double v, int decimals) {
   return buf;
 }
 
+/// Fixed decimals, without a "-0.0000".
+std::string fixed(double v, int decimals) {
+  char buf[48];
+  if (std::abs(v) < 0.5 * std::pow(10.0, -decimals)) v = 0.0;
+  std::snprintf(buf, sizeof buf, "%.*f", decimals, v);
+  return buf;
+}
+
 std::string stats_line(const ErrorStats& s, const char* unit, int decimals, bool all) {
   std::string out = "rmse " + number(s.rmse, decimals) + " " + unit + "  mean " +
                     number(s.mean, decimals) + "  median " + number(s.median, decimals);
@@ -65,13 +73,13 @@ std::string format_summary(const Evaluation& ev, const ReportLabels& labels) {
   } else {
     const Eigen::AngleAxisd aa(ate.T_gt_est.rotation.quaternion());
     const Eigen::Vector3d& t = ate.T_gt_est.translation;
-    out += ": rotation " + number(aa.angle() * 180.0 / std::numbers::pi, 3) +
-           " deg, translation (" + number(t.x(), 4) + ", " + number(t.y(), 4) + ", " +
-           number(t.z(), 4) + ") m";
-    if (ate.options.align == AlignmentKind::kSim3)
-      out += ", scale " + number(ate.T_gt_est.scale, 6);
+    out += ": rotation " + fixed(aa.angle() * 180.0 / std::numbers::pi, 3) + " deg, translation (" +
+           fixed(t.x(), 4) + ", " + fixed(t.y(), 4) + ", " + fixed(t.z(), 4) + ") m";
+    if (ate.options.align == AlignmentKind::kSim3) {
+      out += ", scale " + fixed(ate.T_gt_est.scale, 6);
+    }
   }
-  if (ate.options.scale != 1.0) out += "; estimate scaled by " + number(ate.options.scale, 6);
+  if (ate.options.scale != 1.0) out += "; estimate scaled by " + fixed(ate.options.scale, 6);
   out += "\n";
 
   out += "ATE " + stats_line(ate.error_m, "m", 6, true) + "\n";

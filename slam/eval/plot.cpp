@@ -226,10 +226,20 @@ std::string render_trajectory_svg(std::span<const api::StampedPose> gt,
     return fmt(label_format.c_str(), value);
   };
 
-  const std::string gt_label =
-      shorten(options.groundtruth_label.empty() ? "ground truth" : options.groundtruth_label, 40);
-  const std::string est_label =
-      shorten(options.estimate_label.empty() ? "estimate" : options.estimate_label, 40);
+  // Title labels: as long as the title line fits (17 px bold, ~0.62 em a character); when both
+  // do not, the shorter keeps up to half and the longer gets the rest.
+  std::string gt_label =
+      options.groundtruth_label.empty() ? "ground truth" : options.groundtruth_label;
+  std::string est_label = options.estimate_label.empty() ? "estimate" : options.estimate_label;
+  {
+    const auto budget = static_cast<std::size_t>(std::max(40.0, (W - 40) / (0.62 * 17) - 24));
+    if (gt_label.size() + est_label.size() > budget) {
+      std::string& shorter = gt_label.size() <= est_label.size() ? gt_label : est_label;
+      std::string& longer = &shorter == &gt_label ? est_label : gt_label;
+      shorter = shorten(shorter, budget / 2);
+      longer = shorten(longer, budget - shorter.size());
+    }
+  }
   const std::string align_text = ate.options.align == AlignmentKind::kNone
                                      ? "no alignment"
                                      : std::string(to_string(ate.options.align)) + " alignment" +

@@ -2,7 +2,6 @@
 
 #include <gtest/gtest.h>
 
-#include <regex>
 #include <sstream>
 
 #include "eval_test_util.hpp"
@@ -17,13 +16,16 @@ using testing::pose_at;
 using testing::some_rigid_transform;
 using testing::xml_problem;
 
-/// The points of the polyline with this class, in pixels.
+/// The points of the polyline with this class, in pixels. (String search, not std::regex, whose
+/// recursive matcher overflows the stack on long attributes.)
 std::vector<Eigen::Vector2d> polyline(const std::string& svg, const std::string& cls) {
-  const std::regex re("<polyline class=\"" + cls + "\"[^>]* points=\"([^\"]*)\"");
-  std::smatch m;
-  if (!std::regex_search(svg, m, re)) return {};
+  const std::size_t tag = svg.find("<polyline class=\"" + cls + "\"");
+  if (tag == std::string::npos) return {};
+  const std::size_t begin = svg.find(" points=\"", tag);
+  if (begin == std::string::npos || begin > svg.find('>', tag)) return {};
+  const std::size_t first = begin + 9;
+  std::istringstream in(svg.substr(first, svg.find('"', first) - first));
   std::vector<Eigen::Vector2d> out;
-  std::istringstream in(m[1].str());
   std::string pair;
   while (in >> pair) {
     const auto comma = pair.find(',');

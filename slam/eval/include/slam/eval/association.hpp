@@ -34,8 +34,9 @@ struct Association {
 /// associate.py: every candidate pair (a, b) with |a - (b + offset)| < max_difference, taken
 /// greedily in order of increasing difference (ties by a, then b) so that each stamp is used at
 /// most once; the result is sorted by ground-truth stamp. Both lists must be strictly increasing
-/// (as slam::io::read_tum_trajectory returns them). Runs in O((n + m + k) log k) for k candidates
-/// (a sliding window, not the script's O(n m) scan), with identical results.
+/// (as slam::io::read_tum_trajectory returns them). Runs in O((n + k) log(m + k)) for k
+/// candidates (slam::io::associate's windowed search, not the script's O(n m) scan), with
+/// identical results.
 /// Throws EvalError on invalid options or unsorted stamps.
 std::vector<Association> associate(std::span<const api::Time> gt_stamps,
                                    std::span<const api::Time> est_stamps,
