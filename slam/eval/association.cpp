@@ -5,27 +5,13 @@
 #include "slam/io/tum.hpp"
 
 namespace slam::eval {
-namespace {
-
-void check_strictly_increasing(std::span<const api::Time> stamps, const char* which) {
-  for (std::size_t i = 1; i < stamps.size(); ++i) {
-    if (!(stamps[i - 1] < stamps[i])) {
-      throw EvalError(std::string(which) + " stamps are not strictly increasing at index " +
-                      std::to_string(i) + " (" + stamps[i - 1].to_string() + " then " +
-                      stamps[i].to_string() + ")");
-    }
-  }
-}
-
-}  // namespace
-
 std::vector<Association> associate(std::span<const api::Time> gt_stamps,
                                    std::span<const api::Time> est_stamps,
                                    const AssociationOptions& options) {
   internal::duration_ns("max difference", options.max_difference_s, true);  // validates
   const std::int64_t offset = internal::duration_ns("time offset", options.offset_s, false);
-  check_strictly_increasing(gt_stamps, "ground-truth");
-  check_strictly_increasing(est_stamps, "estimate");
+  internal::check_strictly_increasing(gt_stamps, "ground-truth");
+  internal::check_strictly_increasing(est_stamps, "estimate");
 
   // associate.py compares a with b + offset: shifting the estimate stamps by the offset keeps
   // both the differences and the (difference, a, b) order, so slam::io's offset-free associate()

@@ -127,7 +127,9 @@ std::string format_json(const Evaluation& ev, const ReportLabels& labels) {
                 {"rot_std_deg", r.rot_deg.stddev},
                 {"rot_min_deg", r.rot_deg.min},
                 {"rot_max_deg", r.rot_deg.max},
-                {"gt_max_time_difference_s", r.gt_max_time_difference_s}};
+                {"gt_max_time_difference_s", r.gt_max_time_difference_s},
+                {"skipped_without_gt", r.skipped_without_gt},
+                {"skipped_self_pairs", r.skipped_self_pairs}};
   } else {
     j["rpe"] = nullptr;
     j["rpe_unavailable_reason"] = ev.rpe_unavailable;

@@ -4,9 +4,11 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <span>
 #include <string>
 #include <string_view>
 
+#include "api/time.hpp"
 #include "slam/eval/error.hpp"
 
 namespace slam::eval::internal {
@@ -47,6 +49,17 @@ inline std::int64_t duration_ns(std::string_view name, double seconds, bool must
 inline void check_scale(double scale) {
   if (!std::isfinite(scale) || !(scale > 0.0)) {
     throw EvalError("scale must be finite and > 0, got " + number_text(scale));
+  }
+}
+
+/// Throws EvalError unless `stamps` increase strictly; `which` names the trajectory.
+inline void check_strictly_increasing(std::span<const api::Time> stamps, const char* which) {
+  for (std::size_t i = 1; i < stamps.size(); ++i) {
+    if (!(stamps[i - 1] < stamps[i])) {
+      throw EvalError(std::string(which) + " stamps are not strictly increasing at index " +
+                      std::to_string(i) + " (" + stamps[i - 1].to_string() + " then " +
+                      stamps[i].to_string() + ")");
+    }
   }
 }
 

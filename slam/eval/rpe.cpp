@@ -43,6 +43,8 @@ RpeResult evaluate_rpe(std::span<const api::StampedPose> gt, std::span<const api
   if (est.size() < 2) throw EvalError("RPE needs at least 2 estimate poses");
   const std::vector<api::Time> gt_stamps = stamps_of(gt);
   const std::vector<api::Time> est_stamps = stamps_of(est);
+  internal::check_strictly_increasing(gt_stamps, "ground-truth");
+  internal::check_strictly_increasing(est_stamps, "estimate");
 
   RpeResult result;
   result.options = options;
@@ -108,6 +110,8 @@ RpeResult evaluate_rpe(std::span<const api::StampedPose> gt, std::span<const api
     }
     throw EvalError("RPE cannot be computed: " + why);
   }
+  result.skipped_self_pairs = self_pairs;
+  result.skipped_without_gt = far_from_gt;
   result.trans_m = error_stats(trans);
   result.rot_deg = error_stats(rot_deg);
   return result;

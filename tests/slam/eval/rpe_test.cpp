@@ -155,6 +155,7 @@ TEST(RpeTest, PairsWithoutGroundTruthNearbyAreSkipped) {
   gt.erase(gt.begin() + 21, gt.begin() + 30);
   const RpeResult r = evaluate_rpe(gt, straight(0.5));
   EXPECT_EQ(r.pairs.size(), 30u);
+  EXPECT_EQ(r.skipped_without_gt, 10u);
   for (const RpePair& p : r.pairs) {
     EXPECT_FALSE(p.est_first >= 23 && p.est_first <= 27) << p.est_first;
     EXPECT_FALSE(p.est_second >= 23 && p.est_second <= 27) << p.est_second;
@@ -187,6 +188,14 @@ TEST(RpeTest, ADeltaBelowTheSamplingIntervalIsAnErrorNotAZero) {
   } catch (const EvalError& e) {
     EXPECT_NE(std::string(e.what()).find("the pose itself"), std::string::npos) << e.what();
   }
+}
+
+TEST(RpeTest, UnsortedTrajectoriesAreRejected) {
+  const auto gt = straight(0.5);
+  auto swapped = gt;
+  std::swap(swapped[3], swapped[4]);
+  EXPECT_THROW(evaluate_rpe(gt, swapped), EvalError);
+  EXPECT_THROW(evaluate_rpe(swapped, gt), EvalError);
 }
 
 // evaluate_rpe.py's evaluate_trajectory with --fixed_delta, transcribed with 4x4 matrices (and

@@ -40,14 +40,20 @@ struct RpeResult {
   /// twice the median interval between consecutive ground-truth stamps (s).
   double gt_max_time_difference_s = 0.0;
   std::vector<RpePair> pairs;  ///< in order of est_first
-  ErrorStats trans_m;          ///< translational error statistics (m)
-  ErrorStats rot_deg;          ///< rotational error statistics (deg)
+  /// Pairs not compared because the pose nearest t_i + delta was pose i itself (see
+  /// docs/evaluation.md; the script would count them as zero error).
+  std::size_t skipped_self_pairs = 0;
+  /// Pairs not compared because a ground-truth stamp was further than gt_max_time_difference_s.
+  std::size_t skipped_without_gt = 0;
+  ErrorStats trans_m;  ///< translational error statistics (m)
+  ErrorStats rot_deg;  ///< rotational error statistics (deg)
 };
 
-/// RPE of `est` against `gt` (both sorted by stamp with unique stamps). Uses every pair (the
+/// RPE of `est` against `gt`, both sorted by stamp with unique stamps. Uses every pair (the
 /// script samples 10000 at random beyond that) and skips pairs with i == j (see
 /// docs/evaluation.md). Throws EvalError, with the reason, when fewer than 2 pairs can be
-/// compared (for instance when the estimate spans less than delta) or on invalid options.
+/// compared (for instance when the estimate spans less than delta), on unsorted stamps or on
+/// invalid options.
 RpeResult evaluate_rpe(std::span<const api::StampedPose> gt, std::span<const api::StampedPose> est,
                        const RpeOptions& options = {});
 
