@@ -312,14 +312,16 @@ void SceneBuilder::wall_decorations(const Vector2d& a, const Vector2d& dir, doub
       faces.push_back(vertical_face(scene_, at(cursor), at(g0 - kTrim), 0.0, kSkirt, face_normal,
                                     skirting, SurfaceKind::kDecal));
     }
-    // Door trim: two jambs and a head.
+    // Door trim: two jambs and a head. They reach kDecalOffset into the opening so that no slot
+    // stays open between the trim (in front of the face) and the jamb's end face.
     const double top = std::min(op.height_m + kTrim, o.height_m);
+    const double lip = kDecalOffset;
     if (g0 - kTrim >= 0.0)
-      faces.push_back(vertical_face(scene_, at(g0 - kTrim), at(g0), 0.0, top, face_normal, frame, SurfaceKind::kDecal));
+      faces.push_back(vertical_face(scene_, at(g0 - kTrim), at(g0 + lip), 0.0, top, face_normal, frame, SurfaceKind::kDecal));
     if (g1 + kTrim <= length)
-      faces.push_back(vertical_face(scene_, at(g1), at(g1 + kTrim), 0.0, top, face_normal, frame, SurfaceKind::kDecal));
+      faces.push_back(vertical_face(scene_, at(g1 - lip), at(g1 + kTrim), 0.0, top, face_normal, frame, SurfaceKind::kDecal));
     if (op.height_m < o.height_m)
-      faces.push_back(vertical_face(scene_, at(g0), at(g1), op.height_m, top, face_normal, frame, SurfaceKind::kDecal));
+      faces.push_back(vertical_face(scene_, at(g0), at(g1), op.height_m - lip, top, face_normal, frame, SurfaceKind::kDecal));
     busy.emplace_back(g0 - 0.25, g1 + 0.25);
     cursor = g1 + kTrim;
   }

@@ -306,6 +306,32 @@ TEST(RenderTest, SparseStyleHasFarFewerCornersThanRegular) {
   EXPECT_LT(n_sparse, 0.3 * n_regular) << "regular " << n_regular << ", sparse " << n_sparse;
 }
 
+TEST(RenderTest, EnclosedIndoorWorldShowsNoCracks) {
+  // Inside the closed indoor world every pixel must see a face: a background pixel would be a
+  // crack between adjacent faces (or a missing face). Around the loop and looking about.
+  for (SurfaceStyle style : {SurfaceStyle::kRegular, SurfaceStyle::kSparse}) {
+    const World w = make_indoor_world(style, 5);
+    RenderOptions o = ideal_options();
+    Renderer renderer(o);
+    int holes = 0;
+    for (int k = 0; k < 24; ++k) {
+      const double s = k / 24.0 * 24.0;  // arc length along the 24 m loop
+      const Vector2d corners[] = {{-3.5, -2.5}, {3.5, -2.5}, {3.5, 2.5}, {-3.5, 2.5}};
+      const double lengths[] = {7, 5, 7, 5};
+      double rest = s;
+      int side = 0;
+      while (rest > lengths[side]) rest -= lengths[side++];
+      const Vector2d a = corners[side], b = corners[(side + 1) % 4];
+      const Vector2d xy = a + (b - a) * (rest / lengths[side]);
+      const double yaw = std::atan2((b - a).y(), (b - a).x()) + (k % 3 - 1) * 0.6;
+      const SE3 T = robot_camera_pose(xy, yaw, 0.3 + 0.2 * (k % 2), (k % 4) * 0.15);
+      const RenderedFrame f = renderer.render(w.scene, api::Time(), T, 1);
+      for (ObjectId l : f.labels) holes += l == kNoObject;
+    }
+    EXPECT_EQ(holes, 0) << static_cast<int>(style);
+  }
+}
+
 TEST(RenderTest, DynamicObstacleIsRenderedWhereItsMotionPutsIt) {
   World w = make_road_world(3);
   // A person crossing the road northwards at 1.5 m/s, reaching y = 0 at t = 4 s, 6 m ahead.
