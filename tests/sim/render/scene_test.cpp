@@ -104,6 +104,23 @@ TEST(SceneTest, ClearanceAndCollisionOnASimpleScene) {
   EXPECT_EQ(scene.footprints_at(t).size(), 1u);
 }
 
+TEST(SceneTest, CorridorAndRoomWallsSitWhereTheOptionsSay) {
+  SceneBuilder b(SurfaceStyle::kSparse, 6);
+  WallOptions w;
+  w.openings = {{5.0, 1.0, 2.05}};  // a doorway 4.5..5.5 m along the corridor's walls
+  b.add_corridor({0, 0}, {10, 0}, 1.5, w);
+  RoomOptions room;
+  room.doors = {{RoomDoor::Side::kEast, 23.0, 1.2, 2.05}};
+  b.add_room(Eigen::AlignedBox2d(Vector2d(20, 20), Vector2d(24, 26)), room);
+  const Scene scene = b.take();
+  const api::Time t;
+  EXPECT_NEAR(scene.clearance({2, 0}, t), 0.75, 1e-9);   // inner faces at y = +-0.75
+  EXPECT_NEAR(scene.clearance({5, 0.8}, t), 0.5, 1e-9);  // in the doorway: jambs at x = 4.5, 5.5
+  EXPECT_NEAR(scene.clearance({22, 23}, t), 2.0, 1e-9);  // inner faces on the box
+  EXPECT_NEAR(scene.clearance({24.05, 23}, t), 0.6, 1e-9);  // east door, 1.2 m wide at y = 23
+  EXPECT_GT(scene.clearance({24.05, 23}, t), 0.0);
+}
+
 TEST(SceneTest, GroundHeightFollowsTheRamp) {
   const World w = make_outdoor_world(5);
   const Scene& s = w.scene;

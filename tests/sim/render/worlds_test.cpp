@@ -50,8 +50,11 @@ TEST(SceneWorldsTest, IndoorLoopIsFreeInBothStyles) {
       EXPECT_DOUBLE_EQ(w.free_half_width_m, 0.75);
       expect_free(w);
       EXPECT_GT(w.scene.clearance(w.start_xy, api::Time()), 0.75);
-      // The documented geometry: doorway jambs 0.8 m from the centre line.
+      // The documented geometry: doorway jambs 0.8 m from the centre line; the central block's
+      // 0.9 m doors at x = 0.
       EXPECT_NEAR(w.scene.clearance({2.5, 2.5}, api::Time()), 0.8, 1e-9);
+      EXPECT_NEAR(w.scene.clearance({0.0, 1.44}, api::Time()), 0.45, 1e-9);
+      EXPECT_NEAR(w.scene.clearance({0.0, -1.44}, api::Time()), 0.45, 1e-9);
     }
   }
 }

@@ -81,8 +81,9 @@ struct Object {
   std::string name;
   std::vector<Face> faces;  ///< world frame (static objects) or object frame (dynamic ones)
   /// Convex polygon in the xy plane of the same frame (m), counter-clockwise or clockwise; empty
-  /// when the object is no obstacle. Builders give a footprint to everything that rises more than
-  /// 5 cm above the ground and less than 2 m (so floors, ramps, ceilings, posters have none).
+  /// when the object is no obstacle. The builders give a footprint to everything whose top is
+  /// more than 5 cm above the floor and whose bottom is below 2 m (so floors, ramps, ceilings,
+  /// lintels over doorways, posters and markings have none).
   std::vector<Eigen::Vector2d> footprint;
 };
 

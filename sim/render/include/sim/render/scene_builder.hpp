@@ -199,9 +199,9 @@ ObjectId add_box_obstacle(Scene& scene, const Motion& motion, const Eigen::Vecto
 struct World {
   Scene scene;
   std::string description;
-  /// Centre line of the region guaranteed free of static obstacles (world xy, m): every point
-  /// within free_half_width_m of this polyline has Scene::clearance >= 0 there, i.e. a disc
-  /// robot of radius r following it keeps free_half_width_m - r from every static obstacle.
+  /// Centre line of the region guaranteed free of static obstacles (world xy, m): every point of
+  /// it has Scene::clearance >= free_half_width_m (at t with no dynamic obstacle present), i.e.
+  /// a disc robot of radius r following it keeps free_half_width_m - r from every static one.
   std::vector<Eigen::Vector2d> free_path;
   bool free_path_closed = true;  ///< the last point connects back to the first
   double free_half_width_m = 0.0;
