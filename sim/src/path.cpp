@@ -84,18 +84,25 @@ std::string FeasibilityReport::summary() const {
 FeasibilityReport check_feasibility(const ReferencePath& path, const DiffDriveOptions& robot) {
   const DiffDriveRobot kin(robot);
   FeasibilityReport report;
+  // Speeds every 10 ms; accelerations as differences over 100 ms, which is what the wheels
+  // must follow (the path is smoothed over +-0.25 s anyway, finer differences only see noise).
   constexpr double dt = 0.01;
-  Eigen::Vector2d prev = Eigen::Vector2d::Zero();  // the robot starts at rest
+  constexpr int kAccelSteps = 10;
+  std::vector<Eigen::Vector2d> rates;
   for (double t = 0.0; t <= path.duration_s(); t += dt) {
     const PathReference ref = path.at(t);
-    const Eigen::Vector2d rates = kin.wheel_rates_for(ref.v_mps, ref.omega_radps);
-    const double speed = rates.cwiseAbs().maxCoeff();
-    const double accel = (rates - prev).cwiseAbs().maxCoeff() / dt;
-    prev = rates;
+    rates.push_back(kin.wheel_rates_for(ref.v_mps, ref.omega_radps));
+  }
+  for (std::size_t i = 0; i < rates.size(); ++i) {
+    const double speed = rates[i].cwiseAbs().maxCoeff();
+    // The robot starts at rest: before the path's start its wheel rates are zero.
+    const Eigen::Vector2d before = i >= kAccelSteps ? rates[i - kAccelSteps] : Eigen::Vector2d::Zero();
+    const double span = (i >= kAccelSteps ? kAccelSteps : static_cast<double>(i + 1)) * dt;
+    const double accel = (rates[i] - before).cwiseAbs().maxCoeff() / span;
     report.worst_wheel_speed_radps = std::max(report.worst_wheel_speed_radps, speed);
     report.worst_wheel_accel_radps2 = std::max(report.worst_wheel_accel_radps2, accel);
     if (speed > robot.max_wheel_speed_radps || accel > robot.max_wheel_accel_radps2) {
-      if (report.feasible) report.first_violation_t_s = t;
+      if (report.feasible) report.first_violation_t_s = static_cast<double>(i) * dt;
       report.feasible = false;
       ++report.violations;
     }

@@ -211,20 +211,34 @@ api::Calibration World::calibration(const api::CameraIntrinsics& intrinsics) con
 }
 
 std::vector<api::SlipInterval> World::slip_intervals() const {
+  using Wheel = api::SlipInterval::Wheel;
   std::vector<api::SlipInterval> out;
   for (const auto& e : options_.slip_events) {
-    api::SlipInterval s;
-    s.t_start = stamp(e.t_start_s);
-    s.t_end = stamp(e.t_end_s);
+    if (e.t_start_s > time_s()) continue;  // not reached yet
     const bool l = e.slip.left != 0.0, r = e.slip.right != 0.0;
-    s.wheel = l && r ? api::SlipInterval::Wheel::kBoth
-                     : (l ? api::SlipInterval::Wheel::kLeft : api::SlipInterval::Wheel::kRight);
-    out.push_back(s);
+    out.push_back({stamp(e.t_start_s), stamp(std::min(e.t_end_s, time_s())),
+                   l && r ? Wheel::kBoth : (l ? Wheel::kLeft : Wheel::kRight)});
   }
-  out.insert(out.end(), traction_slips_.begin(), traction_slips_.end());
+  std::vector<api::SlipInterval> traction = traction_slips_;
   const double now = time_s();
-  if (slip_open_left_ >= 0.0) out.push_back({stamp(slip_open_left_), stamp(now), api::SlipInterval::Wheel::kLeft});
-  if (slip_open_right_ >= 0.0) out.push_back({stamp(slip_open_right_), stamp(now), api::SlipInterval::Wheel::kRight});
+  if (slip_open_left_ >= 0.0) traction.push_back({stamp(slip_open_left_), stamp(now), Wheel::kLeft});
+  if (slip_open_right_ >= 0.0) traction.push_back({stamp(slip_open_right_), stamp(now), Wheel::kRight});
+  // When a forced slip ends, the wheel takes a few milliseconds to regain grip: that tail belongs
+  // to the event, not to a slip of its own.
+  constexpr double kTail_s = 0.1;
+  for (const auto& t : traction) {
+    bool merged = false;
+    for (auto& e : out) {
+      const bool same_wheel = e.wheel == Wheel::kBoth || e.wheel == t.wheel;
+      const double gap = api::seconds_between(t.t_start, e.t_end);
+      if (same_wheel && gap >= -1e-9 && gap < kTail_s) {
+        e.t_end = std::max(e.t_end, t.t_end);
+        merged = true;
+        break;
+      }
+    }
+    if (!merged) out.push_back(t);
+  }
   std::sort(out.begin(), out.end(),
             [](const api::SlipInterval& a, const api::SlipInterval& b) { return a.t_start < b.t_start; });
   return out;

@@ -16,8 +16,10 @@ namespace sim {
 struct DiffDriveOptions {
   double wheel_radius_m = 0.0825;          ///< wheel radius (m)
   double track_width_m = 0.40;             ///< distance between wheel contact points (m)
-  double max_wheel_speed_radps = 16.0;     ///< |wheel rate| limit (rad/s), ~1.3 m/s at the rim
-  double max_wheel_accel_radps2 = 25.0;    ///< |wheel angular acceleration| limit (rad/s^2)
+  /// |wheel rate| limit (rad/s): 2.06 m/s at the rim, what hub-motor delivery robots reach and
+  /// enough for the real wheeled-robot runs in shared/data (OpenLORIS, up to ~1.4 m/s + turns).
+  double max_wheel_speed_radps = 25.0;
+  double max_wheel_accel_radps2 = 40.0;    ///< |wheel angular acceleration| limit (rad/s^2), 3.3 m/s^2
   double body_length_m = 0.46;             ///< footprint along x (m)
   double body_width_m = 0.48;              ///< footprint along y (m)
   double body_height_m = 0.61;             ///< height (m)

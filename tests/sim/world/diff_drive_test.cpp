@@ -13,9 +13,9 @@ TEST(DiffDriveTest, EqualWheelSpeedsDriveStraight) {
   const double rate = 10.0;
   robot.set_wheel_speeds(rate, rate);
   for (int i = 0; i < 3000; ++i) robot.step(0.001);
-  // Acceleration phase: 10 / 25 = 0.4 s at the limit, then constant speed.
+  // Acceleration phase: 10 / 40 = 0.25 s at the limit, then constant speed.
   const double r = robot.options().wheel_radius_m;
-  const double expected = r * (0.5 * 25.0 * 0.4 * 0.4 + rate * (3.0 - 0.4));
+  const double expected = r * (0.5 * 40.0 * 0.25 * 0.25 + rate * (3.0 - 0.25));
   EXPECT_NEAR(robot.body().x_m, expected, 1e-6);
   EXPECT_NEAR(robot.body().y_m, 0.0, 1e-12);
   EXPECT_NEAR(robot.body().v_mps, r * rate, 1e-12);

@@ -45,7 +45,7 @@ TEST(FeasibilityTest, FlagsAPathFasterThanTheWheels) {
   const DiffDriveOptions robot;
   const FeasibilityReport ok = check_feasibility(ReferencePath(circle(0.5)), robot);
   EXPECT_TRUE(ok.feasible) << ok.summary();
-  const FeasibilityReport fast = check_feasibility(ReferencePath(circle(3.0)), robot);
+  const FeasibilityReport fast = check_feasibility(ReferencePath(circle(4.0)), robot);
   EXPECT_FALSE(fast.feasible);
   EXPECT_GT(fast.worst_wheel_speed_radps, robot.max_wheel_speed_radps);
   EXPECT_NE(fast.summary().find("exceeds"), std::string::npos);

@@ -151,8 +151,10 @@ TEST(WorldTest, SlipShowsAsEncoderGyroDisagreementOnlyDuringTheEvent) {
   }
   EXPECT_GT(worst_in, 0.5);    // the slipping wheel turns 60% more than the ground moves
   EXPECT_LT(worst_out, 0.12);  // outside: only encoder quantization and the S-curve switches
-  const auto intervals = World(o, 0, 0, 0).slip_intervals();
-  ASSERT_EQ(intervals.size(), 1u);
+  World world(o, 0, 0, 0);
+  world.advance_to(8.0);
+  const auto intervals = world.slip_intervals();
+  ASSERT_EQ(intervals.size(), 1u);  // the event, its grip-regaining tail merged into it
   EXPECT_EQ(intervals[0].wheel, api::SlipInterval::Wheel::kLeft);
   EXPECT_EQ(intervals[0].t_start, o.start_time + 5.0);
 }
