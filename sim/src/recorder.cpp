@@ -132,6 +132,7 @@ cv::Mat to_mat(const api::Image& image) {
 void write_contact_sheet(const Scenario& scenario, const std::filesystem::path& png,
                          double frame_time_s) {
   require_feasible(scenario);
+  if (frame_time_s < 0.0) frame_time_s = scenario.preview_time_s;
   if (frame_time_s < 0.0) frame_time_s = 0.5 * scenario.duration_s;
   // Ground truth of the whole run, and the camera pose at the chosen instant.
   std::vector<Eigen::Vector2d> path;
@@ -170,6 +171,13 @@ void write_contact_sheet(const Scenario& scenario, const std::filesystem::path& 
   // Top-down map around the path, 480 px high.
   Eigen::AlignedBox2d box;
   for (const auto& p : path) box.extend(p);
+  // At most 4:3 wide, so a straight road does not make a strip.
+  const double min_h = box.sizes().x() * 0.75;
+  if (box.sizes().y() < min_h) {
+    const double pad = 0.5 * (min_h - box.sizes().y());
+    box.extend(Eigen::Vector2d(box.min().x(), box.min().y() - pad));
+    box.extend(Eigen::Vector2d(box.max().x(), box.max().y() + pad));
+  }
   const double margin = std::max(2.0, 0.15 * box.sizes().maxCoeff());
   const double px_per_m = std::min(480.0 / (box.sizes().y() + 2 * margin), 640.0 / (box.sizes().x() + 2 * margin));
   const render::MapView view = render::MapView::fit(box, px_per_m, margin);

@@ -38,11 +38,20 @@ struct Built {
   std::shared_ptr<render::World> world;
   std::vector<PlanarPose> path;
   WorldOptions options;
+  double preview_time_s = -1.0;
 };
+
+// Camera tilt below the horizontal: the paper's 33 deg (regular indoor, outdoor) and 42 deg
+// (sparse indoor). On the road scenes the camera looks further ahead (15 deg), so that moving
+// obstacles are in view before they are close: at 33 deg it sees the floor only out to ~2.6 m.
+constexpr double kTiltRegularDeg = 33.0;
+constexpr double kTiltSparseDeg = 42.0;
+constexpr double kTiltRoadDeg = 15.0;
 
 Built indoor(SurfaceStyle style, std::uint64_t seed, const std::string& motion) {
   Built out;
   out.world = std::make_shared<render::World>(render::make_indoor_world(style, seed));
+  out.options.camera.tilt_down_deg = style == SurfaceStyle::kSparse ? kTiltSparseDeg : kTiltRegularDeg;
   PathBuilder b(out.world->start_xy, out.world->start_yaw_rad, indoor_limits());
   b.wait(2.0);
   if (motion == "quad") {
@@ -73,6 +82,7 @@ Built indoor(SurfaceStyle style, std::uint64_t seed, const std::string& motion) 
 Built outdoor(std::uint64_t seed, const std::string& motion) {
   Built out;
   out.world = std::make_shared<render::World>(render::make_outdoor_world(seed));
+  out.options.camera.tilt_down_deg = kTiltRegularDeg;
   MotionLimits l;
   l.cruise_mps = 1.2;
   l.accel_mps2 = 0.5;
@@ -107,18 +117,22 @@ Built road(std::uint64_t seed, const std::string& motion) {
   MotionLimits l;
   l.cruise_mps = 0.8;
   l.accel_mps2 = 0.4;
+  out.options.camera.tilt_down_deg = kTiltRoadDeg;
   if (motion == "person") {
-    // The robot drives 30 m in the right lane; 4 m ahead of it a person walks across the road.
+    // The robot drives 30 m in the right lane (y = -1); a person walks across the road at
+    // x = 15 m, crossing the robot's lane when the robot is ~2.7 m short of it.
     PathBuilder b({0.0, -1.0}, 0.0, l);
     b.wait(2.0).straight(30.0).wait(2.0);
     out.path = b.build();
-    render::add_person(world->scene, render::Motion::constant_velocity({15.0, -6.0}, kQuarter, 1.2, t0 + 11.0), seed);
+    render::add_person(world->scene, render::Motion::constant_velocity({15.0, -6.0}, kQuarter, 1.2, t0 + 14.25), seed);
+    out.preview_time_s = 17.5;
   } else if (motion == "car") {
     // A car pulls away from rest in the other lane ahead of the robot and accelerates to 10 m/s.
     PathBuilder b({0.0, -1.5}, 0.0, l);
     b.wait(2.0).straight(30.0).wait(2.0);
     out.path = b.build();
     render::add_car(world->scene, render::Motion::accelerating({14.0, 1.75}, 0.0, 1.5, 10.0, t0 + 8.0), seed);
+    out.preview_time_s = 9.0;
   } else {  // snow: hard accelerations on a low-friction road, boxes appearing beside the lane
     l.accel_mps2 = 1.5;  // more than the snow's traction (0.12 g = 1.2 m/s^2): the wheels spin
     l.cruise_mps = 1.2;
@@ -127,6 +141,7 @@ Built road(std::uint64_t seed, const std::string& motion) {
     out.path = b.build();
     render::add_box_obstacle(world->scene, render::Motion::appearing({30.0, 1.5}, 0.3, t0 + 12.0), {0.6, 0.5, 0.5}, seed);
     render::add_box_obstacle(world->scene, render::Motion::appearing({42.0, -2.8}, -0.2, t0 + 20.0), {0.5, 0.5, 0.4}, seed + 1);
+    out.preview_time_s = 13.0;
     out.options.floor_friction = [](double x, double y) {
       return (std::abs(y) < 3.5 && x > 5.0 && x < 60.0) ? 0.12 : 0.5;
     };
@@ -251,6 +266,7 @@ Scenario make_scenario(std::string_view name, const ScenarioOptions& options) {
   }
   s.path = std::move(b.path);
   s.duration_s = s.path.back().t_s;
+  s.preview_time_s = b.preview_time_s;
   s.world_options = std::move(b.options);
   s.world_options.seed = options.seed;
   const std::shared_ptr<const render::World> world = b.world;

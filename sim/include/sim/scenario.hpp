@@ -42,6 +42,7 @@ struct Scenario {
   std::vector<PlanarPose> path;                ///< the robot's timed reference path (t from 0)
   WorldOptions world_options;                  ///< slips, friction, floor height, seed
   double duration_s = 0.0;                     ///< how long to run (s)
+  double preview_time_s = -1.0;  ///< the contact sheet's frame time (s); < 0: mid-run
 };
 
 /// Builds a scenario. Throws std::invalid_argument for an unknown name (the message lists the
