@@ -268,6 +268,7 @@ class DatasetPlayer::Impl {
   api::ImageFrame decode(const FrameFiles& f) const {
     api::ImageFrame frame;
     frame.t = f.t;
+    if (!options_.decode_images) return frame;
     if (f.color) frame.color = read_color_image(*f.color);
     if (f.depth) {
       frame.depth = read_depth_png(*f.depth, calibration_ ? calibration_->depth_scale : 5000.0);

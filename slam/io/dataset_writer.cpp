@@ -1,7 +1,14 @@
 #include "slam/io/dataset_writer.hpp"
 
 #include <Eigen/Geometry>
+#include <condition_variable>
+#include <deque>
+#include <exception>
+#include <functional>
+#include <mutex>
 #include <optional>
+#include <thread>
+#include <vector>
 #include <string>
 #include <system_error>
 #include <utility>
@@ -53,10 +60,88 @@ class Stream {
 
 }  // namespace
 
+// Runs image-encoding jobs on a few threads with a bounded queue; the first exception a job
+// throws is kept and rethrown by rethrow() (on the writer's next call) or wait().
+class JobPool {
+ public:
+  explicit JobPool(int threads) : capacity_(static_cast<std::size_t>(4 * std::max(threads, 1))) {
+    for (int i = 0; i < threads; ++i) workers_.emplace_back([this] { work(); });
+  }
+  ~JobPool() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    changed_.notify_all();
+    for (auto& w : workers_) w.join();
+  }
+  JobPool(const JobPool&) = delete;
+  JobPool& operator=(const JobPool&) = delete;
+
+  bool threaded() const { return !workers_.empty(); }
+
+  // Queues a job, or runs it here when the pool has no threads; blocks while the queue is full.
+  void submit(std::function<void()> job) {
+    if (workers_.empty()) return job();
+    std::unique_lock<std::mutex> lock(mutex_);
+    changed_.wait(lock, [&] { return jobs_.size() < capacity_ || error_; });
+    if (error_) return;
+    jobs_.push_back(std::move(job));
+    changed_.notify_all();
+  }
+  // Waits until every queued job has run.
+  void wait() {
+    std::unique_lock<std::mutex> lock(mutex_);
+    changed_.wait(lock, [&] { return jobs_.empty() && running_ == 0; });
+    rethrow_locked();
+  }
+  void rethrow() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    rethrow_locked();
+  }
+
+ private:
+  void rethrow_locked() {
+    if (error_) std::rethrow_exception(error_);
+  }
+  void work() {
+    std::unique_lock<std::mutex> lock(mutex_);
+    while (true) {
+      changed_.wait(lock, [&] { return stop_ || !jobs_.empty(); });
+      if (jobs_.empty()) return;  // stopping, nothing left
+      std::function<void()> job = std::move(jobs_.front());
+      jobs_.pop_front();
+      ++running_;
+      lock.unlock();
+      changed_.notify_all();
+      std::exception_ptr error;
+      try {
+        job();
+      } catch (...) {
+        error = std::current_exception();
+      }
+      lock.lock();
+      --running_;
+      if (error && !error_) error_ = error;
+      changed_.notify_all();
+    }
+  }
+
+  std::size_t capacity_;
+  std::mutex mutex_;
+  std::condition_variable changed_;
+  std::deque<std::function<void()>> jobs_;
+  std::size_t running_ = 0;
+  std::exception_ptr error_;
+  bool stop_ = false;
+  std::vector<std::thread> workers_;
+};
+
 class DatasetWriter::Impl {
  public:
   Impl(fs::path dir, const api::Calibration& calibration, DatasetWriterOptions options)
-      : dir_(std::move(dir)), calibration_(calibration), options_(options) {
+      : dir_(std::move(dir)), calibration_(calibration), options_(options),
+        images_(std::max(0, options.image_threads)) {
     dir_ = dir_.lexically_normal();
     if (dir_.filename().empty()) dir_ = dir_.parent_path();  // "out/" is "out"
     current_ = dir_.string() + ".incomplete";
@@ -86,14 +171,19 @@ class DatasetWriter::Impl {
     // Both order checks first, so that a rejected frame writes nothing.
     if (!frame.color.empty()) rgb_.check(current_, frame.t);
     if (!frame.depth.empty()) depth_.check(current_, frame.t);
+    images_.rethrow();
     const std::string name = frame.t.to_string() + ".png";
+    // The PNGs are encoded on the pool's threads (the pixel buffers are shared, not copied);
+    // the index lines are written here, in call order, so the files do not depend on timing.
     if (!frame.color.empty()) {
-      write_image("rgb", name, [&](const fs::path& p) { write_color_png(p, frame.color); });
+      const fs::path path = image_path("rgb", name);
+      images_.submit([path, image = frame.color] { write_color_png(path, image); });
       rgb_.append(current_, frame.t, format_image_index_line(frame.t, "rgb/" + name));
     }
     if (!frame.depth.empty()) {
-      write_image("depth", name, [&](const fs::path& p) {
-        write_depth_png(p, frame.depth, calibration_.depth_scale);
+      const fs::path path = image_path("depth", name);
+      images_.submit([path, image = frame.depth, scale = calibration_.depth_scale] {
+        write_depth_png(path, image, scale);
       });
       depth_.append(current_, frame.t, format_image_index_line(frame.t, "depth/" + name));
     }
@@ -139,6 +229,7 @@ class DatasetWriter::Impl {
 
   void finish() {
     ensure_open();
+    images_.wait();
     for (Stream* s : {&rgb_, &depth_, &imu_, &wheels_, &slip_, &gt_camera_, &gt_body_}) s->close();
     std::error_code ec;
     if (fs::exists(dir_)) {
@@ -163,13 +254,13 @@ class DatasetWriter::Impl {
     if (finished_) throw DatasetError(dir_.string() + ": DatasetWriter already finished");
   }
 
-  template <class Write>
-  void write_image(const char* folder, const std::string& name, Write write) {
+  // The path of an image file, creating its folder on first use.
+  fs::path image_path(const char* folder, const std::string& name) {
     const fs::path sub = current_ / folder;
     std::error_code ec;
     fs::create_directories(sub, ec);
     if (ec) fail("cannot create " + sub.string() + ": " + ec.message());
-    write(sub / name);
+    return sub / name;
   }
 
   [[noreturn]] void fail(const std::string& message) const {
@@ -188,6 +279,7 @@ class DatasetWriter::Impl {
   Stream slip_{"slip.txt", kSlipHeader};
   Stream gt_camera_{"groundtruth.txt", "# timestamp tx ty tz qx qy qz qw (T_world_camera)"};
   Stream gt_body_{"groundtruth_body.txt", "# timestamp tx ty tz qx qy qz qw (T_world_body)"};
+  JobPool images_;  // last: its threads are joined first on destruction
 };
 
 DatasetWriter::DatasetWriter(fs::path dir, const api::Calibration& calibration,

@@ -52,8 +52,10 @@ cv::Mat view(const std::filesystem::path& path, const api::Image& image, int cv_
 }
 
 void write(const std::filesystem::path& path, const cv::Mat& m) {
-  // Fixed parameters: the same pixels give the same bytes.
-  const std::vector<int> params = {cv::IMWRITE_PNG_COMPRESSION, 3};
+  // Fixed parameters: the same pixels give the same bytes. Level 1 with run-length matching
+  // encodes a noisy 640 x 480 frame in about half the time of level 3, for ~10% more bytes.
+  const std::vector<int> params = {cv::IMWRITE_PNG_COMPRESSION, 1, cv::IMWRITE_PNG_STRATEGY,
+                                   cv::IMWRITE_PNG_STRATEGY_RLE};
   bool ok = false;
   try {
     ok = cv::imwrite(path.string(), m, params);

@@ -59,7 +59,9 @@ Args parse(int argc, char** argv) {
 }
 
 int run(const Args& a) {
-  slam::io::DatasetPlayer player(a.dataset);
+  slam::io::PlayerOptions po;
+  po.decode_images = false;  // the odometry pipelines do not look at the camera
+  slam::io::DatasetPlayer player(a.dataset, po);
   if (!player.files().wheels) {
     throw std::runtime_error(a.dataset.string() + ": the " + a.pipeline + " pipeline needs wheels.txt");
   }

@@ -47,6 +47,26 @@ TEST(DatasetPlayer, MergesStreamsInTimeOrderImuAndWheelsFirstOnTies) {
   EXPECT_TRUE(report.warnings.empty());
 }
 
+TEST(DatasetPlayer, WithoutDecodingFramesKeepTheirStampsAndNoPixels) {
+  const testing::TempDir dir;
+  DatasetWriter writer(dir / "run", testing::fixture_calibration());
+  testing::write_small_dataset(writer);
+  writer.finish();
+  PlayerOptions options;
+  options.decode_images = false;
+  DatasetPlayer player(dir / "run", options);
+  std::size_t frames = 0;
+  while (auto s = player.next()) {
+    if (const auto* f = std::get_if<api::ImageFrame>(&*s)) {
+      ++frames;
+      EXPECT_TRUE(f->color.empty());
+      EXPECT_TRUE(f->depth.empty());
+      EXPECT_GT(f->t.ns(), 0);
+    }
+  }
+  EXPECT_EQ(frames, 2u);
+}
+
 TEST(DatasetPlayer, RoundTripsWhatTheWriterWrote) {
   const testing::TempDir dir;
   const api::Calibration calibration = testing::fixture_calibration();

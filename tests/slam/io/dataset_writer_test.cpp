@@ -49,6 +49,34 @@ TEST(DatasetWriter, SameInputGivesTheSameBytes) {
   EXPECT_EQ(a.at("slip.txt"), "# t_start t_end wheel\n1.020000000 1.080000000 left\n");
 }
 
+TEST(DatasetWriter, BytesDoNotDependOnTheEncoderThreads) {
+  const testing::TempDir dir;
+  for (int threads : {0, 1, 3}) {
+    DatasetWriterOptions options;
+    options.image_threads = threads;
+    DatasetWriter writer(dir / std::to_string(threads), testing::fixture_calibration(), options);
+    testing::write_small_dataset(writer);
+    writer.finish();
+  }
+  EXPECT_EQ(contents(dir / "0"), contents(dir / "1"));
+  EXPECT_EQ(contents(dir / "0"), contents(dir / "3"));
+}
+
+TEST(DatasetWriter, AnImageThatFailsInTheBackgroundFailsFinishAndLeavesTheFolderIncomplete) {
+  const testing::TempDir dir;
+  DatasetWriter writer(dir / "run", testing::fixture_calibration());
+  api::Image broken;
+  broken.width = 4;
+  broken.height = 4;
+  broken.format = api::PixelFormat::kRgb8;
+  broken.step = 12;
+  broken.data = std::make_shared<const std::vector<std::uint8_t>>(8);  // 48 bytes needed
+  writer.add(api::ImageFrame{api::Time::from_ns(1), broken, {}});
+  expect_error_containing([&] { writer.finish(); }, "inconsistent image buffer");
+  EXPECT_FALSE(std::filesystem::exists(dir / "run"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "run.incomplete/.incomplete"));
+}
+
 TEST(DatasetWriter, FolderIsMarkedIncompleteUntilFinish) {
   const testing::TempDir dir;
   const auto final_dir = dir / "run";

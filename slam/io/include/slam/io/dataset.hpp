@@ -84,6 +84,9 @@ struct PlayerOptions {
   /// true: skip image rows whose file is missing, counted in the report; false: DatasetError
   /// naming the index file, line and image when such a row is reached. (default: false)
   bool skip_missing_images = false;
+  /// false: frames come with their stamps only (empty images), for pipelines that do not look at
+  /// the camera; nothing is decoded. (default: true)
+  bool decode_images = true;
 };
 
 /// What the replay took in stride so far, for the caller to log.

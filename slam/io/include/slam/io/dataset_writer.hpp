@@ -16,6 +16,9 @@ struct DatasetWriterOptions {
   /// Replace an existing folder at finish(). (default: false, the constructor throws when the
   /// folder exists)
   bool overwrite = false;
+  /// Threads that encode the PNG images while the caller goes on (0: encode in add() itself).
+  /// The bytes written do not depend on it. (default: 2)
+  int image_threads = 2;
 };
 
 /// Writes a dataset folder incrementally. Everything goes to "<dir>.incomplete/", which holds a
@@ -41,7 +44,9 @@ class DatasetWriter {
 
   /// Writes the frame's color (kBgr8, kRgb8 or kMono8, as PNG) and depth (kDepthU16 at the
   /// calibration's depth_scale, or kDepthF32 converted to it), whichever is not empty, at
-  /// frame.t. Throws DatasetError when frame.t is not after the previous frame's.
+  /// frame.t. Throws DatasetError when frame.t is not after the previous frame's. The images are
+  /// encoded in the background (see image_threads); an encoding error is thrown by a later add()
+  /// or by finish().
   void add(const api::ImageFrame& frame);
   /// Appends to imu.txt; stamps must increase.
   void add(const api::ImuSample& sample);
