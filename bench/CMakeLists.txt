@@ -1,0 +1,2 @@
+# Benchmarks: programs that measure, never tests. Results and commands in bench/RESULTS.md.
+robot_add_executable(sim_bench SOURCES sim_bench.cpp DEPS robot::sim)
