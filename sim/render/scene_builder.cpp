@@ -183,6 +183,13 @@ Texture SceneBuilder::generate(Role role, int variant, Material& m) {
       m.tint = Eigen::Vector3f(0.6f, 0.5f, 0.45f);
       break;
     case Role::kMetal: solid({95, 100, 105}); break;
+    case Role::kRampDeck: kind(TextureKind::kRampDeck, 1.6 / 256); break;
+    case Role::kRetainingWall: kind(TextureKind::kBrick, 0.24 / 64); break;
+    case Role::kParapet: kind(TextureKind::kConcrete, 0.008); break;
+    case Role::kPavers:  // small sandstone-coloured slabs
+      kind(TextureKind::kPavement, 0.3 / 64);
+      m.tint = Eigen::Vector3f(1.08f, 0.98f, 0.84f);
+      break;
   }
   return make_texture(spec);
 }
@@ -514,6 +521,123 @@ void SceneBuilder::add_ramp(const Vector2d& start_xy, double heading_rad, const 
   }
   add_faces("ramp", std::move(ground), {});
   add_faces("ramp sides", std::move(sides), {});
+}
+
+void SceneBuilder::add_ramped_terrace(const Vector2d& start_xy, double heading_rad,
+                                      const TerraceOptions& o) {
+  const double L = o.ramp_length_m, W = o.ramp_width_m, H = o.rise_m;
+  const double TL = o.terrace_length_m, TW = o.terrace_width_m, off = o.terrace_offset_m;
+  const double t = o.parapet_thickness_m, ph = o.parapet_height_m;
+  if (!(L > 0.0 && W > 0.0 && H > 0.0 && TL > 0.0 && TW > 0.0 && t > 0.0 && ph > 0.0) ||
+      !(W > 2.0 * t) || !(TL > 2.0 * t)) {
+    throw std::invalid_argument("add_ramped_terrace: sizes must be positive and fit the parapets");
+  }
+  const double v_left = off + TW / 2, v_right = off - TW / 2;  // terrace edges
+  if (W / 2 > v_left - t + 1e-9 || -W / 2 < v_right + (o.right_edge_abuts ? 0.0 : t) - 1e-9) {
+    throw std::invalid_argument("add_ramped_terrace: the ramp is wider than the terrace's edge");
+  }
+  const Vector2d dir(std::cos(heading_rad), std::sin(heading_rad));
+  const Vector2d nl = left_of(dir);
+  auto at = [&](double u, double v) -> Vector2d { return start_xy + dir * u + nl * v; };
+  auto at3 = [&](double u, double v, double z) -> Vector3d { return xyz(at(u, v), z); };
+  auto deck_z = [&](double u) { return std::clamp(u / L, 0.0, 1.0) * H; };
+
+  const Material deck = material(Role::kRampDeck);
+  const Material top = material(Role::kPavers);
+  const Material side = material(Role::kRetainingWall);
+  const Material parapet = material(Role::kParapet);
+
+  // Drivable surfaces: the deck and the terrace top in three strips (beside the ramp on the
+  // right, in line with it, beside it on the left), so that every shared edge has the same end
+  // points on both faces. Columns across (left to right), rows along the heading; the strips
+  // share one texture anchor so the slabs continue across them.
+  std::vector<Face> ground;
+  ground.push_back(scene_.quad(at3(0, W / 2, 0.0), at3(0, -W / 2, 0.0) - at3(0, W / 2, 0.0),
+                               at3(L, W / 2, H) - at3(0, W / 2, 0.0), deck, SurfaceKind::kGround));
+  const Vector3d top_anchor = at3(L, v_left, H);
+  const std::array<std::pair<double, double>, 3> strips = {
+      {{W / 2, v_left}, {-W / 2, W / 2}, {v_right, -W / 2}}};
+  for (const auto& [v0, v1] : strips) {  // v0 < v1
+    if (!(v1 - v0 > 1e-9)) continue;
+    ground.push_back(scene_.quad(at3(L, v1, H), xyz(nl * (v0 - v1), 0.0), xyz(dir * TL, 0.0), top,
+                                 SurfaceKind::kGround, top_anchor));
+  }
+  add_faces("terrace ramp deck", std::move(ground), {});
+
+  // The structure's sides, from the ground up to the deck / terrace top.
+  std::vector<Face> sides;
+  for (double sv : {1.0, -1.0}) {
+    // The triangle under the deck's edge, textured as the vertical rectangle it is cut from (so
+    // brick courses stay horizontal and to scale).
+    const double v = sv * W / 2;
+    Face f = vertical_face(scene_, at(0, v), at(L, v), 0.0, H, nl * sv, side, SurfaceKind::kWall);
+    f.vertices = {at3(0, v, 0.0), at3(L, v, 0.0), at3(L, v, H), at3(L, v, H)};
+    f.vertex_count = 3;
+    sides.push_back(f);
+  }
+  const double u_far = L + TL;
+  sides.push_back(vertical_face(scene_, at(u_far, v_right), at(u_far, v_left), 0.0, H, dir, side,
+                                SurfaceKind::kWall));
+  sides.push_back(vertical_face(scene_, at(L, v_left), at(u_far, v_left), 0.0, H, nl, side,
+                                SurfaceKind::kWall));
+  if (!o.right_edge_abuts) {
+    sides.push_back(vertical_face(scene_, at(L, v_right), at(u_far, v_right), 0.0, H, -nl, side,
+                                  SurfaceKind::kWall));
+  }
+  if (v_left - W / 2 > 1e-9) {
+    sides.push_back(vertical_face(scene_, at(L, W / 2), at(L, v_left), 0.0, H, -dir, side,
+                                  SurfaceKind::kWall));
+  }
+  if (-W / 2 - v_right > 1e-9) {
+    sides.push_back(vertical_face(scene_, at(L, v_right), at(L, -W / 2), 0.0, H, -dir, side,
+                                  SurfaceKind::kWall));
+  }
+  add_faces("terrace ramp sides", std::move(sides), {});
+
+  // Parapets: boxes over [u0, u1] x [v0, v1] standing on the deck (their bottom and top rise
+  // with it). Faces flagged false in `draw` (at u0, u1, v0, v1) are left out: they lie inside a
+  // neighbouring parapet or against the abutting wall (where they would fight with its face).
+  struct Draw {
+    bool u0 = true, u1 = true, v0 = true, v1 = true;
+  };
+  auto parapet_box = [&](double u0, double u1, double v0, double v1, Draw draw) {
+    const double z0 = deck_z(u0), z1 = deck_z(u1);
+    std::vector<Face> faces;
+    for (const bool left_face : {false, true}) {
+      if (!(left_face ? draw.v1 : draw.v0)) continue;
+      // Columns to the right of a viewer facing the face from outside.
+      const double v = left_face ? v1 : v0;
+      const double ua = left_face ? u1 : u0, ub = left_face ? u0 : u1;
+      const double za = left_face ? z1 : z0, zb = left_face ? z0 : z1;
+      faces.push_back(scene_.quad(at3(ua, v, za + ph), at3(ub, v, zb) - at3(ua, v, za),
+                                  Vector3d(0, 0, -ph), parapet, SurfaceKind::kObject));
+    }
+    faces.push_back(scene_.quad(at3(u0, v1, z0 + ph), at3(u1, v1, z1 + ph) - at3(u0, v1, z0 + ph),
+                                xyz(nl * (v0 - v1), 0.0), parapet, SurfaceKind::kObject));
+    if (draw.u0) {
+      faces.push_back(vertical_face(scene_, at(u0, v0), at(u0, v1), z0, z0 + ph, -dir, parapet,
+                                    SurfaceKind::kObject));
+    }
+    if (draw.u1) {
+      faces.push_back(vertical_face(scene_, at(u1, v0), at(u1, v1), z1, z1 + ph, dir, parapet,
+                                    SurfaceKind::kObject));
+    }
+    add_faces("parapet", std::move(faces), {at(u0, v0), at(u1, v0), at(u1, v1), at(u0, v1)});
+  };
+  const bool abuts = o.right_edge_abuts;
+  // Along the ramp; their top ends meet the terrace's near pieces.
+  parapet_box(0.0, L, W / 2 - t, W / 2, {.u1 = false});
+  parapet_box(0.0, L, -W / 2, -W / 2 + t, {.u1 = false});
+  // The terrace's far edge, full width; its left and right edges up to it.
+  parapet_box(u_far - t, u_far, v_right, v_left, {.v0 = !abuts});
+  parapet_box(L, u_far - t, v_left - t, v_left, {.u1 = false});
+  if (!abuts) parapet_box(L, u_far - t, v_right, v_right + t, {.u1 = false});
+  // The near edge beside the ramp's mouth, from the ramp's parapets to the side parapets.
+  const double v_right_inner = abuts ? v_right : v_right + t;
+  if (v_left - t - W / 2 > 1e-9) parapet_box(L, L + t, W / 2 - t, v_left - t, {.v1 = false});
+  if (-W / 2 - v_right_inner > 1e-9) {
+    parapet_box(L, L + t, v_right_inner, -W / 2 + t, {.v0 = false});
+  }
 }
 
 void SceneBuilder::add_road(const Vector2d& a, const Vector2d& b, const RoadOptions& o) {

@@ -536,6 +536,34 @@ Texture foliage(Rng& rng, std::uint64_t seed) {
   return c.finish();
 }
 
+Texture ramp_deck(Rng& rng, std::uint64_t seed) {
+  constexpr int kSize = 256, kGroove = 16;
+  const Color base = shade(rng, {176, 172, 164}, 6);
+  Canvas c(kSize, kSize, base);
+  c.noise(14, 64, 64, hash_combine(seed, 43));  // cast panel blotches
+  c.noise(8, 8, 8, hash_combine(seed, 44));
+  for (int y = kGroove / 2; y < kSize; y += kGroove) {  // grooves across the slope
+    for (int x = 0; x < kSize; ++x) {
+      c.add(x, y, -26);
+      c.add(x, y + 1, -14);
+      c.add(x, y - 1, 10);  // the lit lip of the groove
+    }
+  }
+  c.rect(0, 0, kSize, 3, scale(base, 3, 5));  // panel joints
+  c.rect(0, 0, 3, kSize, scale(base, 3, 5));
+  for (int k = 0; k < 6; ++k) {  // stains
+    const Color m = scale(base, rng.uniform_int(200, 235), 256);
+    c.disc(rng.uniform_int(8, kSize - 8), rng.uniform_int(8, kSize - 8), rng.uniform_int(4, 12), m);
+  }
+  for (int k = 0; k < 260; ++k) {  // grit: dots of 1 x 1 to 2 x 2 texels
+    const int x = rng.uniform_int(0, kSize - 1), y = rng.uniform_int(0, kSize - 1);
+    const int size = rng.uniform_int(1, 2);
+    c.rect(x, y, x + size, y + size, shade(rng, {128, 124, 118}, 25));
+  }
+  c.speckle(10, hash_combine(seed, 45));
+  return c.finish();
+}
+
 }  // namespace
 
 Texture make_texture(const TextureSpec& spec) {
@@ -573,6 +601,7 @@ Texture make_texture(const TextureSpec& spec) {
       return car_window(spec.use_color ? from(spec.color) : pick(rng, kCarPaint), seed);
     case TextureKind::kCardboard: return cardboard(rng, seed);
     case TextureKind::kFoliage: return foliage(rng, seed);
+    case TextureKind::kRampDeck: return ramp_deck(rng, seed);
   }
   return solid(from(spec.color));
 }

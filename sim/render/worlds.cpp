@@ -211,14 +211,46 @@ World make_outdoor_world(std::uint64_t seed) {
 
   b.add_ramp({30.0, 4.0}, 0.0, RampOptions{});
 
+  // The 3 m ramp (x = 28..58 on y = 34) up to the terrace [58, 66] x [30, 38] against the east
+  // building's north face, and that building's entrance on the terrace: a double door (decal).
+  TerraceOptions terrace;  // 30 m at 10 %, 3.6 m wide, 8 x 8 m terrace at 3 m, 0.7 m parapets
+  terrace.right_edge_abuts = true;
+  b.add_ramped_terrace({28.0, 34.0}, 0.0, terrace);
+  {
+    const Material door = b.material(Role::kDoor);
+    const Material frame = b.material(Role::kDoorFrame);
+    constexpr double kFace = 30.0, kBottom = 3.0, kDoorH = 2.2, kLeaf = 0.95, kTrim = 0.08;
+    // Seen from the terrace (looking along -y) the viewer's right is -x: columns run along -x.
+    auto decal = [&](double x_left, double x_right, double z_top, double z_bottom, double dy,
+                     const Material& m) {
+      return b.scene().quad(Vector3d(x_right, kFace + dy, z_top), Vector3d(x_left - x_right, 0, 0),
+                            Vector3d(0, 0, z_bottom - z_top), m, SurfaceKind::kDecal);
+    };
+    Object o;
+    o.name = "entrance";
+    o.faces.push_back(decal(62.0 - kLeaf, 62.0, kBottom + kDoorH, kBottom, 0.006, door));
+    o.faces.push_back(decal(62.0, 62.0 + kLeaf, kBottom + kDoorH, kBottom, 0.006, door));
+    const double x0 = 62.0 - kLeaf - kTrim, x1 = 62.0 + kLeaf + kTrim;
+    const double top = kBottom + kDoorH + kTrim;
+    o.faces.push_back(decal(x0, x0 + kTrim, top, kBottom, 0.005, frame));
+    o.faces.push_back(decal(x1 - kTrim, x1, top, kBottom, 0.005, frame));
+    o.faces.push_back(decal(x0, x1, top, kBottom + kDoorH, 0.005, frame));
+    b.scene().add_static(std::move(o));
+  }
+
   World w;
   w.scene = b.take();
-  w.description = "outdoor: 40 x 20 m building in a block, road with curbs, ramp east of the loop";
+  w.description =
+      "outdoor: 40 x 20 m building in a block, road with curbs, ramp east of the loop, 3 m ramp "
+      "up to a terrace at a building entrance";
   w.free_path = {{-24, 4}, {24, 4}, {24, 32}, {-24, 32}};
   w.free_path_closed = true;
   w.free_half_width_m = 2.0;
   w.start_xy = {-12, 4};
   w.start_yaw_rad = 0.0;
+  w.ramp_path = {{24, 32}, {24, 34}, {28, 34}, {58, 34}, {62, 34}};
+  w.ramp_half_width_m = 1.5;
+  w.ramp_turnaround_radius_m = 3.5;
   return w;
 }
 

@@ -332,6 +332,40 @@ TEST(RenderTest, EnclosedIndoorWorldShowsNoCracks) {
   }
 }
 
+TEST(RenderTest, OutdoorTerraceRampShowsNoCracksFromTheRobotCamera) {
+  // The robot camera (0.55 m above the deck, 33 deg down relative to the robot, which pitches
+  // with the ramp) up and down the terrace route: every ray points below the horizon, so every
+  // pixel must see a face; the parapets must be in view.
+  const World w = make_outdoor_world(4);
+  RenderOptions o = ideal_options();
+  Renderer renderer(o);
+  const double slope = std::atan(0.1);
+  int holes = 0, frames = 0;
+  std::size_t parapet_pixels = 0;
+  std::vector<bool> is_parapet(w.scene.object_count());
+  for (ObjectId id = 0; id < w.scene.object_count(); ++id) {
+    is_parapet[id] = w.scene.object(id).name == "parapet";
+  }
+  for (double x = 24.0; x <= 62.0; x += 1.0) {
+    for (double dir : {0.0, kPi}) {
+      for (double dyaw : {-0.35, 0.0, 0.35}) {
+        const Vector2d xy(x, 34.0);
+        const double z = w.scene.ground_height(xy).value();
+        const double pitch_up = x > 28.0 && x < 58.0 ? (dir == 0.0 ? slope : -slope) : 0.0;
+        const SE3 T = robot_camera_pose(xy, dir + dyaw, 0.55, 33.0 * kPi / 180.0 - pitch_up, z);
+        const RenderedFrame f = renderer.render(w.scene, api::Time(), T, 1);
+        for (ObjectId l : f.labels) {
+          holes += l == kNoObject;
+          parapet_pixels += l != kNoObject && is_parapet[l];
+        }
+        ++frames;
+      }
+    }
+  }
+  EXPECT_EQ(holes, 0);
+  EXPECT_GT(parapet_pixels, static_cast<std::size_t>(frames) * 640 * 480 / 50);
+}
+
 TEST(RenderTest, DynamicObstacleIsRenderedWhereItsMotionPutsIt) {
   World w = make_road_world(3);
   // A person crossing the road northwards at 1.5 m/s, reaching y = 0 at t = 4 s, 6 m ahead.

@@ -132,6 +132,57 @@ TEST(SceneTest, GroundHeightFollowsTheRamp) {
   EXPECT_FALSE(s.ground_height({500, 500}).has_value());
 }
 
+TEST(SceneTest, RampedTerraceAtAnyHeadingIsDrivableAndFenced) {
+  // A 12 m ramp rising 1.2 m along heading 2 rad from (1, 2), up to a 5 x 6 m terrace shifted
+  // 1 m to the left of the ramp's axis; every edge fenced.
+  SceneBuilder b(SurfaceStyle::kOutdoor, 3);
+  b.add_ground(Eigen::AlignedBox2d(Vector2d(-40, -40), Vector2d(40, 40)), Role::kPavement);
+  TerraceOptions o;
+  o.ramp_length_m = 12.0;
+  o.ramp_width_m = 2.4;
+  o.rise_m = 1.2;
+  o.terrace_length_m = 5.0;
+  o.terrace_width_m = 6.0;
+  o.terrace_offset_m = 1.0;
+  const double yaw = 2.0;
+  const Vector2d start(1, 2), dir(std::cos(yaw), std::sin(yaw)), left(-dir.y(), dir.x());
+  b.add_ramped_terrace(start, yaw, o);
+  const Scene s = b.take();
+  const api::Time t;
+  auto at = [&](double u, double v) -> Vector2d { return start + dir * u + left * v; };
+  for (double u = 0.01; u < 12.0; u += 0.25) {
+    for (double v : {-1.0, 0.0, 1.0}) {
+      EXPECT_NEAR(s.ground_height(at(u, v)).value(), 0.1 * u, 1e-9) << u << " " << v;
+    }
+    EXPECT_NEAR(s.clearance(at(u, 0.0), t), 1.0, 1e-9);  // inner faces at |v| = 1.2 - 0.2
+    EXPECT_EQ(s.clearance(at(u, 1.1), t), 0.0);
+    EXPECT_EQ(s.clearance(at(u, -1.1), t), 0.0);
+  }
+  for (double u = 12.1; u < 17.0; u += 0.3) {
+    for (double v = -1.9; v < 4.0; v += 0.3) {
+      EXPECT_NEAR(s.ground_height(at(u, v)).value(), 1.2, 1e-12);
+    }
+  }
+  // The terrace centre (14.5, 1): 2.3 m to the far parapet's inner face (u = 16.8), 2.8 m to the
+  // side parapets' (v = 3.8 and v = -1.8).
+  EXPECT_NEAR(s.clearance(at(14.5, 1.0), t), 2.3, 1e-9);
+  EXPECT_NEAR(s.clearance(at(14.5, -0.3), t), 1.5, 1e-9);
+  // Parapets on every terrace edge: beside the mouth, the far edge, both sides.
+  for (const Vector2d& p :
+       {at(12.1, -1.5), at(12.1, 3.0), at(16.9, 0.0), at(14.0, 3.9), at(14.0, -1.9)}) {
+    EXPECT_EQ(s.clearance(p, t), 0.0) << p.transpose();
+  }
+  // Its mouth is the ramp's width.
+  EXPECT_NEAR(s.clearance(at(12.1, 0.0), t), 1.0, 1e-9);
+
+  SceneBuilder bad(SurfaceStyle::kOutdoor, 3);
+  o.ramp_width_m = 6.0;  // wider than the terrace's near edge between its side parapets
+  EXPECT_THROW(bad.add_ramped_terrace(start, yaw, o), std::invalid_argument);
+  o.ramp_width_m = 2.4;
+  o.rise_m = 0.0;
+  EXPECT_THROW(bad.add_ramped_terrace(start, yaw, o), std::invalid_argument);
+}
+
 TEST(RenderPreviewTest, TopDownMapDrawsFloorAndObstacles) {
   SceneBuilder b(SurfaceStyle::kSparse, 2);
   b.add_ground(Eigen::AlignedBox2d(Vector2d(-2, -2), Vector2d(2, 2)));

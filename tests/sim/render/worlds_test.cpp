@@ -1,7 +1,10 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <optional>
+#include <utility>
 
 #include "sim/render/scene_builder.hpp"
 
@@ -76,6 +79,148 @@ TEST(SceneWorldsTest, OutdoorLoopAndRampLaneAreFree) {
   EXPECT_NEAR(w.scene.clearance({0, 4}, api::Time()), 3.0 - 0.075, 1e-9);
   // The main building's south face at y = 8.
   EXPECT_NEAR(w.scene.clearance({-17, 6.5}, api::Time()), 1.5, 1e-9);
+}
+
+// The points of an open polyline every `step` metres along each segment, plus its end point, each
+// with the unit normal (left) of its segment.
+std::vector<std::pair<Vector2d, Vector2d>> samples_along(const std::vector<Vector2d>& path,
+                                                         double step) {
+  std::vector<std::pair<Vector2d, Vector2d>> out;
+  for (std::size_t i = 0; i + 1 < path.size(); ++i) {
+    const Vector2d a = path[i], b = path[i + 1];
+    const double len = (b - a).norm();
+    const Vector2d dir = (b - a) / len, n(-dir.y(), dir.x());
+    const int count = static_cast<int>(std::ceil(len / step));
+    for (int k = 0; k < count; ++k) out.emplace_back(a + dir * (len * k / count), n);
+    if (i + 2 == path.size()) out.emplace_back(b, n);
+  }
+  return out;
+}
+
+// The documented height of the outdoor world's terrace route at x (on or beside ramp_path).
+double terrace_route_height(double x) {
+  if (x <= 28.0) return 0.0;
+  if (x >= 58.0) return 3.0;
+  return 0.1 * (x - 28.0);
+}
+
+TEST(SceneWorldsTest, OutdoorRampRouteKeepsItsClearance) {
+  for (std::uint64_t seed : {8u, 3u}) {
+    const World w = make_outdoor_world(seed);
+    ASSERT_EQ(w.ramp_path.size(), 5u);
+    EXPECT_EQ(w.ramp_path[0], Vector2d(24, 32));
+    EXPECT_EQ(w.ramp_path[1], Vector2d(24, 34));
+    EXPECT_EQ(w.ramp_path[2], Vector2d(28, 34));  // the foot
+    EXPECT_EQ(w.ramp_path[3], Vector2d(58, 34));  // the top
+    EXPECT_EQ(w.ramp_path[4], Vector2d(62, 34));  // the terrace centre
+    EXPECT_DOUBLE_EQ(w.ramp_half_width_m, 1.5);
+    // It starts on the loop (its north-east corner), which is still free as documented.
+    EXPECT_NE(std::find(w.free_path.begin(), w.free_path.end(), w.ramp_path.front()),
+              w.free_path.end());
+    expect_free(w);
+    int inside = 0;
+    EXPECT_GE(min_clearance_along(w.scene, w.ramp_path, false, w.ramp_half_width_m, &inside),
+              w.ramp_half_width_m);
+    EXPECT_EQ(inside, 0);
+    // The robot (disc radius 0.34 m) keeps >= 1.16 m from the parapets all the way.
+    EXPECT_GE(w.ramp_half_width_m - 0.34, 1.16);
+    // The documented geometry: parapets' inner faces 1.6 m from the axis on the incline and at the
+    // ramp's mouth; the parapets themselves are obstacles.
+    const api::Time t;
+    EXPECT_NEAR(w.scene.clearance({43, 34}, t), 1.6, 1e-9);
+    EXPECT_NEAR(w.scene.clearance({58.1, 34}, t), 1.6, 1e-9);
+    for (const Vector2d& p : {Vector2d(28.1, 32.3), Vector2d(57.9, 35.7), Vector2d(58.1, 31.0),
+                              Vector2d(58.1, 37.0), Vector2d(62, 37.9), Vector2d(65.9, 34)}) {
+      EXPECT_EQ(w.scene.clearance(p, t), 0.0) << p.transpose();
+    }
+  }
+}
+
+TEST(SceneWorldsTest, OutdoorRampRisesLinearlyToAFlatTerrace) {
+  const World w = make_outdoor_world(8);
+  int on_incline = 0, on_terrace = 0;
+  for (const auto& [p, n] : samples_along(w.ramp_path, 0.02)) {
+    // The centre line and the borders of the free region (across the deck).
+    for (double off : {0.0, -w.ramp_half_width_m, w.ramp_half_width_m}) {
+      const Vector2d q = p + n * off;
+      const std::optional<double> h = w.scene.ground_height(q);
+      ASSERT_TRUE(h.has_value()) << q.transpose();
+      if (q.x() > 58.0) {
+        EXPECT_EQ(*h, 3.0) << q.transpose();
+        ++on_terrace;
+      } else {
+        EXPECT_NEAR(*h, terrace_route_height(q.x()), 1e-9) << q.transpose();
+        on_incline += q.x() > 28.0;
+      }
+    }
+  }
+  EXPECT_GE(on_incline, 3 * 1499);  // x in (28, 58] every 2 cm
+  EXPECT_GT(on_terrace, 3 * 150);
+  // Slope at most 10 %: 3 m over 30 m.
+  const Scene& sc = w.scene;
+  EXPECT_NEAR(sc.ground_height({40.0, 34.0}).value() - sc.ground_height({30.0, 34.0}).value(), 1.0,
+              1e-9);
+  // The whole terrace top is flat at exactly 3 m.
+  for (double x = 58.05; x < 66.0; x += 0.1) {
+    for (double y = 30.05; y < 38.0; y += 0.1) {
+      ASSERT_EQ(w.scene.ground_height({x, y}).value_or(-1.0), 3.0) << x << " " << y;
+    }
+  }
+  // Off the structure: the pavement.
+  EXPECT_EQ(w.scene.ground_height({45.0, 31.0}).value_or(-1.0), 0.0);
+  EXPECT_EQ(w.scene.ground_height({67.0, 34.0}).value_or(-1.0), 0.0);
+}
+
+TEST(SceneWorldsTest, OutdoorTerraceHasRoomToTurnAroundAndParapetsAllRound) {
+  const World w = make_outdoor_world(8);
+  const api::Time t;
+  const Vector2d c = w.ramp_path.back();
+  EXPECT_GE(w.ramp_turnaround_radius_m, 1.2);
+  EXPECT_GE(w.scene.clearance(c, t), w.ramp_turnaround_radius_m);
+  EXPECT_NEAR(w.scene.clearance(c, t), 3.8, 1e-9);  // the east and north parapets
+  EXPECT_FALSE(w.scene.collides(c, 1.2, t));
+  // The robot's 0.46 x 0.48 m body turning in place there, every 5 degrees.
+  for (int deg = 0; deg < 360; deg += 5) {
+    const double a = deg * std::numbers::pi / 180.0;
+    const Vector2d ex(std::cos(a), std::sin(a)), ey(-std::sin(a), std::cos(a));
+    const std::vector<Vector2d> body = {c - 0.23 * ex - 0.24 * ey, c + 0.23 * ex - 0.24 * ey,
+                                        c + 0.23 * ex + 0.24 * ey, c - 0.23 * ex + 0.24 * ey};
+    EXPECT_FALSE(w.scene.collides(body, t)) << deg;
+  }
+  // No way off but down the ramp: from the terrace centre in every direction, a robot disc
+  // (radius 0.34 m) meets an obstacle before its centre leaves the raised ground, unless it runs
+  // down the ramp to its foot (x = 28).
+  int feet = 0;
+  for (int k = 0; k < 360; ++k) {
+    const double a = k * std::numbers::pi / 180.0;
+    const Vector2d d(std::cos(a), std::sin(a));
+    bool stopped = false, at_foot = false;
+    for (double s = 0.0; s < 80.0 && !stopped && !at_foot; s += 0.02) {
+      const Vector2d p = c + d * s;
+      at_foot = p.x() <= 28.0;
+      stopped = w.scene.clearance(p, t) <= 0.34;
+      if (!stopped && !at_foot) {
+        ASSERT_GT(w.scene.ground_height(p).value_or(-1.0), 0.0)
+            << "heading " << k << " deg, at " << p.transpose();
+      }
+    }
+    EXPECT_TRUE(stopped || at_foot) << k;
+    // Only straight down the ramp (within atan(1.26 / 34) of west) reaches the foot.
+    if (at_foot) {
+      EXPECT_LE(std::abs(k - 180), 2) << k;
+    }
+    feet += at_foot;
+  }
+  EXPECT_GE(feet, 1);
+}
+
+TEST(SceneWorldsTest, OtherWorldsHaveNoRampRoute) {
+  EXPECT_TRUE(make_indoor_world(SurfaceStyle::kRegular, 1).ramp_path.empty());
+  const World road = make_road_world(1, {.length_m = 40.0});
+  EXPECT_TRUE(road.ramp_path.empty());
+  EXPECT_EQ(road.ramp_half_width_m, 0.0);
+  const std::vector<Vector2d> path = {{0, 0}, {5, 0}};
+  EXPECT_TRUE(make_world_around_path(path, SurfaceStyle::kSparse, 1).ramp_path.empty());
 }
 
 TEST(SceneWorldsTest, RoadIsFreeAndSnowIsLowTexture) {

@@ -34,6 +34,10 @@ enum class Role : std::uint8_t {
   kFloor, kWall, kCeiling, kCeilingLamp, kPoster, kShelf, kFurniture, kDoor, kDoorFrame, kSkirting,
   kFacade, kRoof, kAsphalt, kPavement, kCurb, kLaneMarking, kGrass, kSnow, kCardboard, kFoliage,
   kTrunk, kMetal,
+  kRampDeck,       ///< a ramp's drivable deck (grooved concrete panels)
+  kRetainingWall,  ///< the sides of a raised structure (brick)
+  kParapet,        ///< low walls along a ramp or terrace edge (concrete)
+  kPavers,         ///< a plaza's brick paving
 };
 
 /// A gap in a wall (a doorway), positioned along the wall.
@@ -85,6 +89,23 @@ struct RampOptions {
   double rise_m = 0.25;           ///< (m)
   double platform_length_m = 2.0; ///< flat top (m); 0 for none
   bool descent = true;            ///< a downward incline after the platform
+};
+
+/// A ramp up to a raised terrace (a plaza at a building entrance, a loading dock); see
+/// SceneBuilder::add_ramped_terrace. In the builder's frame: u along the heading from the ramp's
+/// foot, v to the left of the ramp's axis.
+struct TerraceOptions {
+  double ramp_length_m = 30.0;    ///< horizontal length of the incline, u in [0, L] (m)
+  double ramp_width_m = 3.6;      ///< outer width of the ramp, parapets included (m)
+  double rise_m = 3.0;            ///< height of the terrace (m)
+  double terrace_length_m = 8.0;  ///< along the heading, u in [L, L + terrace_length_m] (m)
+  double terrace_width_m = 8.0;   ///< across (m)
+  double terrace_offset_m = 0.0;  ///< terrace centre's v (left of the ramp's axis) (m)
+  double parapet_height_m = 0.7;  ///< above the deck (m)
+  double parapet_thickness_m = 0.2;
+  /// The terrace's right edge (v = offset - width / 2) stands against a wall (a building face):
+  /// it gets neither a parapet nor a side face.
+  bool right_edge_abuts = false;
 };
 
 /// A straight road with curbs, sidewalks and lane markings.
@@ -147,6 +168,19 @@ class SceneBuilder {
   /// A ramp starting at start_xy (bottom edge centre) going up along heading_rad; drivable
   /// (SurfaceKind::kGround), no obstacle footprint.
   void add_ramp(const Eigen::Vector2d& start_xy, double heading_rad, const RampOptions& options);
+  /// A ramp up to a terrace (see TerraceOptions for the frame u, v): the deck rises linearly
+  /// from z = 0 at u = 0 to rise_m at u = L over |v| <= ramp_width_m / 2; the terrace top is flat
+  /// at z = rise_m. Both are drivable (SurfaceKind::kGround, faces whose edges meet exactly, so
+  /// Scene::ground_height is continuous). The structure's sides are walls from the ground up,
+  /// without footprint; the parapets are boxes standing on the deck (rising with it) with
+  /// obstacle footprints: along both sides of the ramp (inner faces at |v| = ramp_width_m / 2 -
+  /// parapet_thickness_m) and on the terrace's edges, inside its outline, except the ramp's mouth
+  /// (and the right edge when right_edge_abuts). So the only way on is up the ramp from its foot,
+  /// and the free width is ramp_width_m - 2 parapet_thickness_m all the way up and into the
+  /// terrace. Throws std::invalid_argument when the ramp is wider than the terrace's edge or a
+  /// size is not positive.
+  void add_ramped_terrace(const Eigen::Vector2d& start_xy, double heading_rad,
+                          const TerraceOptions& options);
   /// A road from a to b (centre line) with curbs (obstacles) and sidewalks.
   void add_road(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const RoadOptions& options);
   /// Street furniture.
@@ -207,6 +241,15 @@ struct World {
   double free_half_width_m = 0.0;
   Eigen::Vector2d start_xy = Eigen::Vector2d::Zero();  ///< a suggested start on free_path
   double start_yaw_rad = 0.0;                          ///< facing along free_path
+  /// A route up a ramp onto a raised terrace (the outdoor world; empty in the others): the centre
+  /// line (world xy, m; open) from a point of free_path to the terrace centre. Every point of it
+  /// has Scene::clearance >= ramp_half_width_m, and Scene::ground_height along it is continuous
+  /// (flat, then linear up the incline, then flat on the terrace). See make_outdoor_world.
+  std::vector<Eigen::Vector2d> ramp_path;
+  double ramp_half_width_m = 0.0;
+  /// Radius of the disc around ramp_path.back() free of static obstacles (m): room to turn in
+  /// place and drive back down.
+  double ramp_turnaround_radius_m = 0.0;
 };
 
 /// Indoor world, 10 x 8 m (regular or sparse style; kOutdoor is treated as kRegular).
@@ -226,7 +269,8 @@ struct World {
 /// heading +x (the loop runs counter-clockwise).
 World make_indoor_world(SurfaceStyle style, std::uint64_t seed);
 
-/// Outdoor world (outdoor style): a 40 x 20 m building in a block of buildings, a road, a ramp.
+/// Outdoor world (outdoor style): a 40 x 20 m building in a block of buildings, a road, a small
+/// ramp, and a 3 m ramp up to a terrace at a building entrance.
 ///
 /// Layout (world xy, m): pavement ground over [-120, 120] x [-80, 100];
 /// - main building [-20, 20] x [8, 28], 12 m high;
@@ -237,9 +281,23 @@ World make_indoor_world(SurfaceStyle style, std::uint64_t seed);
 /// - lamp posts at y = 1 (every 12 m), benches at y = 7, trees at y = 38 and x = -30;
 /// - the ramp: up along +x from x = 30 to 33 (rise 0.25 m), platform to x = 35, down to x = 38,
 ///   y in [2.7, 5.3]; drivable, not an obstacle (Scene::ground_height gives its height).
+/// - the terrace ramp (SceneBuilder::add_ramped_terrace, heading +x, axis y = 34): the deck
+///   rises linearly from z = 0 at x = 28 to z = 3.0 at x = 58 (10 %, 5.7 deg) over y in
+///   [32.2, 35.8]; the terrace (plaza) [58, 66] x [30, 38] is flat at z = 3.0, its south edge
+///   against the north face (y = 30) of the east building [46, 66] x [10, 30], with a double door
+///   (decal) centred on x = 62 at z in [3.0, 5.2]. Parapets 0.7 m high and 0.2 m thick (obstacle
+///   footprints): along the ramp at y in [32.2, 32.4] and [35.6, 35.8] for x in [28, 58]; on the
+///   terrace at x in [65.8, 66] (east), y in [37.8, 38] (north, x in [58, 65.8]) and x in
+///   [58, 58.2] for y in [30, 32.4] and [35.6, 37.8] (west, beside the ramp's mouth). Free width
+///   3.2 m (y in [32.4, 35.6]) from the foot onto the terrace.
 /// Free driving: the loop around the main building with centre-line corners (-24, 4), (24, 4),
 /// (24, 32), (-24, 32); free_half_width_m = 2.0. The ramp lane continues the south side: the
 /// segment (24, 4) -> (42, 4) is free within 1.3 m (the ramp is on it). Start (-12, 4) heading +x.
+/// Terrace route: ramp_path = (24, 32) (the loop's north-east corner), (24, 34), (28, 34) (the
+/// foot), (58, 34) (the top), (62, 34) (the terrace centre); ramp_half_width_m = 1.5 (1.6 m to
+/// the parapets); ramp_turnaround_radius_m = 3.5 (3.8 m from the terrace centre to its parapets,
+/// 4.0 m to the building). Scene::ground_height on it: 0 up to x = 28, 0.1 (x - 28) on the
+/// incline, exactly 3.0 from x = 58 on.
 World make_outdoor_world(std::uint64_t seed);
 
 /// Options of make_road_world.

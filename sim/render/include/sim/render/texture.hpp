@@ -178,6 +178,8 @@ enum class TextureKind : std::uint8_t {
   kCarWindow,     ///< cabin: dark glass with pillars (fitted)
   kCardboard,     ///< cardboard box with tape and print
   kFoliage,       ///< tree canopy
+  kRampDeck,      ///< brushed concrete panel of a ramp: a joint at its edges, transverse
+                  ///< anti-slip grooves every 16 texels (rows), stains and grit
 };
 
 /// Parameters of a procedural texture.
