@@ -1,28 +1,26 @@
 #pragma once
 /// @file
-/// A small seeded random source whose sequence is the same on every platform and standard
-/// library (std::normal_distribution is not): splitmix64 plus Box-Muller.
+/// Seeded random numbers for the sensor models: render::Rng (SplitMix64, the same sequence on
+/// every platform) plus Gaussian draws by Box-Muller (std::normal_distribution differs between
+/// standard libraries).
 
 #include <cmath>
 #include <cstdint>
+
+#include "sim/render/rng.hpp"
 
 namespace sim {
 
 class Random {
  public:
-  explicit Random(std::uint64_t seed) : state_(seed) {}
+  explicit Random(std::uint64_t seed) : rng_(seed) {}
 
-  /// Next 64 random bits (splitmix64).
-  std::uint64_t next_u64() {
-    std::uint64_t z = (state_ += 0x9E3779B97F4A7C15ULL);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
-    return z ^ (z >> 31);
-  }
+  /// Next 64 random bits.
+  std::uint64_t next_u64() { return rng_.next(); }
   /// Uniform in [0, 1).
-  double uniform() { return static_cast<double>(next_u64() >> 11) * 0x1.0p-53; }
+  double uniform() { return rng_.uniform(); }
   /// Uniform in [lo, hi).
-  double uniform(double lo, double hi) { return lo + (hi - lo) * uniform(); }
+  double uniform(double lo, double hi) { return rng_.uniform(lo, hi); }
   /// Standard normal (Box-Muller; the second value of each pair is kept for the next call).
   double gaussian() {
     if (has_spare_) {
@@ -39,10 +37,10 @@ class Random {
   }
   double gaussian(double sigma) { return sigma * gaussian(); }
   /// A child stream, independent for practical purposes, for one sensor or object.
-  Random split() { return Random(next_u64()); }
+  Random split() { return Random(rng_.next()); }
 
  private:
-  std::uint64_t state_;
+  render::Rng rng_;
   double spare_ = 0.0;
   bool has_spare_ = false;
 };
