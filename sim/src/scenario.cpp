@@ -98,11 +98,18 @@ Built outdoor(std::uint64_t seed, const std::string& motion) {
     PathBuilder b({4.0, -10.0}, M_PI, l);
     b.wait(2.0).polyline({{-10, -10}, {-10, -36}, {18, -36}, {18, -10}, {4, -10}}, 1.5).wait(2.0);
     out.path = b.build();
-  } else {  // 3D: over the ramp and back
+  } else {  // 3D: from the loop's east side up the 3 m ramp to the terrace, and back down
     l.cruise_mps = 1.0;
-    PathBuilder b({16.0, 4.0}, 0.0, l);
-    b.wait(2.0).straight(26.0).spin(M_PI).straight(26.0).spin(M_PI).wait(2.0);
+    const auto& route = out.world->ramp_path;  // (24, 32) -> ... -> terrace centre
+    if (route.size() < 2) throw std::logic_error("od_3D: the outdoor world has no ramp route");
+    const Vector2d start(route.front().x(), route.front().y() - 4.0);
+    PathBuilder b(start, kQuarter, l);
+    b.wait(2.0).polyline(route, 1.0).spin(M_PI);
+    std::vector<Vector2d> back(route.rbegin() + 1, route.rend());
+    back.push_back(start);
+    b.polyline(back, 1.0).spin(M_PI).wait(2.0);
     out.path = b.build();
+    out.preview_time_s = 24.0;  // on the incline
   }
   return out;
 }
@@ -216,7 +223,7 @@ const std::vector<ScenarioInfo>& scenario_catalog() {
       {"in_sp_slip", "sparse indoor: the rectangular loop with six injected wheel slips"},
       {"od_spacious", "outdoor: a 147 m loop around a 40 x 20 m building"},
       {"od_cuboid", "outdoor: a 105 m loop around a block between buildings"},
-      {"od_3D", "outdoor: over a ramp (0.25 m rise) and back"},
+      {"od_3D", "outdoor: up a 30 m ramp to a terrace 3 m higher, and back down"},
       {"dyn_person", "road: driving 30 m while a person walks across the road ahead"},
       {"dyn_car", "road: driving 30 m while a car pulls away and accelerates in the other lane"},
       {"snow_road", "snowy road: hard accelerations on low friction spin the wheels; boxes appear"},

@@ -69,8 +69,10 @@ void World::update_pose_3d() {
     robot_.set_ground_scale(1.0);
     return;
   }
-  // On a sloped floor: body z along the surface normal, body x the heading on the surface.
-  constexpr double h = 0.01;
+  // On a sloped floor: body z along the surface normal, body x the heading on the surface. The
+  // slope is taken between points half a body length (and half a track) to either side, as the
+  // wheels and the caster span it, so the body pitches over a kink in the floor gradually.
+  const double h = 0.5 * std::min(options_.robot.body_length_m, options_.robot.track_width_m);
   const auto& H = options_.floor_height_m;
   const double z = H(b.x_m, b.y_m);
   const double hx = (H(b.x_m + h, b.y_m) - H(b.x_m - h, b.y_m)) / (2 * h);
@@ -230,8 +232,8 @@ std::vector<api::SlipInterval> World::slip_intervals() const {
     bool merged = false;
     for (auto& e : out) {
       const bool same_wheel = e.wheel == Wheel::kBoth || e.wheel == t.wheel;
-      const double gap = api::seconds_between(t.t_start, e.t_end);
-      if (same_wheel && gap >= -1e-9 && gap < kTail_s) {
+      const double gap = api::seconds_between(t.t_start, e.t_end);  // < 0: starts inside it
+      if (same_wheel && t.t_start >= e.t_start && gap < kTail_s) {
         e.t_end = std::max(e.t_end, t.t_end);
         merged = true;
         break;

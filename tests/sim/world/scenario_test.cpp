@@ -67,6 +67,26 @@ TEST(ScenarioTest, LoopsReturnToTheirStart) {
   }
 }
 
+TEST(ScenarioTest, Od3DClimbsThreeMetresAndComesBack) {
+  const Scenario s = make_scenario("od_3D", {});
+  const fs::path dir = fs::temp_directory_path() / "robotd_od3d";
+  fs::remove_all(dir);
+  RecordOptions ro;
+  ro.images = false;
+  record_scenario(s, dir, ro);
+  const auto gt = slam::io::read_tum_trajectory(dir / "groundtruth_body.txt");
+  double top = 0.0, steepest = 0.0;
+  for (const auto& p : gt) {
+    top = std::max(top, p.p.z());
+    const Eigen::Quaterniond q(p.q_xyzw[3], p.q_xyzw[0], p.q_xyzw[1], p.q_xyzw[2]);
+    steepest = std::max(steepest, std::asin(std::abs((q * Eigen::Vector3d::UnitX()).z())));
+  }
+  EXPECT_NEAR(top, 3.0, 1e-6);
+  EXPECT_NEAR(steepest, std::atan(0.1), 1e-3);  // the 10% incline
+  EXPECT_LT(gt.back().p.z(), 1e-9);            // back down
+  fs::remove_all(dir);
+}
+
 TEST(ScenarioTest, SlipScenarioInjectsSixSlips) {
   const Scenario s = make_scenario("in_sp_slip", {});
   EXPECT_EQ(s.world_options.slip_events.size(), 6u);
