@@ -241,6 +241,26 @@ std::vector<api::SlipInterval> World::slip_intervals() const {
     }
     if (!merged) out.push_back(t);
   }
+  // Both wheels losing grip together (braking or accelerating straight) is one slip of both.
+  std::vector<api::SlipInterval> combined;
+  for (const auto& a : out) {
+    if (a.wheel != Wheel::kLeft) {
+      if (a.wheel == Wheel::kBoth || std::none_of(out.begin(), out.end(), [&](const api::SlipInterval& b) {
+            return b.wheel == Wheel::kLeft && b.t_start < a.t_end && a.t_start < b.t_end;
+          })) {
+        combined.push_back(a);
+      }
+      continue;
+    }
+    api::SlipInterval merged = a;
+    for (const auto& b : out) {
+      if (b.wheel == Wheel::kRight && b.t_start < a.t_end && a.t_start < b.t_end) {
+        merged = {std::min(a.t_start, b.t_start), std::max(a.t_end, b.t_end), Wheel::kBoth};
+      }
+    }
+    combined.push_back(merged);
+  }
+  out = std::move(combined);
   std::sort(out.begin(), out.end(),
             [](const api::SlipInterval& a, const api::SlipInterval& b) { return a.t_start < b.t_start; });
   return out;

@@ -11,6 +11,7 @@
 #include "sim/path.hpp"
 #include "sim/recorder.hpp"
 #include "slam/io/dataset.hpp"
+#include "slam/io/sensor_files.hpp"
 #include "slam/io/trajectory.hpp"
 
 namespace sim {
@@ -84,6 +85,25 @@ TEST(ScenarioTest, Od3DClimbsThreeMetresAndComesBack) {
   EXPECT_NEAR(top, 3.0, 1e-6);
   EXPECT_NEAR(steepest, std::atan(0.1), 1e-3);  // the 10% incline
   EXPECT_LT(gt.back().p.z(), 1e-9);            // back down
+  fs::remove_all(dir);
+}
+
+TEST(ScenarioTest, SnowRoadSpinsAndSkidsTheWheelsOnItsOwn) {
+  // No forced events: the slips come from accelerating and braking beyond the snow's traction.
+  const Scenario s = make_scenario("snow_road", {});
+  EXPECT_TRUE(s.world_options.slip_events.empty());
+  const fs::path dir = fs::temp_directory_path() / "robotd_snow";
+  fs::remove_all(dir);
+  RecordOptions ro;
+  ro.images = false;
+  const RecordReport r = record_scenario(s, dir, ro);
+  EXPECT_GE(r.slip_intervals, 3u);
+  const auto slips = slam::io::read_slip_intervals(dir / "slip.txt");
+  ASSERT_EQ(slips.size(), r.slip_intervals);
+  for (const auto& slip : slips) {
+    EXPECT_EQ(slip.wheel, api::SlipInterval::Wheel::kBoth);  // driving straight: both wheels
+    EXPECT_GT(api::seconds_between(slip.t_end, slip.t_start), 0.1);
+  }
   fs::remove_all(dir);
 }
 
