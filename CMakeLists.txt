@@ -32,6 +32,7 @@ find_package(Threads REQUIRED)
 add_subdirectory(api)
 add_subdirectory(slam)
 add_subdirectory(sim)
+add_subdirectory(drive)
 add_subdirectory(bench)
 
 if(ROBOT_BUILD_TESTS)
