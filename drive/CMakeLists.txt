@@ -6,3 +6,5 @@ add_library(robot::drive_protocol ALIAS drive_protocol)
 target_include_directories(drive_protocol INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/protocol/include)
 
 add_subdirectory(can)
+add_subdirectory(master)
+add_subdirectory(sim_node)

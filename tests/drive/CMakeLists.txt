@@ -1,1 +1,3 @@
-robot_add_test(drive_can_test SOURCES can/virtual_bus_test.cpp DEPS robot::drive_can)
+add_subdirectory(can)
+add_subdirectory(master)
+add_subdirectory(sim_node)
