@@ -44,6 +44,7 @@ struct CanBusStats {
   std::uint64_t error_frames = 0;
   std::uint64_t lost = 0;        ///< frames known lost (UDP sequence gaps, full queues)
   std::uint64_t malformed = 0;
+  std::uint64_t late = 0;        ///< UDP tunnel: datagrams behind the sequence (reordered), dropped
   bool bus_off = false;
 };
 
@@ -69,6 +70,10 @@ class CanBus {
   virtual CanBusStats stats() const = 0;
   /// A name for logs: "can0", "virtual:node3", "udp:127.0.0.1:20000".
   virtual std::string name() const = 0;
+  /// A readable account of the last failure of start() or send(), e.g. "CAN interface 'can7' not
+  /// found (ip link show can7)"; empty when nothing failed or the transport says nothing more than
+  /// its error_code.
+  virtual std::string last_error() const { return {}; }
 };
 
 /// A data frame with an 11-bit id and up to 8 bytes.
