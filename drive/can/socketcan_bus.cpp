@@ -172,7 +172,7 @@ struct SocketCanBus::State {
 };
 
 void SocketCanBus::State::on_readable() {
-  while (true) {
+  while (!thread.stopping()) {
     can_frame frame{};
     iovec iov{&frame, sizeof frame};
     alignas(cmsghdr) char control[CMSG_SPACE(sizeof(timespec)) + 64];

@@ -223,12 +223,15 @@ void UdpTunnelBus::State::on_datagram(std::span<const std::uint8_t> bytes, const
     stats.rx_frames += datagram->frames.size();
   }
   if (on_frame) {
-    for (const can_frame& f : datagram->frames) on_frame(f, t);
+    for (const can_frame& f : datagram->frames) {
+      if (thread.stopping()) return;
+      on_frame(f, t);
+    }
   }
 }
 
 void UdpTunnelBus::State::on_readable() {
-  while (true) {
+  while (!thread.stopping()) {
     sockaddr_in from{};
     iovec iov{buffer.data(), buffer.size()};
     alignas(cmsghdr) char control[CMSG_SPACE(sizeof(timespec)) + 64];

@@ -24,6 +24,7 @@ std::error_code PollThread::start(int fd, std::function<void()> on_readable,
   Fd wake(::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC));
   if (!wake.valid()) return last_errno();
   wake_ = std::move(wake);
+  stopping_.store(false, std::memory_order_release);
   on_readable_ = std::move(on_readable);
   on_error_ = std::move(on_error);
   thread_ = std::thread([this, fd] { run(fd); });
@@ -32,6 +33,7 @@ std::error_code PollThread::start(int fd, std::function<void()> on_readable,
 
 void PollThread::stop() {
   if (!thread_.joinable()) return;
+  stopping_.store(true, std::memory_order_release);
   const std::uint64_t one = 1;
   // An eventfd write only fails when the counter would overflow: it is then readable anyway.
   [[maybe_unused]] const ssize_t n = ::write(wake_.get(), &one, sizeof one);
@@ -49,7 +51,7 @@ void PollThread::run(int fd) {
       if (on_error_) on_error_(last_errno());
       return;
     }
-    if (fds[1].revents != 0) return;
+    if (fds[1].revents != 0 || stopping()) return;
     if (fds[0].revents & (POLLIN | POLLERR | POLLHUP)) on_readable_();
     if (fds[0].revents & POLLNVAL) {
       if (on_error_) on_error_(std::make_error_code(std::errc::bad_file_descriptor));

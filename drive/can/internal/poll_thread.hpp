@@ -5,6 +5,7 @@
 
 #include <sys/socket.h>
 
+#include <atomic>
 #include <ctime>
 #include <functional>
 #include <string>
@@ -62,12 +63,16 @@ class PollThread {
   /// or the next stop() from another thread.
   void stop();
   bool running() const { return thread_.joinable(); }
+  /// True once stop() was asked: a read loop checks it between frames, so that after a handler
+  /// called stop() no further handler runs.
+  bool stopping() const { return stopping_.load(std::memory_order_acquire); }
   bool on_this_thread() const { return std::this_thread::get_id() == thread_.get_id(); }
 
  private:
   void run(int fd);
 
   Fd wake_;
+  std::atomic<bool> stopping_{false};
   std::thread thread_;
   std::function<void()> on_readable_;
   std::function<void(std::error_code)> on_error_;

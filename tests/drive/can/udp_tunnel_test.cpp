@@ -327,28 +327,33 @@ TEST(UdpTunnelTest, ADatagramFromAStrangerIsDropped) {
   EXPECT_NE(c.events()[0].detail.find("not the peer"), std::string::npos);
 }
 
-TEST(UdpTunnelTest, StopFromInsideAHandlerDoesNotDeadlock) {
+TEST(UdpTunnelTest, StopFromInsideAHandlerEndsDeliveryWithoutDeadlock) {
   FrameCollector at_a;
   auto a = open_tunnel(at_a);
   UdpTunnelOptions options;
   options.peer = a->local_endpoint();
-  UdpTunnelBus b(options);
+  auto b = std::make_unique<UdpTunnelBus>(options);
   std::mutex m;
   std::condition_variable cv;
-  bool stopped = false;
-  b.set_handlers(
+  int calls = 0;
+  b->set_handlers(
       [&](const can_frame&, api::Time) {
-        b.stop();
+        b->stop();
         std::lock_guard<std::mutex> lock(m);
-        stopped = true;
+        ++calls;
         cv.notify_all();
       },
       nullptr);
-  ASSERT_FALSE(b.start());
-  a->set_peer(b.local_endpoint());
-  ASSERT_FALSE(a->send(make_frame(1, {})));
-  std::unique_lock<std::mutex> lock(m);
-  ASSERT_TRUE(cv.wait_for(lock, FrameCollector::kTimeout, [&] { return stopped; }));
+  ASSERT_FALSE(b->start());
+  a->set_peer(b->local_endpoint());
+  const std::vector<can_frame> batch = {make_frame(1, {}), make_frame(2, {}), make_frame(3, {})};
+  ASSERT_FALSE(a->send_batch(batch));
+  {
+    std::unique_lock<std::mutex> lock(m);
+    ASSERT_TRUE(cv.wait_for(lock, FrameCollector::kTimeout, [&] { return calls > 0; }));
+  }
+  b.reset();  // joins the receive thread
+  EXPECT_EQ(calls, 1);  // the rest of the batch was not delivered after stop()
 }
 
 /// The echo node as a child process, its stdout on a pipe.
