@@ -68,13 +68,12 @@ double RateLimiter::step(double target, double dt) {
     a_ = dv / dt;
     return v_;
   }
-  // Speed still gained while ramping the present acceleration to zero at full jerk (plus the
-  // step's own share), compared with what remains to the target.
-  const double ramp = a_ * std::abs(a_) / (2.0 * j) + a_ * dt * 0.5;
-  const double remaining = err - ramp;
+  // Track the curve a = sqrt(2 j e): ramping the acceleration down from it at full jerk arrives at
+  // the target exactly (e: what remains after this step's share at the present acceleration).
+  const double e = err - a_ * dt;
   double a_des = 0.0;
-  if (remaining > 0) a_des = std::min(a_max, std::sqrt(2.0 * j * remaining));
-  else if (remaining < 0) a_des = -std::min(a_max, std::sqrt(-2.0 * j * remaining));
+  if (e > 0) a_des = std::min(a_max, std::sqrt(2.0 * j * e));
+  else if (e < 0) a_des = -std::min(a_max, std::sqrt(-2.0 * j * e));
   const double da = std::clamp(a_des - a_, -j * dt, j * dt);
   double a_next = std::clamp(a_ + da, -std::max(limits_.max_accel_radps2, limits_.max_decel_radps2),
                              std::max(limits_.max_accel_radps2, limits_.max_decel_radps2));
