@@ -1,2 +1,3 @@
 # Benchmarks: programs that measure, never tests. Results and commands in bench/RESULTS.md.
 robot_add_executable(sim_bench SOURCES sim_bench.cpp DEPS robot::sim)
+robot_add_executable(drive_bench SOURCES drive_bench.cpp DEPS robot::drive robot::drive_testing)

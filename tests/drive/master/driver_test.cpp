@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "drive/canopen_driver.hpp"
-#include "drive/master/testing/fake_node.hpp"
+#include "testing/fake_node.hpp"
 #include "test_support.hpp"
 
 namespace drive {

@@ -3,7 +3,7 @@
 #include <string>
 
 #include "drive/canopen_master.hpp"
-#include "drive/master/testing/fake_node.hpp"
+#include "testing/fake_node.hpp"
 #include "test_support.hpp"
 
 namespace drive::canopen {
