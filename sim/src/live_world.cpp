@@ -32,6 +32,8 @@ LiveWorld::LiveWorld(const LiveWorldOptions& options, LiveCallbacks callbacks)
 
   world_->set_controller([this](double, const BodyState&) {
     std::lock_guard<std::mutex> lock(mutex_);
+    left_angle_ = world_->robot().left_angle_rad();
+    right_angle_ = world_->robot().right_angle_rad();
     return Eigen::Vector2d(left_cmd_, right_cmd_);
   });
   WorldCallbacks cb;
@@ -79,6 +81,21 @@ void LiveWorld::set_wheel_speeds(double left_radps, double right_radps) {
   std::lock_guard<std::mutex> lock(mutex_);
   left_cmd_ = left_radps;
   right_cmd_ = right_radps;
+}
+
+void LiveWorld::set_left_wheel_speed(double radps) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  left_cmd_ = radps;
+}
+
+void LiveWorld::set_right_wheel_speed(double radps) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  right_cmd_ = radps;
+}
+
+std::pair<double, double> LiveWorld::wheel_angles_rad() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return {left_angle_, right_angle_};
 }
 
 void LiveWorld::advance_to(double t_s) {

@@ -10,6 +10,7 @@
 #include <mutex>
 #include <string>
 #include <thread>
+#include <utility>
 
 #include "api/samples.hpp"
 #include "sim/render/renderer.hpp"
@@ -50,6 +51,12 @@ class LiveWorld {
 
   /// Wheel rate commands (rad/s, positive forward); thread-safe, applied within 10 ms of sim time.
   void set_wheel_speeds(double left_radps, double right_radps);
+  /// One wheel's rate command, leaving the other's as it is (a drive per wheel, as on CAN).
+  void set_left_wheel_speed(double radps);
+  void set_right_wheel_speed(double radps);
+  /// The true accumulated wheel angles (rad), as of the last 10 ms control step; thread-safe.
+  /// What a drive's motor encoder measures (the encoder model's quantization aside).
+  std::pair<double, double> wheel_angles_rad() const;
   /// Runs the world up to sim time t_s synchronously (only while the thread is not running):
   /// for tests and for stepping faster than real time under the caller's control.
   void advance_to(double t_s);
@@ -73,8 +80,9 @@ class LiveWorld {
   std::unique_ptr<World> world_;
   std::unique_ptr<render::Renderer> renderer_;
 
-  mutable std::mutex mutex_;  // guards command_ and truth_
+  mutable std::mutex mutex_;  // guards the commands, the wheel angles and truth_
   double left_cmd_ = 0.0, right_cmd_ = 0.0;
+  double left_angle_ = 0.0, right_angle_ = 0.0;
   api::StampedPose truth_;
 
   std::atomic<bool> running_{false};
