@@ -117,7 +117,7 @@ void command_latency(int n, bool sync_thread) {
               percentile(us, 1.0));
 }
 
-void sync_jitter(int n, bool load) {
+void sync_jitter(int n, unsigned load) {
   VirtualBus bus;
   auto ep = bus.open("master");
   auto sink = bus.open("sink");
@@ -129,9 +129,8 @@ void sync_jitter(int n, bool load) {
   master.start();
   std::atomic<bool> stop{false};
   std::vector<std::thread> busy;
-  if (load) {
-    const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
-    for (unsigned k = 0; k < cores; ++k) {
+  {
+    for (unsigned k = 0; k < load; ++k) {
       busy.emplace_back([&] {
         volatile double x = 1.0;
         while (!stop.load(std::memory_order_relaxed)) x = std::sqrt(x + 1.0);
@@ -160,9 +159,9 @@ void sync_jitter(int n, bool load) {
     dev_us.push_back(std::abs(static_cast<double>(t[k]) - ideal) * 1e-3);
     if (k) period_dev_us.push_back(std::abs(static_cast<double>(t[k] - t[k - 1]) - 1e7) * 1e-3);
   }
-  std::printf("SYNC jitter (%s, %d SYNCs at 10 ms): from grid p50 %.1f us  p99 %.1f us  max %.1f us; "
+  std::printf("SYNC jitter (%u busy threads, %d SYNCs at 10 ms): from grid p50 %.1f us  p99 %.1f us  max %.1f us; "
               "period error p50 %.1f us  p99 %.1f us; overruns %llu\n",
-              load ? "busy threads on every core" : "idle", n, percentile(dev_us, 0.5), percentile(dev_us, 0.99),
+              load, n, percentile(dev_us, 0.5), percentile(dev_us, 0.99),
               percentile(dev_us, 1.0), percentile(period_dev_us, 0.5), percentile(period_dev_us, 0.99),
               static_cast<unsigned long long>(master.counters().sync_overruns));
   master.stop();
@@ -211,8 +210,11 @@ int main(int argc, char** argv) {
   }
   command_latency(commands, false);
   command_latency(commands, true);
-  sync_jitter(syncs, false);
-  sync_jitter(syncs, true);
+  // Idle; one busy thread per other core (the SLAM engine's load); every core busy (worst case).
+  const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
+  sync_jitter(syncs, 0);
+  sync_jitter(syncs, std::max(1u, cores - 1));
+  sync_jitter(syncs, cores);
   watchdog_start(runs);
   return 0;
 }

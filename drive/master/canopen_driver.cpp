@@ -146,6 +146,7 @@ std::string CanopenDriver::start() {
   }
   for (int i = 0; i < 2; ++i) {
     if (auto ec = master_.nmt(NmtCommand::kStart, node_[i])) return fail("NMT start not sent: " + ec.message());
+    master_.expect_heartbeat(node_[i]);
   }
   {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -363,6 +364,7 @@ std::string CanopenDriver::release() {
     log("release: node " + std::to_string(node_[i]) + " not operational, configuring it again");
     if (auto why = configure_node(node_[i], i); !why.empty()) return why;
     if (auto ec = master_.nmt(NmtCommand::kStart, node_[i])) return "NMT start not sent: " + ec.message();
+    master_.expect_heartbeat(node_[i]);
   }
   std::lock_guard<std::mutex> lock(mutex_);
   const api::Time now = config_.clock();

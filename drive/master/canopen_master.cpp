@@ -202,6 +202,15 @@ std::vector<std::uint8_t> Master::check_heartbeats(api::Time now) {
   return ids;
 }
 
+void Master::expect_heartbeat(std::uint8_t id) {
+  Node* node = find(id);
+  if (!node) return;
+  const api::Time now = config_.clock();
+  std::lock_guard<std::mutex> lock(mutex_);
+  node->status.seen = true;
+  node->status.last_heartbeat = now;
+}
+
 // ---- SDO client ----
 
 bool Master::exchange(Node& node, const can_frame& request, can_frame& answer, std::error_code& ec) {

@@ -97,6 +97,9 @@ class Master {
   /// time as lost and reports them (kLost). Call it periodically (the driver does on each SYNC).
   /// Only nodes that were seen are checked. Returns the nodes newly lost.
   std::vector<std::uint8_t> check_heartbeats(api::Time now);
+  /// (Re)starts the consumer window of `node` now: call it once the node's producer heartbeat
+  /// time is configured, so that the time spent configuring other nodes is not taken for a loss.
+  void expect_heartbeat(std::uint8_t node);
 
   // ---- SDO client (blocking; one transfer per node at a time; never from a bus handler) ----
   SdoResult upload(std::uint8_t node, std::uint16_t index, std::uint8_t sub);
