@@ -18,6 +18,7 @@
 #include <thread>
 #include <vector>
 
+#include "drive/can/candump_log.hpp"
 #include "drive/can/socketcan_bus.hpp"
 #include "drive/can/udp_tunnel.hpp"
 #include "drive/canopen_driver.hpp"
@@ -40,7 +41,8 @@ void usage() {
                "  --mode 3|9                      profile velocity (3) or cyclic synchronous velocity (9)\n"
                "  --radius M --track M --gear R --cpr N   wheel radius, track width, gear ratio, counts/motor rev\n"
                "  --right-polarity -1             mirrored right motor\n"
-               "  --max-speed RADPS --accel RADPS2 --decel RADPS2 --jerk RADPS3   per-wheel limits\n");
+               "  --max-speed RADPS --accel RADPS2 --decel RADPS2 --jerk RADPS3   per-wheel limits\n"
+               "  --log FILE                      log every frame, both ways, in candump's log format\n");
 }
 
 double number(const std::string& s) {
@@ -122,6 +124,8 @@ int main(int argc, char** argv) {
   DriverConfig config;
   std::vector<std::string> positional;
   double seconds = -1.0;
+  std::string log_path;
+  std::string log_interface = "udp0";  // candump's interface field (at most 15 characters)
   try {
     for (std::size_t i = 0; i < args.size(); ++i) {
       const std::string& a = args[i];
@@ -132,6 +136,7 @@ int main(int argc, char** argv) {
       if (a == "--can") {
         SocketCanOptions o;
         o.interface = next();
+        log_interface = o.interface;
         bus = std::make_unique<SocketCanBus>(o);
       } else if (a == "--udp") {
         UdpTunnelOptions o;
@@ -151,6 +156,7 @@ int main(int argc, char** argv) {
       else if (a == "--decel") config.limits.max_decel_radps2 = number(next());
       else if (a == "--jerk") config.limits.max_jerk_radps3 = number(next());
       else if (a == "--seconds") seconds = number(next());
+      else if (a == "--log") log_path = next();
       else if (a == "-h" || a == "--help") {
         usage();
         return 0;
@@ -158,6 +164,11 @@ int main(int argc, char** argv) {
       else positional.push_back(a);
     }
     if (!bus) throw std::invalid_argument("choose a bus: --can IFACE or --udp BIND PEER");
+    if (!log_path.empty()) {  // every frame both ways, in candump's log format
+      LoggingBusOptions lo;
+      lo.interface = log_interface;
+      bus = std::make_unique<LoggingBus>(std::move(bus), std::make_shared<CandumpLog>(log_path), lo);
+    }
     if (positional.empty()) throw std::invalid_argument("no command");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "drive_cli: %s\n", e.what());
