@@ -206,6 +206,23 @@ TEST(DriverNodeTest, ALostHeartbeatStopsBothWheels) {
   EXPECT_NE(rig.driver->state().stop_detail.find("node 2"), std::string::npos) << rig.driver->state().stop_detail;
 }
 
+TEST(DriverNodeTest, ADriveThatIgnoresItsControlwordNeverGetsDriven) {
+  // "A node that answers in the wrong state": it acknowledges every controlword but stays in
+  // switch on disabled. The driver must not drive, and must say why.
+  Rig rig;
+  rig.left_node->set_ignore_controlword(true);
+  rig.driver->start();
+  EXPECT_TRUE(eventually([&] { return rig.driver->state().stop_reason == StopReason::kStartupFailed; }));
+  const DriverState s = rig.driver->state();
+  EXPECT_FALSE(s.enabled);
+  EXPECT_NE(s.stop_detail.find("left switch on disabled"), std::string::npos) << s.stop_detail;
+  EXPECT_NE(rig.driver->command(0.3, 0.0), CommandResult::kAccepted);
+  std::this_thread::sleep_for(500ms);
+  EXPECT_EQ(rig.left_node->status().target_velocity, 0);
+  EXPECT_EQ(rig.right_node->status().target_velocity, 0);
+  EXPECT_TRUE(stopped(*rig.right_node));
+}
+
 TEST(DriverNodeTest, OdometryCrossesTheEncoderWrapAround) {
   // Start 3000 counts short of INT32_MAX: at 0.3 m/s (~3.6 rad/s, ~2400 counts/s) the position
   // wraps within the first seconds.
