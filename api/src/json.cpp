@@ -2,82 +2,15 @@
 
 #include <cmath>
 #include <nlohmann/json.hpp>
-#include <set>
+
+#include "object_reader.hpp"
 
 namespace api {
 namespace {
 
 using nlohmann::json;
 
-// Reads the keys of one JSON object, each at most once, and rejects the ones nobody read.
-class ObjectReader {
- public:
-  ObjectReader(const json& j, std::string path) : j_(j), path_(std::move(path)) {
-    if (!j_.is_object()) throw JsonError(path_ + ": expected an object");
-  }
-  ~ObjectReader() = default;
-
-  bool has(const std::string& key) const { return j_.contains(key); }
-
-  double number(const std::string& key, double fallback) {
-    if (!take(key)) return fallback;
-    const json& v = j_.at(key);
-    if (!v.is_number()) throw JsonError(where(key) + ": expected a number");
-    const double d = v.get<double>();
-    if (!std::isfinite(d)) throw JsonError(where(key) + ": not a finite number");
-    return d;
-  }
-
-  double positive(const std::string& key, double fallback) {
-    const double d = number(key, fallback);
-    if (!(d > 0.0)) throw JsonError(where(key) + ": must be > 0");
-    return d;
-  }
-
-  int integer(const std::string& key, int fallback) {
-    if (!take(key)) return fallback;
-    const json& v = j_.at(key);
-    if (!v.is_number_integer()) throw JsonError(where(key) + ": expected an integer");
-    return v.get<int>();
-  }
-
-  std::vector<double> numbers(const std::string& key, std::vector<double> fallback) {
-    if (!take(key)) return fallback;
-    const json& v = j_.at(key);
-    if (!v.is_array()) throw JsonError(where(key) + ": expected an array of numbers");
-    std::vector<double> out;
-    for (const auto& e : v) {
-      if (!e.is_number()) throw JsonError(where(key) + ": expected an array of numbers");
-      out.push_back(e.get<double>());
-    }
-    return out;
-  }
-
-  const json* object(const std::string& key) {
-    if (!take(key)) return nullptr;
-    return &j_.at(key);
-  }
-
-  std::string where(const std::string& key) const { return path_ + "." + key; }
-
-  // Call once all keys were read: any key left over is unknown.
-  void finish() const {
-    for (const auto& [key, value] : j_.items()) {
-      if (!used_.count(key)) throw JsonError(where(key) + ": unknown key");
-    }
-  }
-
- private:
-  bool take(const std::string& key) {
-    if (!j_.contains(key)) return false;
-    used_.insert(key);
-    return true;
-  }
-
-  const json& j_;
-  std::string path_;
-  std::set<std::string> used_;
-};
+using detail::ObjectReader;
 
 json pose_to_json(const Eigen::Isometry3d& T) {
   const Eigen::Quaterniond q(T.rotation());
