@@ -1,0 +1,190 @@
+#include "server/state_bus.hpp"
+
+#include <algorithm>
+#include <utility>
+
+namespace server {
+
+// One registered listener. The recursive mutex is held while the listener runs, so reset()
+// waits for a running call to finish (or, from inside the call itself, does not deadlock).
+struct StateBus::Subscription::Entry {
+  std::recursive_mutex mutex;
+  Listener listener;  // empty once reset
+};
+
+StateBus::Subscription& StateBus::Subscription::operator=(Subscription&& other) noexcept {
+  if (this != &other) {
+    reset();
+    entry_ = std::move(other.entry_);
+  }
+  return *this;
+}
+
+void StateBus::Subscription::reset() {
+  if (!entry_) return;
+  {
+    std::lock_guard lock(entry_->mutex);
+    entry_->listener = nullptr;
+  }
+  entry_.reset();
+}
+
+StateBus::StateBus(StateBusOptions options) {
+  estimated_.capacity = std::max<std::size_t>(1, options.trajectory_capacity);
+  ground_truth_.capacity = estimated_.capacity;
+  slip_.capacity = std::max<std::size_t>(1, options.slip_capacity);
+}
+
+StateBus::~StateBus() { close(); }
+
+template <typename Point>
+std::uint64_t StateBus::append(Series<Point>& s, Point p) {
+  p.seq = ++s.last_seq;
+  s.points.push_back(std::move(p));
+  while (s.points.size() > s.capacity) s.points.pop_front();
+  return s.last_seq;
+}
+
+template <typename Point>
+SeriesSlice<Point> StateBus::since(const Series<Point>& s, std::uint64_t seq, std::size_t max_points) {
+  SeriesSlice<Point> out;
+  out.last_seq = s.last_seq;
+  if (s.points.empty()) return out;
+  out.first_seq = s.points.front().seq;
+  out.truncated = seq + 1 < out.first_seq;
+  if (seq >= s.last_seq) return out;
+  // Seqs in the deque are consecutive, so the first wanted point is at a computed index.
+  const std::uint64_t from = std::max(seq + 1, out.first_seq);
+  const auto begin = s.points.begin() + static_cast<std::ptrdiff_t>(from - out.first_seq);
+  const std::size_t available = static_cast<std::size_t>(s.points.end() - begin);
+  const std::size_t n = std::min(available, max_points);
+  out.points.assign(begin, begin + static_cast<std::ptrdiff_t>(n));
+  out.more = n < available;
+  return out;
+}
+
+std::uint64_t StateBus::publish_state(api::RobotState state) {
+  BusVersions v;
+  std::uint64_t version = 0;
+  {
+    std::lock_guard lock(mutex_);
+    state_.value = std::move(state);
+    version = ++state_.version;
+    v = versions_locked();
+  }
+  changed_.notify_all();
+  notify(v);
+  return version;
+}
+
+std::uint64_t StateBus::append_trajectory(TrajectoryKind kind, api::TrajectoryPoint point) {
+  BusVersions v;
+  std::uint64_t seq = 0;
+  {
+    std::lock_guard lock(mutex_);
+    seq = append(kind == TrajectoryKind::kEstimated ? estimated_ : ground_truth_, std::move(point));
+    v = versions_locked();
+  }
+  changed_.notify_all();
+  notify(v);
+  return seq;
+}
+
+std::uint64_t StateBus::append_slip(api::SlipPoint point) {
+  BusVersions v;
+  std::uint64_t seq = 0;
+  {
+    std::lock_guard lock(mutex_);
+    seq = append(slip_, std::move(point));
+    v = versions_locked();
+  }
+  changed_.notify_all();
+  notify(v);
+  return seq;
+}
+
+std::uint64_t StateBus::publish_map(std::shared_ptr<const std::string> payload) {
+  BusVersions v;
+  std::uint64_t version = 0;
+  {
+    std::lock_guard lock(mutex_);
+    map_.payload = std::move(payload);
+    version = ++map_.version;
+    v = versions_locked();
+  }
+  changed_.notify_all();
+  notify(v);
+  return version;
+}
+
+void StateBus::close() {
+  BusVersions v;
+  {
+    std::lock_guard lock(mutex_);
+    if (closed_) return;
+    closed_ = true;
+    v = versions_locked();
+  }
+  changed_.notify_all();
+  notify(v);
+}
+
+Versioned<api::RobotState> StateBus::state() const {
+  std::lock_guard lock(mutex_);
+  return state_;
+}
+
+SeriesSlice<api::TrajectoryPoint> StateBus::trajectory_since(TrajectoryKind kind, std::uint64_t seq,
+                                                            std::size_t max_points) const {
+  std::lock_guard lock(mutex_);
+  return since(kind == TrajectoryKind::kEstimated ? estimated_ : ground_truth_, seq, max_points);
+}
+
+SeriesSlice<api::SlipPoint> StateBus::slip_since(std::uint64_t seq, std::size_t max_points) const {
+  std::lock_guard lock(mutex_);
+  return since(slip_, seq, max_points);
+}
+
+MapSnapshot StateBus::map() const {
+  std::lock_guard lock(mutex_);
+  return map_;
+}
+
+BusVersions StateBus::versions() const {
+  std::lock_guard lock(mutex_);
+  return versions_locked();
+}
+
+BusVersions StateBus::versions_locked() const {
+  return {state_.version, estimated_.last_seq, ground_truth_.last_seq, slip_.last_seq, map_.version, closed_};
+}
+
+BusVersions StateBus::wait_for_change(const BusVersions& seen, std::chrono::nanoseconds timeout) const {
+  std::unique_lock lock(mutex_);
+  changed_.wait_for(lock, timeout, [&] { return closed_ || !(versions_locked() == seen); });
+  return versions_locked();
+}
+
+StateBus::Subscription StateBus::subscribe(Listener listener) {
+  auto entry = std::make_shared<Subscription::Entry>();
+  entry->listener = std::move(listener);
+  std::lock_guard lock(listeners_mutex_);
+  listeners_.push_back(entry);
+  return Subscription(std::move(entry));
+}
+
+void StateBus::notify(const BusVersions& v) {
+  std::vector<std::shared_ptr<Subscription::Entry>> targets;
+  {
+    std::lock_guard lock(listeners_mutex_);
+    // Drop the entries whose Subscription is gone (only the bus still holds them).
+    std::erase_if(listeners_, [](const auto& e) { return e.use_count() == 1; });
+    targets = listeners_;
+  }
+  for (const auto& e : targets) {
+    std::lock_guard lock(e->mutex);
+    if (e->listener) e->listener(v);
+  }
+}
+
+}  // namespace server

@@ -1,0 +1,1 @@
+robot_add_test(server_core_test SOURCES state_bus_test.cpp command_arbiter_test.cpp DEPS robot::server_core)
