@@ -5,3 +5,5 @@ robot_add_library(server_core ALIAS server_core
   SOURCES core/state_bus.cpp core/command_arbiter.cpp
   DEPS robot::api Threads::Threads)
 target_include_directories(server_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/core/include)
+add_subdirectory(http)
+add_subdirectory(daemon)

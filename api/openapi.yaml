@@ -1,0 +1,352 @@
+openapi: 3.0.3
+info:
+  title: robotd API
+  version: "1"
+  description: |
+    The REST API of robotd (the two-wheeled robot's daemon). Reads are open on the listen address;
+    every command except the e-stop needs `Authorization: Bearer <token>`. Request decoders are
+    strict: unknown keys, wrong types, missing fields, non-finite or out-of-range numbers are 400.
+    Bodies over 16 KiB are 413. Every error carries the Error body. WebSocket: see api/websocket.md
+    (`GET /api/v1/stream`).
+servers:
+  - url: http://127.0.0.1:8080/api/v1
+components:
+  securitySchemes:
+    bearer:
+      type: http
+      scheme: bearer
+  schemas:
+    Error:
+      type: object
+      required: [error]
+      properties:
+        error:
+          type: object
+          required: [code, message]
+          properties:
+            code:
+              type: string
+              enum: [bad_request, unauthorized, not_found, method_not_allowed, conflict,
+                     payload_too_large, too_many_requests, internal, unavailable]
+            message: {type: string}
+    Pose:
+      type: object
+      required: [x, y, z, yaw, qx, qy, qz, qw]
+      properties:
+        x: {type: number, description: m}
+        y: {type: number, description: m}
+        z: {type: number, description: m}
+        yaw: {type: number, description: 'rad, in (-pi, pi]'}
+        qx: {type: number}
+        qy: {type: number}
+        qz: {type: number}
+        qw: {type: number}
+    RobotState:
+      type: object
+      required: [stamp, pose, velocity, tracking, slip, estop, command_source, drives, goal, mode,
+                 battery, map_name]
+      properties:
+        stamp: {type: number, description: s}
+        pose: {$ref: '#/components/schemas/Pose'}
+        velocity:
+          type: object
+          required: [linear_mps, angular_radps]
+          properties:
+            linear_mps: {type: number}
+            angular_radps: {type: number}
+        tracking: {type: string, enum: [initializing, tracking, lost, relocalized]}
+        slip:
+          type: object
+          required: [factor, slipping]
+          properties:
+            factor: {type: number}
+            slipping: {type: boolean}
+        estop: {type: boolean}
+        command_source: {type: string, enum: [none, goal, teleop, estop]}
+        drives:
+          type: array
+          items:
+            type: object
+            required: [name, state, fault]
+            properties:
+              name: {type: string}
+              state: {type: string}
+              fault: {type: string}
+        goal:
+          type: object
+          nullable: true
+          required: [id, status, distance_remaining_m, eta_s]
+          properties:
+            id: {type: string}
+            status: {$ref: '#/components/schemas/GoalStatus'}
+            distance_remaining_m: {type: number, nullable: true}
+            eta_s: {type: number, nullable: true}
+        mode: {type: integer, minimum: 0, maximum: 8, description: Open-RMF RobotMode}
+        battery: {type: number, nullable: true, minimum: 0, maximum: 1}
+        map_name: {type: string}
+        ground_truth: {$ref: '#/components/schemas/Pose'}
+    GoalStatus:
+      type: string
+      enum: [accepted, active, succeeded, aborted, canceled]
+    TeleopCommand:
+      type: object
+      additionalProperties: false
+      required: [linear_mps, angular_radps]
+      properties:
+        linear_mps: {type: number, minimum: -5, maximum: 5}
+        angular_radps: {type: number, minimum: -10, maximum: 10}
+    TeleopResult:
+      type: object
+      properties:
+        linear_mps: {type: number, description: what the wheels were given (after clamping)}
+        angular_radps: {type: number}
+        source: {type: string, enum: [none, goal, teleop, estop]}
+        clamped: {type: boolean}
+    GoalRequest:
+      type: object
+      additionalProperties: false
+      required: [x, y, yaw]
+      properties:
+        x: {type: number, minimum: -10000, maximum: 10000}
+        y: {type: number, minimum: -10000, maximum: 10000}
+        yaw: {type: number, minimum: -6.283185307179586, maximum: 6.283185307179586}
+    Goal:
+      type: object
+      required: [id, x, y, yaw, status, reason, accepted_at, updated_at]
+      properties:
+        id: {type: string, example: g-1}
+        x: {type: number}
+        y: {type: number}
+        yaw: {type: number}
+        status: {$ref: '#/components/schemas/GoalStatus'}
+        reason:
+          type: string
+          description: why it ended; while no navigator exists, an accepted goal says so here
+        accepted_at: {type: number}
+        updated_at: {type: number}
+    TrajectoryPoint:
+      type: object
+      required: [seq, t, x, y, z, yaw]
+      properties:
+        seq: {type: integer}
+        t: {type: number}
+        x: {type: number}
+        y: {type: number}
+        z: {type: number}
+        yaw: {type: number}
+    SlipPoint:
+      type: object
+      required: [seq, t, factor, slipping]
+      properties:
+        seq: {type: integer}
+        t: {type: number}
+        factor: {type: number}
+        slipping: {type: boolean}
+    SeriesEnvelope:
+      type: object
+      required: [first_seq, last_seq, truncated, more, points]
+      properties:
+        first_seq: {type: integer, description: oldest seq retained (0 when empty)}
+        last_seq: {type: integer, description: newest seq; the next `since`}
+        truncated: {type: boolean, description: asked-for points were already dropped; re-read from 0}
+        more: {type: boolean, description: cut at 10000 points; read again from the last point's seq}
+  responses:
+    BadRequest:
+      description: malformed JSON, wrong type, out-of-range number, NaN, unknown or missing field
+      content: {application/json: {schema: {$ref: '#/components/schemas/Error'}}}
+    Unauthorized:
+      description: missing or wrong bearer token
+      content: {application/json: {schema: {$ref: '#/components/schemas/Error'}}}
+    NotFound:
+      description: unknown route or goal id
+      content: {application/json: {schema: {$ref: '#/components/schemas/Error'}}}
+    MethodNotAllowed:
+      description: known route, wrong method (the Allow header lists the right ones)
+      content: {application/json: {schema: {$ref: '#/components/schemas/Error'}}}
+    Conflict:
+      description: cannot apply now (e-stop latched, goal already ended)
+      content: {application/json: {schema: {$ref: '#/components/schemas/Error'}}}
+    PayloadTooLarge:
+      description: body over 16 KiB
+      content: {application/json: {schema: {$ref: '#/components/schemas/Error'}}}
+  parameters:
+    Since:
+      name: since
+      in: query
+      required: false
+      schema: {type: integer, minimum: 0, default: 0}
+      description: return the points with seq > since
+paths:
+  /health:
+    get:
+      summary: liveness
+      responses:
+        '200':
+          description: ok
+          content:
+            application/json:
+              schema:
+                type: object
+                properties:
+                  status: {type: string, enum: [ok]}
+                  version: {type: string}
+                  simulation: {type: boolean}
+                  uptime_s: {type: number}
+  /state:
+    get:
+      summary: the latest robot state
+      responses:
+        '200':
+          description: ok
+          content: {application/json: {schema: {$ref: '#/components/schemas/RobotState'}}}
+  /trajectory:
+    get:
+      summary: trajectory points after `since` (incremental)
+      parameters:
+        - $ref: '#/components/parameters/Since'
+        - name: kind
+          in: query
+          required: false
+          schema: {type: string, enum: [estimated, ground_truth], default: estimated}
+      responses:
+        '200':
+          description: ok
+          content:
+            application/json:
+              schema:
+                allOf:
+                  - $ref: '#/components/schemas/SeriesEnvelope'
+                  - type: object
+                    properties:
+                      kind: {type: string, enum: [estimated, ground_truth]}
+                      points: {type: array, items: {$ref: '#/components/schemas/TrajectoryPoint'}}
+        '400': {$ref: '#/components/responses/BadRequest'}
+  /slip:
+    get:
+      summary: slip points after `since` (incremental)
+      parameters:
+        - $ref: '#/components/parameters/Since'
+      responses:
+        '200':
+          description: ok
+          content:
+            application/json:
+              schema:
+                allOf:
+                  - $ref: '#/components/schemas/SeriesEnvelope'
+                  - type: object
+                    properties:
+                      points: {type: array, items: {$ref: '#/components/schemas/SlipPoint'}}
+        '400': {$ref: '#/components/responses/BadRequest'}
+  /teleop:
+    post:
+      summary: drive (deadman; send at 10 Hz or more while held)
+      security: [{bearer: []}]
+      requestBody:
+        required: true
+        content: {application/json: {schema: {$ref: '#/components/schemas/TeleopCommand'}}}
+      responses:
+        '200':
+          description: handed to the wheels
+          content: {application/json: {schema: {$ref: '#/components/schemas/TeleopResult'}}}
+        '400': {$ref: '#/components/responses/BadRequest'}
+        '401': {$ref: '#/components/responses/Unauthorized'}
+        '409': {$ref: '#/components/responses/Conflict'}
+        '413': {$ref: '#/components/responses/PayloadTooLarge'}
+  /goals:
+    post:
+      summary: a navigation goal (preempts the previous one)
+      security: [{bearer: []}]
+      requestBody:
+        required: true
+        content: {application/json: {schema: {$ref: '#/components/schemas/GoalRequest'}}}
+      responses:
+        '202':
+          description: accepted
+          headers:
+            Location: {schema: {type: string}}
+          content: {application/json: {schema: {$ref: '#/components/schemas/Goal'}}}
+        '400': {$ref: '#/components/responses/BadRequest'}
+        '401': {$ref: '#/components/responses/Unauthorized'}
+        '409': {$ref: '#/components/responses/Conflict'}
+        '413': {$ref: '#/components/responses/PayloadTooLarge'}
+  /goals/{id}:
+    parameters:
+      - name: id
+        in: path
+        required: true
+        schema: {type: string}
+    get:
+      summary: a goal (the last 100 are kept)
+      responses:
+        '200':
+          description: ok
+          content: {application/json: {schema: {$ref: '#/components/schemas/Goal'}}}
+        '404': {$ref: '#/components/responses/NotFound'}
+    delete:
+      summary: cancel a goal
+      security: [{bearer: []}]
+      responses:
+        '200':
+          description: canceled
+          content: {application/json: {schema: {$ref: '#/components/schemas/Goal'}}}
+        '401': {$ref: '#/components/responses/Unauthorized'}
+        '404': {$ref: '#/components/responses/NotFound'}
+        '409': {$ref: '#/components/responses/Conflict'}
+  /estop:
+    post:
+      summary: latch the e-stop (no token needed)
+      responses:
+        '200':
+          description: latched
+          content:
+            application/json:
+              schema: {type: object, properties: {estop: {type: boolean, enum: [true]}}}
+  /estop/release:
+    post:
+      summary: release the e-stop latch (wheels stay at zero until a new command)
+      security: [{bearer: []}]
+      responses:
+        '200':
+          description: released
+          content:
+            application/json:
+              schema: {type: object, properties: {estop: {type: boolean, enum: [false]}}}
+        '401': {$ref: '#/components/responses/Unauthorized'}
+  /slam/reset:
+    post:
+      summary: reset the SLAM engine
+      security: [{bearer: []}]
+      responses:
+        '202':
+          description: forwarded to the engine
+          content:
+            application/json:
+              schema: {type: object, properties: {accepted: {type: boolean}}}
+        '401': {$ref: '#/components/responses/Unauthorized'}
+        '503':
+          description: no SLAM engine attached (code `unavailable`)
+          content: {application/json: {schema: {$ref: '#/components/schemas/Error'}}}
+  /metrics:
+    get:
+      summary: Prometheus text format
+      responses:
+        '200':
+          description: ok
+          content: {text/plain: {schema: {type: string}}}
+  /openapi.yaml:
+    get:
+      summary: this document
+      responses:
+        '200':
+          description: ok
+          content: {application/yaml: {schema: {type: string}}}
+  /stream:
+    get:
+      summary: WebSocket upgrade (messages in api/websocket.md); Origin checked (403)
+      responses:
+        '101': {description: switching protocols}
+        '400': {$ref: '#/components/responses/BadRequest'}
+        '403':
+          description: Origin not allowed
+          content: {application/json: {schema: {$ref: '#/components/schemas/Error'}}}
