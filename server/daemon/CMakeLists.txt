@@ -1,0 +1,13 @@
+# server_daemon: robotd's configuration (strict JSON, documented in docs/config.md) and its
+# composition root (source, drive, estimator, StateBus, CommandArbiter, threads). No HTTP here:
+# server/http plugs in through Daemon::state_bus(), arbiter(), reset_slam() and the api config.
+robot_add_library(server_daemon ALIAS server_daemon
+  SOURCES config.cpp logger.cpp daemon.cpp
+  DEPS robot::server_core robot::api robot::drive robot::drive_sim robot::sim robot::slam_io
+       robot::slam_odometry Threads::Threads
+  PRIVATE_DEPS nlohmann_json::nlohmann_json)
+target_compile_definitions(server_daemon PRIVATE
+  ROBOTD_DEFAULT_DOC_ROOT="${PROJECT_SOURCE_DIR}/web"
+  ROBOTD_VERSION="${PROJECT_VERSION}")
+
+robot_add_executable(robotd SOURCES robotd_main.cpp DEPS robot::server_daemon)

@@ -1,0 +1,327 @@
+#include "server/daemon/config.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <set>
+#include <sstream>
+
+namespace server::daemon {
+
+const char* to_string(SourceKind kind) {
+  switch (kind) {
+    case SourceKind::kSim: return "sim";
+    case SourceKind::kDataset: return "dataset";
+    case SourceKind::kCamera: return "camera";
+  }
+  return "?";
+}
+
+const char* to_string(Transport transport) {
+  switch (transport) {
+    case Transport::kSim: return "sim";
+    case Transport::kSocketCan: return "socketcan";
+    case Transport::kUdp: return "udp";
+  }
+  return "?";
+}
+
+const char* version() { return ROBOTD_VERSION; }
+
+Config::Config() { api.doc_root = ROBOTD_DEFAULT_DOC_ROOT; }
+
+namespace {
+
+using nlohmann::json;
+
+const char* type_name(const json& j) {
+  if (j.is_boolean()) return "boolean";
+  if (j.is_number_integer() || j.is_number_unsigned()) return "integer";
+  if (j.is_number()) return "number";
+  return j.type_name();
+}
+
+/// A key-checking view of one JSON object: every getter marks its key used; finish() rejects the
+/// rest. Errors name the full key path ("drive.max_linear_mps").
+class Reader {
+ public:
+  Reader(const json& j, std::string path) : j_(j), path_(std::move(path)) {
+    if (!j_.is_object()) fail(path_.empty() ? "the document" : path_, "must be an object");
+  }
+
+  std::string key_path(const std::string& key) const { return path_.empty() ? key : path_ + "." + key; }
+
+  [[noreturn]] static void fail(const std::string& path, const std::string& what) {
+    throw ConfigError("config: " + path + " " + what);
+  }
+
+  const json* find(const std::string& key) {
+    used_.insert(key);
+    auto it = j_.find(key);
+    return it == j_.end() ? nullptr : &*it;
+  }
+
+  void string(const std::string& key, std::string& out) {
+    if (const json* v = find(key)) {
+      if (!v->is_string()) fail(key_path(key), std::string("must be a string, not ") + type_name(*v));
+      out = v->get<std::string>();
+    }
+  }
+  void boolean(const std::string& key, bool& out) {
+    if (const json* v = find(key)) {
+      if (!v->is_boolean()) fail(key_path(key), std::string("must be a boolean, not ") + type_name(*v));
+      out = v->get<bool>();
+    }
+  }
+  /// A finite number > 0 (when positive) or >= 0.
+  void number(const std::string& key, double& out, bool positive) {
+    if (const json* v = find(key)) {
+      if (!v->is_number() || v->is_boolean())
+        fail(key_path(key), std::string("must be a number, not ") + type_name(*v));
+      const double x = v->get<double>();
+      if (!std::isfinite(x) || (positive ? !(x > 0.0) : x < 0.0))
+        fail(key_path(key), positive ? "must be > 0" : "must be >= 0");
+      out = x;
+    }
+  }
+  void optional_number(const std::string& key, std::optional<double>& out) {
+    if (j_.contains(key) && j_.at(key).is_null()) {
+      used_.insert(key);
+      out.reset();
+      return;
+    }
+    double x = out.value_or(0.0);
+    if (j_.contains(key)) {
+      number(key, x, true);
+      out = x;
+    } else {
+      used_.insert(key);
+    }
+  }
+  void integer(const std::string& key, std::int64_t& out, std::int64_t lo, std::int64_t hi) {
+    if (const json* v = find(key)) {
+      if (!(v->is_number_integer() || v->is_number_unsigned()))
+        fail(key_path(key), std::string("must be an integer, not ") + type_name(*v));
+      if (v->is_number_unsigned() && v->get<std::uint64_t>() >
+                                         static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max()))
+        fail(key_path(key), "is out of range");
+      const std::int64_t x = v->get<std::int64_t>();
+      if (x < lo || x > hi)
+        fail(key_path(key), "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+      out = x;
+    }
+  }
+  /// A string out of `choices`.
+  std::optional<std::string> choice(const std::string& key, const std::vector<std::string>& choices) {
+    std::string s;
+    if (!j_.contains(key)) {
+      used_.insert(key);
+      return std::nullopt;
+    }
+    string(key, s);
+    for (const auto& c : choices)
+      if (c == s) return s;
+    std::string list;
+    for (const auto& c : choices) list += (list.empty() ? "\"" : ", \"") + c + "\"";
+    fail(key_path(key), "is \"" + s + "\"; expected one of " + list);
+  }
+  /// The sub-object `key`, or nullopt when absent.
+  std::optional<Reader> child(const std::string& key) {
+    if (const json* v = find(key)) return Reader(*v, key_path(key));
+    return std::nullopt;
+  }
+  void finish() const {
+    for (auto it = j_.begin(); it != j_.end(); ++it)
+      if (!used_.count(it.key())) fail(key_path(it.key()), "is not a known key");
+  }
+
+ private:
+  const json& j_;
+  std::string path_;
+  std::set<std::string> used_;
+};
+
+void read_source(Reader& r, SourceConfig& s) {
+  if (auto k = r.choice("kind", {"sim", "dataset", "camera"})) {
+    if (*k == "sim") s.kind = SourceKind::kSim;
+    if (*k == "dataset") s.kind = SourceKind::kDataset;
+    if (*k == "camera") s.kind = SourceKind::kCamera;
+  }
+  r.string("scenario", s.scenario);
+  std::int64_t seed = static_cast<std::int64_t>(s.seed);
+  r.integer("seed", seed, 0, std::numeric_limits<std::int64_t>::max());
+  s.seed = static_cast<std::uint64_t>(seed);
+  r.number("speed_factor", s.speed_factor, true);
+  r.boolean("render", s.render);
+  r.string("dataset_path", s.dataset_path);
+  r.number("replay_rate", s.replay_rate, true);
+  r.finish();
+  if (s.kind == SourceKind::kCamera)
+    Reader::fail("source.kind", "is \"camera\": a live camera source is not supported yet");
+  if (s.kind == SourceKind::kDataset && s.dataset_path.empty())
+    Reader::fail("source.dataset_path", "is required when source.kind is \"dataset\"");
+}
+
+void read_drive(Reader& r, DriveSection& d) {
+  if (auto t = r.choice("transport", {"sim", "socketcan", "udp"})) {
+    if (*t == "sim") d.transport = Transport::kSim;
+    if (*t == "socketcan") d.transport = Transport::kSocketCan;
+    if (*t == "udp") d.transport = Transport::kUdp;
+  }
+  r.string("interface", d.interface);
+  r.string("udp_bind", d.udp_bind);
+  r.string("udp_peer", d.udp_peer);
+  std::int64_t left = d.left_node_id, right = d.right_node_id;
+  r.integer("left_node_id", left, 1, 127);
+  r.integer("right_node_id", right, 1, 127);
+  d.left_node_id = static_cast<int>(left);
+  d.right_node_id = static_cast<int>(right);
+  r.optional_number("wheel_radius_m", d.wheel_radius_m);
+  r.optional_number("track_width_m", d.track_width_m);
+  r.number("max_linear_mps", d.max_linear_mps, true);
+  r.number("max_angular_radps", d.max_angular_radps, true);
+  r.number("watchdog_s", d.watchdog_s, true);
+  r.finish();
+  if (d.left_node_id == d.right_node_id)
+    Reader::fail("drive.right_node_id", "must differ from drive.left_node_id");
+  if (d.transport == Transport::kUdp && d.udp_peer.empty())
+    Reader::fail("drive.udp_peer", "is required when drive.transport is \"udp\"");
+}
+
+}  // namespace
+
+Config parse_config(const std::string& json_text) {
+  json j;
+  try {
+    j = json::parse(json_text);
+  } catch (const json::parse_error& e) {
+    throw ConfigError(std::string("config: not valid JSON: ") + e.what());
+  }
+  Config c;
+  Reader root(j, "");
+  if (auto r = root.child("source")) read_source(*r, c.source);
+  if (auto p = root.choice("pipeline", {"odometry", "omff", "ims"})) {
+    if (*p != "odometry")
+      Reader::fail("pipeline", "is \"" + *p + "\": that pipeline is not available yet (use \"odometry\")");
+    c.pipeline = Pipeline::kOdometry;
+  }
+  if (auto r = root.child("drive")) read_drive(*r, c.drive);
+  if (auto r = root.child("api")) {
+    r->string("listen", c.api.listen);
+    r->string("token", c.api.token);
+    r->string("doc_root", c.api.doc_root);
+    r->finish();
+  }
+  if (auto r = root.child("logging")) {
+    if (auto l = r->choice("level", {"debug", "info", "warn", "error"})) {
+      if (*l == "debug") c.log_level = LogLevel::kDebug;
+      if (*l == "info") c.log_level = LogLevel::kInfo;
+      if (*l == "warn") c.log_level = LogLevel::kWarn;
+      if (*l == "error") c.log_level = LogLevel::kError;
+    }
+    r->finish();
+  }
+  if (auto r = root.child("output")) {
+    std::string path;
+    r->string("trajectory_path", path);
+    if (!path.empty()) c.trajectory_path = path;
+    r->finish();
+  }
+  root.finish();
+  return c;
+}
+
+Config load_config_file(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ConfigError("config: cannot read " + path.string());
+  std::ostringstream text;
+  text << in.rdbuf();
+  try {
+    return parse_config(text.str());
+  } catch (const ConfigError& e) {
+    throw ConfigError(path.string() + ": " + e.what());
+  }
+}
+
+std::string usage() {
+  return "usage: robotd [--config FILE] [--listen HOST:PORT] [--token TOKEN] [--version]\n"
+         "  the token may also come from the environment variable ROBOTD_TOKEN\n"
+         "  (precedence: flag > ROBOTD_TOKEN > config file); see docs/config.md\n";
+}
+
+CommandLine parse_command_line(int argc, const char* const* argv) {
+  CommandLine cl;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&](const char* flag) -> std::string {
+      if (i + 1 >= argc) throw ConfigError(std::string(flag) + " needs a value\n" + usage());
+      return argv[++i];
+    };
+    if (a == "--config") cl.config_path = value("--config");
+    else if (a == "--listen") cl.listen = value("--listen");
+    else if (a == "--token") cl.token = value("--token");
+    else if (a == "--version") cl.version = true;
+    else if (a == "--help" || a == "-h") cl.help = true;
+    else throw ConfigError("unknown argument '" + a + "'\n" + usage());
+  }
+  return cl;
+}
+
+Config resolve_config(const CommandLine& cl, const char* env_token) {
+  Config c = cl.config_path ? load_config_file(*cl.config_path) : Config();
+  if (env_token != nullptr && *env_token != '\0') c.api.token = env_token;
+  if (cl.token) c.api.token = *cl.token;
+  if (cl.listen) c.api.listen = *cl.listen;
+  return c;
+}
+
+bool ensure_token(Config& config) {
+  if (!config.api.token.empty()) return false;
+  std::random_device rd;
+  static const char* hex = "0123456789abcdef";
+  std::string t;
+  for (int i = 0; i < 32; ++i) t += hex[rd() & 15u];
+  config.api.token = t;
+  return true;
+}
+
+std::vector<std::string> describe(const Config& c) {
+  std::vector<std::string> lines;
+  auto num = [](double x) {
+    std::ostringstream s;
+    s << x;
+    return s.str();
+  };
+  auto add = [&](const std::string& k, const std::string& v) { lines.push_back(k + " = " + v); };
+  add("source.kind", to_string(c.source.kind));
+  add("source.scenario", c.source.scenario);
+  add("source.seed", std::to_string(c.source.seed));
+  add("source.speed_factor", num(c.source.speed_factor) + " x real time");
+  add("source.render", c.source.render ? "true" : "false");
+  add("source.dataset_path", c.source.dataset_path.empty() ? "(none)" : c.source.dataset_path);
+  add("source.replay_rate", num(c.source.replay_rate) + " x real time");
+  add("pipeline", "odometry");
+  add("drive.transport", to_string(c.drive.transport));
+  add("drive.interface", c.drive.interface);
+  add("drive.udp_bind", c.drive.udp_bind);
+  add("drive.udp_peer", c.drive.udp_peer.empty() ? "(none)" : c.drive.udp_peer);
+  add("drive.left_node_id", std::to_string(c.drive.left_node_id));
+  add("drive.right_node_id", std::to_string(c.drive.right_node_id));
+  add("drive.wheel_radius_m",
+      c.drive.wheel_radius_m ? num(*c.drive.wheel_radius_m) + " m" : "(from the source's calibration)");
+  add("drive.track_width_m",
+      c.drive.track_width_m ? num(*c.drive.track_width_m) + " m" : "(from the source's calibration)");
+  add("drive.max_linear_mps", num(c.drive.max_linear_mps) + " m/s");
+  add("drive.max_angular_radps", num(c.drive.max_angular_radps) + " rad/s");
+  add("drive.watchdog_s", num(c.drive.watchdog_s) + " s");
+  add("api.listen", c.api.listen);
+  add("api.token", c.api.token.empty() ? "(none yet: generated)" : "(set, " + std::to_string(c.api.token.size()) + " characters)");
+  add("api.doc_root", c.api.doc_root);
+  add("logging.level", to_string(c.log_level));
+  add("output.trajectory_path", c.trajectory_path ? *c.trajectory_path : "(none)");
+  return lines;
+}
+
+}  // namespace server::daemon

@@ -1,0 +1,486 @@
+#include "server/daemon/daemon.hpp"
+
+#include <Eigen/Geometry>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <mutex>
+#include <stdexcept>
+#include <thread>
+#include <variant>
+#include <vector>
+
+#include "drive/can/socketcan_bus.hpp"
+#include "drive/can/udp_tunnel.hpp"
+#include "drive/can/virtual_bus.hpp"
+#include "drive/sim/cia402_node.hpp"
+#include "sim/live_world.hpp"
+#include "slam/io/dataset.hpp"
+#include "slam/io/trajectory.hpp"
+#include "slam/odometry/wheel_odometry.hpp"
+
+namespace server::daemon {
+
+namespace {
+
+using namespace std::chrono_literals;
+
+Eigen::Isometry3d to_isometry(const api::StampedPose& p) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::Quaterniond(p.q_xyzw[3], p.q_xyzw[0], p.q_xyzw[1], p.q_xyzw[2]).normalized().toRotationMatrix();
+  T.translation() = p.p;
+  return T;
+}
+
+api::StampedPose to_stamped(api::Time t, const Eigen::Isometry3d& T) {
+  api::StampedPose p;
+  p.t = t;
+  p.p = T.translation();
+  const Eigen::Quaterniond q(T.linear());
+  p.q_xyzw = Eigen::Vector4d(q.x(), q.y(), q.z(), q.w());
+  return p;
+}
+
+api::Pose to_api_pose(const api::StampedPose& s) {
+  api::Pose p;
+  p.x = s.p.x();
+  p.y = s.p.y();
+  p.z = s.p.z();
+  p.qx = s.q_xyzw[0];
+  p.qy = s.q_xyzw[1];
+  p.qz = s.q_xyzw[2];
+  p.qw = s.q_xyzw[3];
+  p.yaw = std::atan2(2.0 * (p.qw * p.qz + p.qx * p.qy), 1.0 - 2.0 * (p.qy * p.qy + p.qz * p.qz));
+  return p;
+}
+
+api::TrajectoryPoint to_point(const api::StampedPose& s) {
+  const api::Pose p = to_api_pose(s);
+  api::TrajectoryPoint t;
+  t.t = s.t;
+  t.x = p.x;
+  t.y = p.y;
+  t.z = p.z;
+  t.yaw = p.yaw;
+  return t;
+}
+
+// Sleeps until `deadline` or until `stop` is set (checked every 20 ms at most).
+void sleep_until_or_stop(std::chrono::steady_clock::time_point deadline, const std::atomic<bool>& stop) {
+  while (!stop.load()) {
+    const auto now = std::chrono::steady_clock::now();
+    if (now >= deadline) return;
+    std::this_thread::sleep_for(std::min<std::chrono::steady_clock::duration>(deadline - now, 20ms));
+  }
+}
+
+}  // namespace
+
+struct Daemon::Impl {
+  Config config;
+  Logger log;
+  StateBus bus;
+
+  // Source.
+  std::unique_ptr<sim::LiveWorld> live;
+  std::unique_ptr<slam::io::DatasetPlayer> player;
+  api::Calibration calibration;
+
+  // Drive (source sim only).
+  std::unique_ptr<drive::VirtualBus> virtual_bus;
+  std::unique_ptr<drive::CanBus> node_bus;
+  std::unique_ptr<drive::CanBus> master_bus;
+  std::unique_ptr<drive::sim::NodeHost> host;
+  std::unique_ptr<drive::WheelDriver> driver;
+  std::atomic<double> sim_left_radps{0.0}, sim_right_radps{0.0};
+
+  // Estimator: odometry frame = the body at the estimator's (re)start; T_world_odom anchors it.
+  mutable std::mutex odo_mutex;
+  std::unique_ptr<slam::odometry::WheelOdometry> odometry;
+  slam::odometry::WheelOdometryOptions odometry_options;
+  Eigen::Isometry3d T_world_odom = Eigen::Isometry3d::Identity();
+  std::optional<api::StampedPose> T_odom_body;  // latest
+  std::vector<api::StampedPose> estimated;      // 10 Hz, T_world_body, for output.trajectory_path
+
+  // Arbiter (after the driver: its sink uses it).
+  bool estop_applied = false;  // touched by the sink only (serialized by the arbiter)
+  std::string last_release_error;
+  std::unique_ptr<CommandArbiter> arbiter;
+
+  std::atomic<bool> stop_threads{false};
+  std::atomic<bool> running{false};
+  bool started = false;
+  std::thread tick_thread, publish_thread, replay_thread;
+
+  Impl(Config c, Logger l) : config(std::move(c)), log(std::move(l)) {}
+
+  void sink(const ArbiterDecision& d) {
+    if (!driver) return;  // dataset replay: no wheels; commands refused (the state says so)
+    if (d.source == api::CommandSource::kEstop) {
+      if (!estop_applied) {
+        driver->estop();
+        estop_applied = true;
+        log.warn("e-stop latched: wheels quick-stopped");
+      }
+      return;
+    }
+    if (estop_applied) {
+      const std::string why = driver->release();
+      if (!why.empty()) {
+        if (why != last_release_error) log.warn("e-stop released but the drive stays stopped: " + why);
+        last_release_error = why;
+        return;
+      }
+      last_release_error.clear();
+      estop_applied = false;
+      log.info("e-stop released: drive re-enabled");
+    }
+    const drive::CommandResult r = driver->command(d.linear_mps, d.angular_radps);
+    if (r == drive::CommandResult::kRefused && (d.linear_mps != 0.0 || d.angular_radps != 0.0))
+      log.debug("drive refused a command: " + std::string(drive::to_string(driver->state().stop_reason)));
+  }
+
+  void push_wheels(const api::WheelSample& s) {
+    std::lock_guard<std::mutex> lock(odo_mutex);
+    T_odom_body = odometry->push(s);
+  }
+  void push_imu(const api::ImuSample& s) {
+    std::lock_guard<std::mutex> lock(odo_mutex);
+    odometry->push(s);
+  }
+
+  std::optional<api::StampedPose> estimate() const {
+    std::lock_guard<std::mutex> lock(odo_mutex);
+    if (!T_odom_body) return std::nullopt;
+    return to_stamped(T_odom_body->t, T_world_odom * to_isometry(*T_odom_body));
+  }
+
+  void build() {
+    const Config& c = config;
+    if (c.source.kind == SourceKind::kSim) {
+      sim::LiveWorldOptions wo;
+      wo.scenario = c.source.scenario;
+      wo.seed = c.source.seed;
+      wo.speed_factor = c.source.speed_factor;
+      wo.render = c.source.render;
+      sim::LiveCallbacks cb;
+      // The sim's IMU is stamped in sim time, the drive's encoder samples on the daemon's clock
+      // (steady_now); restamp the IMU on arrival so the odometry sees one time base (the sim
+      // runs in real time, speed_factor 1, when it drives through the CAN chain).
+      cb.on_imu = [this](const api::ImuSample& s) {
+        api::ImuSample r = s;
+        r.t = drive::steady_now();
+        push_imu(r);
+      };
+      try {
+        live = std::make_unique<sim::LiveWorld>(wo, std::move(cb));
+      } catch (const std::invalid_argument& e) {
+        throw ConfigError(std::string("source.scenario: ") + e.what());
+      }
+      calibration = live->calibration();
+      if (c.source.speed_factor != 1.0)
+        log.warn("source.speed_factor != 1: the drive chain runs in wall time, the odometry will be off");
+    } else if (c.source.kind == SourceKind::kDataset) {
+      slam::io::PlayerOptions po;
+      po.decode_images = false;  // no pipeline looks at frames yet
+      player = std::make_unique<slam::io::DatasetPlayer>(c.source.dataset_path, po);
+      if (player->has_calibration()) calibration = player->calibration();
+      for (const auto& w : player->report().warnings) log.warn("dataset: " + w);
+    } else {
+      throw ConfigError("source.kind \"camera\": a live camera source is not supported yet");
+    }
+
+    odometry_options = slam::odometry::WheelOdometryOptions::from_calibration(calibration);
+    if (c.drive.wheel_radius_m) odometry_options.wheel_radius_m = *c.drive.wheel_radius_m;
+    if (c.drive.track_width_m) odometry_options.track_width_m = *c.drive.track_width_m;
+    odometry = std::make_unique<slam::odometry::WheelOdometry>(odometry_options);
+
+    if (c.source.kind == SourceKind::kSim) build_drive();
+
+    ArbiterOptions ao;
+    ao.max_linear_mps = c.drive.max_linear_mps;
+    ao.max_angular_radps = c.drive.max_angular_radps;
+    arbiter = std::make_unique<CommandArbiter>(
+        ao, [this](const ArbiterDecision& d) { sink(d); }, [] { return drive::steady_now(); });
+  }
+
+  void build_drive() {
+    const Config& c = config;
+    drive::DriverConfig dc;
+    dc.left_node = static_cast<std::uint8_t>(c.drive.left_node_id);
+    dc.right_node = static_cast<std::uint8_t>(c.drive.right_node_id);
+    dc.kinematics.wheel_radius_m = odometry_options.wheel_radius_m;
+    dc.kinematics.track_width_m = odometry_options.track_width_m;
+    dc.command_timeout = std::chrono::milliseconds(static_cast<std::int64_t>(std::lround(c.drive.watchdog_s * 1000.0)));
+    dc.log = [this](const std::string& line) { log.info("drive: " + line); };
+
+    switch (c.drive.transport) {
+      case Transport::kSim: {
+        virtual_bus = std::make_unique<drive::VirtualBus>();
+        node_bus = virtual_bus->open("drives");
+        master_bus = virtual_bus->open("master");
+        host = std::make_unique<drive::sim::NodeHost>(*node_bus);
+        // Coupled to the LiveWorld's wheels as in tests/integration/sim_drive_test.cpp.
+        drive::sim::Cia402NodeOptions left;
+        left.node_id = dc.left_node;
+        left.on_velocity = [this, g = left.gear_ratio](double motor_radps) {
+          sim_left_radps.store(motor_radps / g);
+          live->set_left_wheel_speed(motor_radps / g);
+        };
+        left.external_position_rad = [this, g = left.gear_ratio] { return live->wheel_angles_rad().first * g; };
+        drive::sim::Cia402NodeOptions right = left;
+        right.node_id = dc.right_node;
+        right.on_velocity = [this, g = right.gear_ratio](double motor_radps) {
+          sim_right_radps.store(motor_radps / g);
+          live->set_right_wheel_speed(motor_radps / g);
+        };
+        right.external_position_rad = [this, g = right.gear_ratio] { return live->wheel_angles_rad().second * g; };
+        host->add(left);
+        host->add(right);
+        break;
+      }
+      case Transport::kSocketCan: {
+        drive::SocketCanOptions so;
+        so.interface = c.drive.interface;
+        master_bus = std::make_unique<drive::SocketCanBus>(so);
+        break;
+      }
+      case Transport::kUdp: {
+        drive::UdpTunnelOptions uo;
+        try {
+          uo.bind = drive::UdpEndpoint::parse(c.drive.udp_bind);
+          uo.peer = drive::UdpEndpoint::parse(c.drive.udp_peer);
+        } catch (const std::invalid_argument& e) {
+          throw ConfigError(std::string("drive.udp_bind/udp_peer: ") + e.what());
+        }
+        master_bus = std::make_unique<drive::UdpTunnelBus>(uo);
+        break;
+      }
+    }
+    driver = drive::make_canopen_driver(*master_bus, dc);
+    driver->set_encoder_callback([this](const api::WheelSample& s) { push_wheels(s); });
+  }
+
+  api::RobotState make_state(const std::optional<api::StampedPose>& est,
+                             const std::optional<api::StampedPose>& truth) const {
+    api::RobotState st;
+    st.stamp = est ? est->t : drive::steady_now();
+    if (est) st.pose = to_api_pose(*est);
+    st.tracking = api::TrackingState::kTracking;  // dead reckoning always "tracks"
+    st.slip.factor = 1.0;                         // no slip detector yet
+    st.slip.slipping = false;
+    st.estop = arbiter->estopped();
+    st.command_source = arbiter->last().source;
+    if (driver) {
+      const drive::DriverState ds = driver->state();
+      st.velocity.linear_mps = ds.actual.v_mps;
+      st.velocity.angular_radps = ds.actual.omega_radps;
+      const bool stopped_by_fault = ds.stop_reason != drive::StopReason::kNone &&
+                                    ds.stop_reason != drive::StopReason::kEstop &&
+                                    ds.stop_reason != drive::StopReason::kStopped;
+      static const char* names[2] = {"left", "right"};
+      for (int i = 0; i < 2; ++i) {
+        api::DriveState d;
+        d.name = names[i];
+        d.state = drive::to_string(ds.wheels[static_cast<std::size_t>(i)].axis.state);
+        if (stopped_by_fault)
+          d.fault = std::string(drive::to_string(ds.stop_reason)) +
+                    (ds.stop_detail.empty() ? "" : ": " + ds.stop_detail);
+        st.drives.push_back(std::move(d));
+      }
+    } else {
+      st.drives.push_back({"drive", "none", "no drive: dataset replay, commands are refused"});
+    }
+    if (st.estop) st.mode = api::RobotMode::kEmergency;
+    else if (std::abs(st.velocity.linear_mps) > 0.01 || std::abs(st.velocity.angular_radps) > 0.01)
+      st.mode = api::RobotMode::kMoving;
+    else st.mode = api::RobotMode::kIdle;
+    st.map_name = config.source.kind == SourceKind::kSim ? config.source.scenario : config.source.dataset_path;
+    if (truth) st.ground_truth = to_api_pose(*truth);
+    return st;
+  }
+
+  void publish_loop() {
+    constexpr auto period = std::chrono::nanoseconds(1'000'000'000 / 30);
+    auto next = std::chrono::steady_clock::now();
+    for (std::uint64_t k = 0; !stop_threads.load(); ++k) {
+      const auto est = estimate();
+      std::optional<api::StampedPose> truth;
+      if (live) truth = live->ground_truth();
+      bus.publish_state(make_state(est, truth));
+      if (k % 3 == 0) {  // 10 Hz
+        if (est) {
+          bus.append_trajectory(TrajectoryKind::kEstimated, to_point(*est));
+          std::lock_guard<std::mutex> lock(odo_mutex);
+          estimated.push_back(*est);
+        }
+        if (truth) {
+          api::TrajectoryPoint p = to_point(*truth);
+          p.t = est ? est->t : drive::steady_now();  // one time base with the estimate
+          bus.append_trajectory(TrajectoryKind::kGroundTruth, p);
+        }
+      }
+      next += period;
+      sleep_until_or_stop(next, stop_threads);
+    }
+  }
+
+  void tick_loop() {
+    constexpr auto period = 20ms;  // 50 Hz
+    auto next = std::chrono::steady_clock::now();
+    while (!stop_threads.load()) {
+      arbiter->tick();
+      next += period;
+      sleep_until_or_stop(next, stop_threads);
+    }
+  }
+
+  void replay_loop() {
+    const double rate = config.source.replay_rate;
+    const auto wall0 = std::chrono::steady_clock::now();
+    std::optional<api::Time> t0;
+    std::size_t samples = 0;
+    try {
+      while (!stop_threads.load()) {
+        auto s = player->next();
+        if (!s) {
+          log.info("dataset replay finished after " + std::to_string(samples) + " samples");
+          return;
+        }
+        const api::Time t = slam::io::sample_time(*s);
+        if (!t0) t0 = t;
+        const double dt_s = api::seconds_between(t, *t0) / rate;
+        sleep_until_or_stop(wall0 + std::chrono::nanoseconds(static_cast<std::int64_t>(dt_s * 1e9)), stop_threads);
+        if (const auto* imu = std::get_if<api::ImuSample>(&*s)) push_imu(*imu);
+        else if (const auto* w = std::get_if<api::WheelSample>(&*s)) push_wheels(*w);
+        ++samples;  // frames: no visual pipeline yet
+      }
+    } catch (const std::exception& e) {
+      log.error(std::string("dataset replay stopped: ") + e.what());
+    }
+  }
+};
+
+Daemon::Daemon(Config config, Logger logger)
+    : impl_(std::make_unique<Impl>(std::move(config), std::move(logger))) {
+  impl_->build();
+}
+
+Daemon::~Daemon() { stop(); }
+
+std::string Daemon::start() {
+  Impl& m = *impl_;
+  if (m.started) return "";
+  m.started = true;
+  for (const auto& line : describe(m.config)) m.log.info("config: " + line);
+  m.log.info("config: wheel_radius_m (effective) = " + std::to_string(m.odometry_options.wheel_radius_m) + " m");
+  m.log.info("config: track_width_m (effective) = " + std::to_string(m.odometry_options.track_width_m) + " m");
+  if (m.host) {
+    if (const std::error_code ec = m.host->start()) {
+      m.running = true;
+      stop();
+      return "simulated drives: " + ec.message();
+    }
+  }
+  if (m.live) m.live->start();
+  if (m.driver) {
+    const std::string why = m.driver->start();
+    if (!why.empty()) {
+      m.running = true;
+      stop();
+      return "drive: " + why;
+    }
+  }
+  if (m.live) {
+    std::lock_guard<std::mutex> lock(m.odo_mutex);
+    m.T_world_odom = to_isometry(m.live->ground_truth());
+  }
+  m.stop_threads = false;
+  m.running = true;
+  m.tick_thread = std::thread([&m] { m.tick_loop(); });
+  m.publish_thread = std::thread([&m] { m.publish_loop(); });
+  if (m.player) m.replay_thread = std::thread([&m] { m.replay_loop(); });
+  m.log.info(std::string("started: source ") + to_string(m.config.source.kind) +
+             (m.driver ? std::string(", drive over ") + to_string(m.config.drive.transport) : ", no drive"));
+  return "";
+}
+
+void Daemon::stop() {
+  Impl& m = *impl_;
+  if (!m.running.exchange(false)) return;
+  // 1. Wheels to zero: the arbiter latches (its sink quick-stops the drive), then wait for the
+  //    wheels to stand (bounded) and stop the driver.
+  if (m.arbiter) m.arbiter->estop();
+  if (m.driver) {
+    const auto end = std::chrono::steady_clock::now() + 1500ms;
+    while (std::chrono::steady_clock::now() < end) {
+      const drive::DriverState ds = m.driver->state();
+      if (!ds.started || (std::abs(ds.wheels[0].actual_radps) < 0.02 && std::abs(ds.wheels[1].actual_radps) < 0.02))
+        break;
+      std::this_thread::sleep_for(10ms);
+    }
+    m.driver->stop();
+  }
+  // 2. Threads.
+  m.stop_threads = true;
+  for (std::thread* t : {&m.tick_thread, &m.publish_thread, &m.replay_thread})
+    if (t->joinable()) t->join();
+  if (m.host) m.host->stop();
+  if (m.live) {
+    m.live->set_wheel_speeds(0.0, 0.0);  // the plant, in case a node stopped mid-ramp
+    m.live->stop();
+  }
+  m.bus.close();
+  // 3. Outputs.
+  if (m.config.trajectory_path) {
+    std::vector<api::StampedPose> poses;
+    {
+      std::lock_guard<std::mutex> lock(m.odo_mutex);
+      poses = m.estimated;
+    }
+    if (poses.empty()) {
+      m.log.warn("no estimated pose to write to " + *m.config.trajectory_path);
+    } else {
+      try {
+        slam::io::write_tum_trajectory(*m.config.trajectory_path, poses);
+        m.log.info("trajectory (" + std::to_string(poses.size()) + " poses, TUM) written to " +
+                   *m.config.trajectory_path);
+      } catch (const std::exception& e) {
+        m.log.error(std::string("cannot write the trajectory: ") + e.what());
+      }
+    }
+  }
+  m.log.info("stopped");
+}
+
+bool Daemon::running() const { return impl_->running.load(); }
+StateBus& Daemon::state_bus() { return impl_->bus; }
+CommandArbiter& Daemon::arbiter() { return *impl_->arbiter; }
+const Config& Daemon::config() const { return impl_->config; }
+
+void Daemon::reset_slam() {
+  Impl& m = *impl_;
+  const auto est = m.estimate();
+  std::lock_guard<std::mutex> lock(m.odo_mutex);
+  if (est) m.T_world_odom = to_isometry(*est);
+  m.odometry = std::make_unique<slam::odometry::WheelOdometry>(m.odometry_options);
+  m.T_odom_body.reset();
+  m.log.info("estimator reset (anchored at the current estimated pose)");
+}
+
+std::optional<api::StampedPose> Daemon::ground_truth() const {
+  if (!impl_->live) return std::nullopt;
+  return impl_->live->ground_truth();
+}
+
+std::optional<drive::DriverState> Daemon::drive_state() const {
+  if (!impl_->driver) return std::nullopt;
+  return impl_->driver->state();
+}
+
+std::array<double, 2> Daemon::sim_wheel_speeds_radps() const {
+  return {impl_->sim_left_radps.load(), impl_->sim_right_radps.load()};
+}
+
+}  // namespace server::daemon

@@ -1,0 +1,104 @@
+#pragma once
+/// @file
+/// server::daemon::Config: robotd's configuration, loaded from strict JSON (unknown keys and wrong
+/// types rejected with the key's path), every key documented with its unit and default here and in
+/// docs/config.md. Flag > environment > file for the listen address and the token.
+
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "server/daemon/logger.hpp"
+
+namespace server::daemon {
+
+/// A bad configuration file, value or command line; the message names the key path.
+class ConfigError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+enum class SourceKind : std::uint8_t { kSim, kDataset, kCamera };
+enum class Pipeline : std::uint8_t { kOdometry };
+enum class Transport : std::uint8_t { kSim, kSocketCan, kUdp };
+
+const char* to_string(SourceKind kind);
+const char* to_string(Transport transport);
+
+struct SourceConfig {
+  SourceKind kind = SourceKind::kSim;  ///< "sim" | "dataset" | "camera" (default: "sim")
+  std::string scenario = "in_ge_quad";  ///< sim: the named scenario (default: "in_ge_quad")
+  std::uint64_t seed = 1;               ///< sim: random seed (default: 1)
+  double speed_factor = 1.0;            ///< sim: sim seconds per wall second, > 0 (default: 1)
+  /// sim: render camera frames. Off by default: no pipeline looks at them yet and rendering
+  /// costs a core; the visual pipelines will need it on. (default: false)
+  bool render = false;
+  std::string dataset_path;  ///< dataset: the recorded folder (required for kind "dataset")
+  double replay_rate = 1.0;  ///< dataset: replay speed, x real time, > 0 (default: 1)
+};
+
+struct DriveSection {
+  Transport transport = Transport::kSim;  ///< "sim" | "socketcan" | "udp" (default: "sim")
+  std::string interface = "can0";         ///< socketcan: network interface (default: "can0")
+  std::string udp_bind = "0.0.0.0:0";     ///< udp: local address:port (default: "0.0.0.0:0")
+  std::string udp_peer;                   ///< udp: peer address:port (required for "udp")
+  int left_node_id = 1;                   ///< CANopen node id, 1..127 (default: 1)
+  int right_node_id = 2;                  ///< CANopen node id, 1..127 (default: 2)
+  std::optional<double> wheel_radius_m;   ///< (m) default: the source's calibration
+  std::optional<double> track_width_m;    ///< (m) default: the source's calibration
+  double max_linear_mps = 1.0;            ///< |v| limit (m/s) (default: 1.0)
+  double max_angular_radps = 2.0;         ///< |omega| limit (rad/s) (default: 2.0)
+  double watchdog_s = 0.5;                ///< drive watchdog and teleop deadman (s) (default: 0.5)
+};
+
+struct ApiSection {
+  std::string listen = "127.0.0.1:8080";  ///< HOST:PORT (default: "127.0.0.1:8080")
+  std::string token;                      ///< bearer token; empty: generated at start
+  std::string doc_root;                   ///< dashboard files (default: the source tree's web/)
+};
+
+struct Config {
+  SourceConfig source;
+  Pipeline pipeline = Pipeline::kOdometry;  ///< "odometry" (default; "omff"/"ims" not yet)
+  DriveSection drive;
+  ApiSection api;
+  LogLevel log_level = LogLevel::kInfo;  ///< logging.level (default: "info")
+  std::optional<std::string> trajectory_path;  ///< output.trajectory_path: TUM file on stop
+
+  Config();  ///< the embedded default (what robotd runs without --config)
+};
+
+/// Parses a configuration document; throws ConfigError naming the key path.
+Config parse_config(const std::string& json_text);
+/// Reads and parses a file; throws ConfigError (with the file name) when unreadable or invalid.
+Config load_config_file(const std::filesystem::path& path);
+
+/// robotd's command line.
+struct CommandLine {
+  std::optional<std::string> config_path;  ///< --config FILE
+  std::optional<std::string> listen;       ///< --listen HOST:PORT
+  std::optional<std::string> token;        ///< --token TOKEN
+  bool version = false;                    ///< --version
+  bool help = false;                       ///< --help / -h
+};
+/// Throws ConfigError on an unknown flag or a missing value.
+CommandLine parse_command_line(int argc, const char* const* argv);
+std::string usage();
+
+/// The effective configuration: the file (or the default), then env ROBOTD_TOKEN (`env_token`,
+/// nullptr when unset), then the flags. Precedence: flag > env > file.
+Config resolve_config(const CommandLine& command_line, const char* env_token);
+
+/// Fills an empty api.token with 32 random hex digits; returns true when it did.
+bool ensure_token(Config& config);
+
+/// One "key = value unit" line per key, for the start-up log (the token is masked).
+std::vector<std::string> describe(const Config& config);
+
+/// The library's version (the CMake project version).
+const char* version();
+
+}  // namespace server::daemon

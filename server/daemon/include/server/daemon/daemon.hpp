@@ -1,0 +1,63 @@
+#pragma once
+/// @file
+/// server::daemon::Daemon: robotd's composition root. From a Config it builds the source
+/// (sim::LiveWorld or a dataset replay), the drive (CANopen WheelDriver over the in-process virtual
+/// bus with simulated CiA 402 nodes, SocketCAN or the UDP tunnel), the estimator (WheelOdometry),
+/// the StateBus and the CommandArbiter, and runs their threads. The HTTP/WebSocket server is not
+/// part of it: it is given state_bus(), arbiter(), the reset callback and config().api.
+
+#include <array>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "api/samples.hpp"
+#include "drive/wheel_driver.hpp"
+#include "server/command_arbiter.hpp"
+#include "server/daemon/config.hpp"
+#include "server/daemon/logger.hpp"
+#include "server/state_bus.hpp"
+
+namespace server::daemon {
+
+class Daemon {
+ public:
+  /// Builds everything (nothing runs yet). Throws ConfigError / std::runtime_error with a clear
+  /// message when the configuration cannot be realized (unknown scenario, unreadable dataset...).
+  Daemon(Config config, Logger logger);
+  ~Daemon();  ///< stop()
+  Daemon(const Daemon&) = delete;
+  Daemon& operator=(const Daemon&) = delete;
+
+  /// Starts the source, the drive and the threads (state 30 Hz, trajectory 10 Hz, arbiter 50 Hz).
+  /// Returns an empty string on success, the reason otherwise (then stop() cleans up).
+  std::string start();
+  /// Wheels to zero first (arbiter e-stop, WheelDriver::stop), then the threads joined, then the
+  /// trajectory written to output.trajectory_path when configured. Idempotent.
+  void stop();
+  bool running() const;
+
+  // ---- the seam for the HTTP/WebSocket server and the DDS bridge ----
+  StateBus& state_bus();
+  CommandArbiter& arbiter();
+  /// Restarts the estimator, anchored at the current estimated pose (POST /slam/reset).
+  void reset_slam();
+  std::function<void()> slam_reset_callback() { return [this] { reset_slam(); }; }
+  const Config& config() const;
+
+  // ---- introspection (tests, /metrics) ----
+  /// Sim only: the true body pose; nullopt for a dataset source.
+  std::optional<api::StampedPose> ground_truth() const;
+  /// nullopt when there is no drive (dataset replay).
+  std::optional<drive::DriverState> drive_state() const;
+  /// Sim transport only: the last wheel speeds (rad/s at the wheel) the simulated drives applied
+  /// to the simulated wheels (left, right).
+  std::array<double, 2> sim_wheel_speeds_radps() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace server::daemon
