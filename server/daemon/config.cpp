@@ -211,7 +211,9 @@ Config parse_config(const std::string& json_text) {
   if (auto r = root.child("api")) {
     r->string("listen", c.api.listen);
     r->string("token", c.api.token);
-    r->string("doc_root", c.api.doc_root);
+    std::string doc_root;
+    r->string("doc_root", doc_root);
+    if (!doc_root.empty()) c.api.doc_root = doc_root;  // empty: the default
     r->finish();
   }
   if (auto r = root.child("logging")) {

@@ -1,1 +1,126 @@
+// The composition in sim mode, end to end without HTTP: teleop through the CommandArbiter moves the
+// simulated robot over the simulated CiA 402 drives, the estimate follows the ground truth, the
+// deadman and the e-stop stop it, stop() leaves the wheels at zero and writes the trajectory.
+// Generous waits, no timing assertions.
+
 #include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <thread>
+
+#include "server/daemon/daemon.hpp"
+
+namespace {
+
+using namespace std::chrono_literals;
+using server::daemon::Config;
+using server::daemon::Daemon;
+using server::daemon::Logger;
+using server::daemon::LogLevel;
+
+Logger quiet_logger() {
+  return Logger(LogLevel::kWarn, [](LogLevel, const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); });
+}
+
+double planar_distance(const api::StampedPose& a, const api::StampedPose& b) {
+  return std::hypot(a.p.x() - b.p.x(), a.p.y() - b.p.y());
+}
+
+// Sends teleop at 10 Hz for `duration`.
+void drive_for(Daemon& d, double v_mps, double omega_radps, std::chrono::milliseconds duration) {
+  const auto end = std::chrono::steady_clock::now() + duration;
+  while (std::chrono::steady_clock::now() < end) {
+    d.arbiter().teleop(api::TeleopCommand{v_mps, omega_radps});
+    std::this_thread::sleep_for(100ms);
+  }
+}
+
+// Waits (bounded) until the robot's ground truth stands still.
+bool wait_until_still(Daemon& d, std::chrono::seconds timeout) {
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  api::StampedPose last = *d.ground_truth();
+  while (std::chrono::steady_clock::now() < end) {
+    std::this_thread::sleep_for(300ms);
+    const api::StampedPose now = *d.ground_truth();
+    if (planar_distance(now, last) < 0.002) return true;
+    last = now;
+  }
+  return false;
+}
+
+TEST(DaemonTest, TeleopDrivesTheSimulatedRobotAndTheEstimateFollows) {
+  Config c;
+  const std::string tum = ::testing::TempDir() + "/robotd_daemon_test.tum";
+  std::filesystem::remove(tum);
+  c.trajectory_path = tum;
+  Daemon d(c, quiet_logger());
+  ASSERT_EQ(d.start(), "");
+  ASSERT_TRUE(d.ground_truth().has_value());
+  const api::StampedPose start = *d.ground_truth();
+
+  // Teleop moves the robot; the estimate follows the ground truth.
+  drive_for(d, 0.3, 0.2, 3000ms);
+  const api::StampedPose moved = *d.ground_truth();
+  EXPECT_GT(planar_distance(moved, start), 0.4);
+  std::this_thread::sleep_for(200ms);
+  const auto state = d.state_bus().state();
+  ASSERT_GT(state.version, 0u);
+  ASSERT_TRUE(state.value.ground_truth.has_value());
+  const api::RobotState& s = state.value;
+  EXPECT_NEAR(s.pose.x, s.ground_truth->x, 0.15);
+  EXPECT_NEAR(s.pose.y, s.ground_truth->y, 0.15);
+  EXPECT_NEAR(std::remainder(s.pose.yaw - s.ground_truth->yaw, 2 * M_PI), 0.0, 0.15);
+  EXPECT_EQ(s.tracking, api::TrackingState::kTracking);
+  EXPECT_FALSE(s.estop);
+  ASSERT_EQ(s.drives.size(), 2u);
+  EXPECT_GT(d.state_bus().trajectory_since(server::TrajectoryKind::kEstimated, 0).points.size(), 10u);
+  EXPECT_GT(d.state_bus().trajectory_since(server::TrajectoryKind::kGroundTruth, 0).points.size(), 10u);
+
+  // Deadman: no teleop for a while -> the robot stops by itself.
+  EXPECT_TRUE(wait_until_still(d, 5s));
+  const api::StampedPose rest = *d.ground_truth();
+  std::this_thread::sleep_for(1000ms);
+  EXPECT_LT(planar_distance(*d.ground_truth(), rest), 0.01);
+
+  // E-stop: the robot stops while teleop keeps coming, and the state says so.
+  drive_for(d, 0.3, 0.0, 1500ms);
+  const api::StampedPose before_estop = *d.ground_truth();
+  d.arbiter().estop();
+  drive_for(d, 0.3, 0.0, 1500ms);  // ignored while latched
+  EXPECT_TRUE(wait_until_still(d, 5s));
+  const api::StampedPose stopped = *d.ground_truth();
+  drive_for(d, 0.3, 0.0, 1000ms);
+  EXPECT_LT(planar_distance(*d.ground_truth(), stopped), 0.01);
+  EXPECT_LT(planar_distance(stopped, before_estop), 0.5);  // it braked, it did not drive on
+  std::this_thread::sleep_for(200ms);
+  EXPECT_TRUE(d.state_bus().state().value.estop);
+  EXPECT_EQ(d.state_bus().state().value.mode, api::RobotMode::kEmergency);
+
+  // Release, drive again: the drive is re-enabled.
+  d.arbiter().release();
+  std::this_thread::sleep_for(300ms);
+  const api::StampedPose released = *d.ground_truth();
+  drive_for(d, 0.3, 0.0, 2000ms);
+  EXPECT_GT(planar_distance(*d.ground_truth(), released), 0.2);
+
+  // stop(): wheels to zero, trajectory written.
+  d.arbiter().teleop(api::TeleopCommand{0.3, 0.0});
+  d.stop();
+  const auto wheels = d.sim_wheel_speeds_radps();
+  EXPECT_NEAR(wheels[0], 0.0, 0.05);
+  EXPECT_NEAR(wheels[1], 0.0, 0.05);
+  ASSERT_TRUE(std::filesystem::exists(tum));
+  std::ifstream in(tum);
+  std::string line;
+  int poses = 0;
+  while (std::getline(in, line))
+    if (!line.empty() && line[0] != '#') ++poses;
+  EXPECT_GT(poses, 50);
+  d.stop();  // idempotent
+}
+
+}  // namespace
