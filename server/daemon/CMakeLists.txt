@@ -10,4 +10,5 @@ target_compile_definitions(server_daemon PRIVATE
   ROBOTD_DEFAULT_DOC_ROOT="${PROJECT_SOURCE_DIR}/web"
   ROBOTD_VERSION="${PROJECT_VERSION}")
 
-robot_add_executable(robotd SOURCES robotd_main.cpp DEPS robot::server_daemon)
+robot_add_executable(robotd SOURCES robotd_main.cpp DEPS robot::server_daemon robot::server_http)
+target_compile_definitions(robotd PRIVATE ROBOTD_OPENAPI_PATH="${PROJECT_SOURCE_DIR}/api/openapi.yaml")

@@ -7,11 +7,33 @@
 #include <cstdlib>
 #include <exception>
 #include <string>
+#include <thread>
+#include <ctime>
 
 #include "server/daemon/config.hpp"
 #include "server/daemon/daemon.hpp"
+#include "server/http/handlers.hpp"
+#include "server/http/server.hpp"
 
 namespace {
+
+// "host:port" -> the server's options; throws ConfigError.
+server::http::ServerOptions listen_options(const std::string& listen, const std::string& doc_root) {
+  const auto colon = listen.rfind(':');
+  server::http::ServerOptions o;
+  try {
+    if (colon == std::string::npos || colon == 0) throw std::invalid_argument("no host:port");
+    std::size_t used = 0;
+    const int port = std::stoi(listen.substr(colon + 1), &used);
+    if (used != listen.size() - colon - 1 || port < 0 || port > 65535) throw std::invalid_argument("port");
+    o.host = listen.substr(0, colon);
+    o.port = static_cast<std::uint16_t>(port);
+  } catch (const std::exception&) {
+    throw server::daemon::ConfigError("api.listen: \"" + listen + "\" is not HOST:PORT");
+  }
+  o.doc_root = doc_root;
+  return o;
+}
 
 // The signal handler only records the signal; main's wait loop sees it and stops the daemon.
 volatile std::sig_atomic_t g_signal = 0;
@@ -53,16 +75,26 @@ int main(int argc, char** argv) {
       log.error("cannot start: " + why);
       return 1;
     }
-    // The HTTP/WebSocket server (server/http) is not wired yet: it will be started here with
-    // daemon.state_bus(), daemon.arbiter(), daemon.slam_reset_callback() and config.api
-    // (listen, token, doc_root).
-    log.warn("no HTTP/WebSocket API in this build yet (server/http pending); api.listen " +
-             config.api.listen + " is not served");
+    // The API: handlers over the daemon's StateBus and CommandArbiter, the Beast server on them.
+    server::http::HandlerOptions ho;
+    ho.token = config.api.token;
+    ho.version = version();
+    ho.simulation = config.source.kind == SourceKind::kSim;
+    ho.openapi_path = ROBOTD_OPENAPI_PATH;
+    ho.slam_reset = daemon.slam_reset_callback();
+    server::http::ApiHandlers handlers(ho, daemon.state_bus(), daemon.arbiter());
+    server::http::Server http(listen_options(config.api.listen, config.api.doc_root), handlers);
+    std::thread http_thread([&http] { http.run(); });
+    log.info("dashboard: http://" + config.api.listen.substr(0, config.api.listen.rfind(':')) + ":" +
+             std::to_string(http.port()) + "/");
     while (g_signal == 0) {
       struct timespec ts {0, 50'000'000};
       nanosleep(&ts, nullptr);
     }
     log.info(std::string("signal ") + std::to_string(static_cast<int>(g_signal)) + ": stopping");
+    daemon.arbiter().estop();  // wheels to zero first
+    http.stop();
+    http_thread.join();
     daemon.stop();
   } catch (const std::exception& e) {
     log.error(e.what());
