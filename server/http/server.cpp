@@ -35,6 +35,12 @@ using Frame = std::shared_ptr<const std::string>;
 
 class WsSession;
 
+Frame state_frame(StateBus& bus) {
+  const auto s = bus.state();
+  return std::make_shared<const std::string>(
+      json{{"type", "state"}, {"version", s.version}, {"data", api::to_json(s.value)}}.dump());
+}
+
 /// Holds the open sessions as weak_ptrs (chat-multi's shared_state).
 class Broadcaster {
  public:
@@ -196,8 +202,12 @@ class WsSession : public std::enable_shared_from_this<WsSession> {
     }
     const std::string text = beast::buffers_to_string(buffer_.data());
     buffer_.consume(buffer_.size());
+    const bool had_state = st_.channels.count("state") > 0;
     std::string reply = ctx_.handlers.handle_ws_message(text, st_);
     if (!reply.empty()) enqueue(std::make_shared<const std::string>(std::move(reply)), false);
+    // A new state subscriber gets the latest state at once, not at the next change.
+    if (!had_state && st_.channels.count("state") && ctx_.handlers.bus().versions().state > 0)
+      enqueue(state_frame(ctx_.handlers.bus()), true);
     do_read();
   }
 
@@ -390,12 +400,7 @@ struct Server::Impl {
     StateBus& bus = ctx.handlers.bus();
     const BusVersions v = bus.versions();
     if (v == last) return;
-    if (v.state != last.state) {
-      const auto s = bus.state();
-      auto f = std::make_shared<const std::string>(
-          json{{"type", "state"}, {"version", s.version}, {"data", api::to_json(s.value)}}.dump());
-      ctx.broadcaster.send(f, "state", true);
-    }
+    if (v.state != last.state) ctx.broadcaster.send(state_frame(bus), "state", true);
     auto traj = [&](TrajectoryKind kind, std::uint64_t& seen, const char* name) {
       auto s = bus.trajectory_since(kind, seen, 2000);
       if (s.points.empty()) return;
@@ -484,6 +489,8 @@ void Server::run() {
 void Server::stop() {
   Impl& m = *impl_;
   if (m.stopped.exchange(true)) return;
+  // Every handler stops; the acceptor, the timer and the sessions still open are closed and
+  // destroyed with the Server (its io_context).
   m.ioc.stop();
 }
 

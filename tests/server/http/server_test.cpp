@@ -194,6 +194,29 @@ TEST(ServerLoopback, WebSocketSubscriberReceivesStateFrames) {
   EXPECT_EQ(t["last_seq"], 1);
 }
 
+TEST(ServerLoopback, NewStateSubscriberGetsTheLatestStateAtOnce) {
+  Loopback lb;
+  api::RobotState s;
+  s.pose.x = 7.0;
+  lb.bus.publish_state(s);
+  WsClient ws(lb.port());
+  ws.send({{"type", "subscribe"}, {"channels", {"state"}}});
+  EXPECT_DOUBLE_EQ(api::robot_state_from_json(ws.read_type("state")["data"]).pose.x, 7.0);
+}
+
+TEST(ServerLoopback, GoalOverWebSocketIsAnEvent) {
+  Loopback lb;
+  WsClient ws(lb.port());
+  ws.send({{"type", "auth"}, {"token", "secret"}});
+  ws.read_type("auth_ok");
+  ws.send({{"type", "subscribe"}, {"channels", {"events"}}});
+  ws.read_type("subscribed");
+  ws.send({{"type", "goal"}, {"x", 1.0}, {"y", 2.0}, {"yaw", 0.0}});
+  json ev = ws.read_type("goal");
+  EXPECT_EQ(ev["goal"]["status"], "accepted");
+  EXPECT_EQ(ev["goal"]["id"], "g-1");
+}
+
 TEST(ServerLoopback, WebSocketTeleopNeedsAuthThenReachesTheSink) {
   Loopback lb;
   {
