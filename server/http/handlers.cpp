@@ -293,6 +293,18 @@ std::string ApiHandlers::metrics_text() const {
   return o.str();
 }
 
+std::string ApiHandlers::route_label(std::string_view path) {
+  static const std::set<std::string, std::less<>> kRoutes = {
+      "/health", "/state", "/trajectory", "/slip", "/metrics", "/openapi.yaml", "/stream",
+      "/teleop", "/goals", "/estop", "/estop/release", "/slam/reset"};
+  if (path.substr(0, kPrefix.size()) != kPrefix) return "unknown";
+  const std::string_view sub = path.substr(kPrefix.size());
+  if (kRoutes.count(sub)) return std::string(path);
+  if (sub.substr(0, 7) == "/goals/" && sub.size() > 7 && sub.find('/', 7) == std::string_view::npos)
+    return std::string(kPrefix) + "/goals/{id}";
+  return "unknown";
+}
+
 Response ApiHandlers::route(const Request& req, std::string& label) {
   using api::ErrorCode;
   const Target t = split_target(req.target);
@@ -318,7 +330,7 @@ Response ApiHandlers::route(const Request& req, std::string& label) {
   } else {
     return error(ErrorCode::kNotFound, "no route " + p);
   }
-  label = sub.rfind("/goals/", 0) == 0 ? std::string(kPrefix) + "/goals/{id}" : p;
+  label = route_label(p);
   const bool allowed = req.method == allow ||
                        (allow == "GET, DELETE" && (req.method == "GET" || req.method == "DELETE"));
   if (!allowed) {

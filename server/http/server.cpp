@@ -296,7 +296,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
     if (ec == bhttp::error::body_limit) {
       const auto& h = parser_->get();
       std::string target(sv(h.target()));
-      ctx_.handlers.count_http_error(target.substr(0, target.find('?')), 413,
+      ctx_.handlers.count_http_error(ApiHandlers::route_label(target.substr(0, target.find('?'))), 413,
                                      api::ErrorCode::kPayloadTooLarge);
       Response r;
       r.status = 413;

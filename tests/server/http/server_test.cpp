@@ -167,6 +167,9 @@ TEST(ServerLoopback, OversizedBodyIs413AndDoesNotMove) {
   EXPECT_EQ(res.result_int(), 413u);
   EXPECT_EQ(json::parse(res.body())["error"]["code"], "payload_too_large");
   EXPECT_EQ(lb.decision_count(), 0u);
+  EXPECT_NE(lb.handlers.handle({"GET", "/api/v1/metrics", {}, ""})
+                .body.find(R"(robotd_http_requests_total{route="/api/v1/teleop",status="413"} 1)"),
+            std::string::npos);
 }
 
 TEST(ServerLoopback, TeleopOverHttpWithTokenReachesTheSink) {

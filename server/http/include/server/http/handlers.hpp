@@ -103,6 +103,10 @@ class ApiHandlers {
   StateBus& bus() { return bus_; }
   const HandlerOptions& options() const { return options_; }
 
+  /// The /metrics route label of a path: the route pattern ("/api/v1/goals/{id}") or "unknown"
+  /// (bounded label set whatever clients send).
+  static std::string route_label(std::string_view path);
+
   /// The error body {"error": {"code", "message"}} as text.
   static std::string error_body(api::ErrorCode code, std::string_view message);
 

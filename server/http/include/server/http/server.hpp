@@ -57,7 +57,8 @@ class Server {
 
   /// Serves until stop(); runs options.threads threads (the caller's included). Once.
   void run();
-  /// Thread-safe, idempotent: closes the listener and every session; run() returns.
+  /// Thread-safe, idempotent: every handler stops and run() returns; the listener and the open
+  /// sessions are closed when the Server is destroyed. Join run()'s thread before destroying.
   void stop();
   /// The bound port (the real one when options.port was 0).
   std::uint16_t port() const;
