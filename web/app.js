@@ -281,7 +281,7 @@ function drawGrid(ctx) {
   }
   ctx.fillStyle = '#5d6873';
   ctx.font = '11px system-ui';
-  ctx.fillText(`grid ${step} m`, w - 70, h - 12);
+  ctx.fillText(`grid ${step} m`, w - 64, 20);
 }
 
 function drawPath(ctx, points, color, dash) {
