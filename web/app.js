@@ -60,6 +60,7 @@ class Series {
     this.lastSeq = 0;
     this.loading = false;
     this.pending = [];
+    this.restart = false;
   }
 
   reset() { this.points = []; this.lastSeq = 0; this.pending = []; }
@@ -77,14 +78,23 @@ class Series {
     this.append(points);
   }
 
+  // Re-reads the whole series (after a reconnect: the server may have restarted, and its seqs
+  // with it).
+  reload() {
+    this.restart = true;
+    this.load();
+  }
+
   async load() {
     if (this.loading) return;
     this.loading = true;
     try {
       for (;;) {
+        if (this.restart) { this.restart = false; this.reset(); }
         const sep = this.path.includes('?') ? '&' : '?';
         const { json } = await rest('GET', `${this.path}${sep}since=${this.lastSeq}`, undefined, false);
-        if (json.truncated) { this.reset(); continue; }
+        if (this.restart) continue;
+        if (json.truncated) { this.restart = true; continue; }
         this.append(json.points);
         if (!json.more) break;
       }
@@ -196,7 +206,7 @@ function connect() {
     if (token.get()) sock.send(JSON.stringify({ type: 'auth', token: token.get() }));
     sock.send(JSON.stringify({ type: 'subscribe', channels: ['state', 'trajectory', 'slip', 'events'] }));
     setConnection('connected', token.get() ? 'connected' : 'connected (read-only)');
-    for (const s of Object.values(series)) s.load();
+    for (const s of Object.values(series)) s.reload();
   };
 
   sock.onmessage = (ev) => {
