@@ -141,7 +141,8 @@ describe('dashboard', () => {
     await page.mouse.click(box.x + box.width / 2 + 120, box.y + box.height / 2 - 30);
     const s = await waitFor('goal on the page', async () => {
       const st = await stats();
-      return st.goal?.id ? st : null;
+      // the WebSocket's goal event may show the goal before the POST's reply has come back
+      return st.goal?.id && st.goalHttpStatus ? st : null;
     });
     assert.equal(s.goalHttpStatus, 202);
     const { status, json } = await api('GET', `/goals/${s.goal.id}`);
