@@ -357,7 +357,7 @@ function drawMap() {
   ctx.fillRect(0, 0, map.clientWidth, map.clientHeight);
 
   const s = model.state;
-  if (s && view.follow && !drag) { view.cx = s.pose.x; view.cy = s.pose.y; }
+  if (s && view.follow && !(drag && !drag.aim)) { view.cx = s.pose.x; view.cy = s.pose.y; }
   else if (s && !view.centered) { view.cx = s.pose.x; view.cy = s.pose.y; }
   if (s) view.centered = true;
 
@@ -365,26 +365,35 @@ function drawMap() {
   drawPath(ctx, series.ground_truth.points, '#5fd38d', [6, 4]);
   drawPath(ctx, series.estimated.points, '#4fb3ff', []);
   drawGoal(ctx, model.goal);
+  if (drag?.aim && drag.to) {
+    const [x, y] = drag.from;
+    drawGoal(ctx, { x, y, yaw: Math.atan2(drag.to[1] - y, drag.to[0] - x), id: 'new', status: 'heading' });
+  }
   if (s?.ground_truth) drawRobot(ctx, s.ground_truth, 'rgba(95, 211, 141, 0.25)', '#5fd38d');
   if (s) drawRobot(ctx, s.pose, 'rgba(79, 179, 255, 0.85)', '#cfe9ff');
 }
 
-// Pan (drag), zoom (wheel), click = goal.
+// Pan (drag), zoom (wheel), click = goal (heading: towards it from the robot),
+// shift + drag = goal at the press point with the drag's direction as heading.
 let drag = null;
+function eventWorld(e) {
+  const rect = map.getBoundingClientRect();
+  return toWorld(e.clientX - rect.left, e.clientY - rect.top);
+}
 map.addEventListener('pointerdown', (e) => {
-  drag = { x: e.clientX, y: e.clientY, cx: view.cx, cy: view.cy, moved: false };
+  drag = { x: e.clientX, y: e.clientY, cx: view.cx, cy: view.cy, moved: false, aim: e.shiftKey };
+  if (drag.aim) drag.from = eventWorld(e);
   map.setPointerCapture(e.pointerId);
 });
 map.addEventListener('pointermove', (e) => {
   if (!drag) return;
   const dx = e.clientX - drag.x;
   const dy = e.clientY - drag.y;
-  if (Math.hypot(dx, dy) > 4) {
-    drag.moved = true;
+  if (Math.hypot(dx, dy) > 4) drag.moved = true;
+  if (drag.aim) { drag.to = eventWorld(e); return; }
+  if (drag.moved) {
     view.follow = false;
     $('follow').checked = false;
-  }
-  if (drag.moved) {
     view.cx = drag.cx - dx / view.scale;
     view.cy = drag.cy + dy / view.scale;
   }
@@ -392,10 +401,15 @@ map.addEventListener('pointermove', (e) => {
 map.addEventListener('pointerup', (e) => {
   const d = drag;
   drag = null;
-  if (!d || d.moved) return;
-  const rect = map.getBoundingClientRect();
-  const [x, y] = toWorld(e.clientX - rect.left, e.clientY - rect.top);
-  sendGoal(x, y);
+  if (!d) return;
+  if (d.aim) {
+    const [x, y] = d.from;
+    const [tx, ty] = eventWorld(e);
+    sendGoal(x, y, d.moved ? Math.atan2(ty - y, tx - x) : undefined);
+  } else if (!d.moved) {
+    const [x, y] = eventWorld(e);
+    sendGoal(x, y);
+  }
 });
 map.addEventListener('pointercancel', () => { drag = null; });
 map.addEventListener('wheel', (e) => {
@@ -418,10 +432,10 @@ $('center').addEventListener('click', () => {
 });
 $('follow').addEventListener('change', (e) => { view.follow = e.target.checked; });
 
-async function sendGoal(x, y) {
-  // Heading: the direction from the robot to the goal.
+async function sendGoal(x, y, heading) {
+  // Default heading: the direction from the robot to the goal.
   const p = model.state?.pose ?? { x: 0, y: 0 };
-  const yaw = Math.atan2(y - p.y, x - p.x);
+  const yaw = heading ?? Math.atan2(y - p.y, x - p.x);
   const body = { x: +x.toFixed(3), y: +y.toFixed(3), yaw: +yaw.toFixed(3) };
   try {
     const { status, json } = await rest('POST', '/goals', body);
