@@ -61,7 +61,8 @@ int main(int argc, char** argv) {
   }
   const Logger log(config.log_level);
   log.info(std::string("robotd ") + version());
-  if (ensure_token(config)) {
+  const bool generated_token = ensure_token(config);
+  if (generated_token) {
     // Printed once, on stdout, so a launcher can pick it up; it is not persisted.
     std::printf("robotd: generated API token: %s\n", config.api.token.c_str());
     std::fflush(stdout);
@@ -85,8 +86,14 @@ int main(int argc, char** argv) {
     server::http::ApiHandlers handlers(ho, daemon.state_bus(), daemon.arbiter());
     server::http::Server http(listen_options(config.api.listen, config.api.doc_root), handlers);
     std::thread http_thread([&http] { http.run(); });
-    log.info("dashboard: http://" + config.api.listen.substr(0, config.api.listen.rfind(':')) + ":" +
-             std::to_string(http.port()) + "/");
+    const std::string url = "http://" + config.api.listen.substr(0, config.api.listen.rfind(':')) + ":" +
+                            std::to_string(http.port()) + "/";
+    log.info("dashboard: " + url);
+    // On stdout for the person who started it: with a generated token, the link carries it
+    // (the page moves it to localStorage and out of the address bar).
+    std::printf("robotd: dashboard %s%s\n", url.c_str(),
+                generated_token ? ("#token=" + config.api.token).c_str() : "");
+    std::fflush(stdout);
     while (g_signal == 0) {
       struct timespec ts {0, 50'000'000};
       nanosleep(&ts, nullptr);
