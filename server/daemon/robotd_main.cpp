@@ -10,6 +10,7 @@
 #include <thread>
 #include <ctime>
 
+#include "drive/can/can_bus.hpp"
 #include "server/daemon/config.hpp"
 #include "server/daemon/daemon.hpp"
 #include "server/http/handlers.hpp"
@@ -83,6 +84,7 @@ int main(int argc, char** argv) {
     ho.simulation = config.source.kind == SourceKind::kSim;
     ho.openapi_path = ROBOTD_OPENAPI_PATH;
     ho.slam_reset = daemon.slam_reset_callback();
+    ho.clock = drive::steady_now;  // goal stamps on the daemon's one time base, as the state's
     server::http::ApiHandlers handlers(ho, daemon.state_bus(), daemon.arbiter());
     server::http::Server http(listen_options(config.api.listen, config.api.doc_root), handlers);
     std::thread http_thread([&http] { http.run(); });
