@@ -3,7 +3,9 @@
 // wheel command out p99 <= 5 ms). A measuring program, not a test. Results in bench/RESULTS.md.
 //
 // Usage: ws_bench ws://127.0.0.1:PORT/api/v1/stream TOKEN [--clients 50] [--seconds 10]
-//                 [--teleops 15]
+//                 [--stall-seconds 10] [--teleops 15]
+//   (robotd's socket send buffer absorbs a stalled client's first few MB, ~2 min of state at
+//   30 Hz, before its 64-message queue starts dropping: pass --stall-seconds 180 to reach that)
 //
 // Phases:
 //   A. N clients authenticate and subscribe to "state"; each frame's receive time
@@ -205,18 +207,19 @@ int main(int argc, char** argv) {
   if (argc < 3) {
     std::fprintf(stderr,
                  "usage: ws_bench ws://HOST:PORT/api/v1/stream TOKEN [--clients N] [--seconds S] "
-                 "[--teleops K]\n");
+                 "[--stall-seconds S] [--teleops K]\n");
     return 2;
   }
   try {
     const Url url = parse_url(argv[1]);
     const std::string token = argv[2];
-    int n_clients = 50, seconds = 10, teleops = 15;
+    int n_clients = 50, seconds = 10, stall_seconds = 10, teleops = 15;
     for (int i = 3; i + 1 < argc; i += 2) {
       const std::string a = argv[i];
       const int v = std::atoi(argv[i + 1]);
       if (a == "--clients") n_clients = v;
       else if (a == "--seconds") seconds = v;
+      else if (a == "--stall-seconds") stall_seconds = v;
       else if (a == "--teleops") teleops = v;
       else throw std::invalid_argument("unknown option " + a);
     }
@@ -241,6 +244,7 @@ int main(int argc, char** argv) {
       c.ws.async_read(c.buf, [&, i](beast::error_code ec, std::size_t) {
         const std::int64_t t = mono_ns();
         if (ec) {
+          if (ec == asio::error::operation_aborted || !running) return;
           std::fprintf(stderr, "ws_bench: client %d: %s\n", i, ec.message().c_str());
           return;
         }
@@ -256,7 +260,7 @@ int main(int argc, char** argv) {
     };
     for (int i = 0; i < n_clients; ++i) arm(i);
 
-    const std::string m0 = http_get(ep, url, "/metrics");
+    const std::string m0 = http_get(ep, url, "/api/v1/metrics");
 
     // Phase A: N readers. The first second is warm-up.
     const std::int64_t a0 = mono_ns();
@@ -272,10 +276,10 @@ int main(int argc, char** argv) {
       open_session(stalled, ep, url, token, 4096);
       stalled_ready = mono_ns();
     });
-    io.run_for(std::chrono::seconds(seconds + 2));
+    io.run_for(std::chrono::seconds(stall_seconds + 2));
     stall_thread.join();
     const std::int64_t b1 = mono_ns();
-    const std::string m1 = http_get(ep, url, "/metrics");
+    const std::string m1 = http_get(ep, url, "/api/v1/metrics");
 
     report("phase A (50 readers)", samples, a0 + 1'000'000'000, a1, n_clients);
     report("phase B (50 readers + 1 stalled)", samples, stalled_ready + 1'000'000'000, b1,
