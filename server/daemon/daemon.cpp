@@ -194,6 +194,7 @@ struct Daemon::Impl {
     odometry_options = slam::odometry::WheelOdometryOptions::from_calibration(calibration);
     if (c.drive.wheel_radius_m) odometry_options.wheel_radius_m = *c.drive.wheel_radius_m;
     if (c.drive.track_width_m) odometry_options.track_width_m = *c.drive.track_width_m;
+    odometry_options.keep_trajectory = false;  // the daemon keeps its own 10 Hz series
     odometry = std::make_unique<slam::odometry::WheelOdometry>(odometry_options);
 
     if (c.source.kind == SourceKind::kSim) build_drive();
@@ -312,8 +313,10 @@ struct Daemon::Impl {
       if (k % 3 == 0) {  // 10 Hz
         if (est) {
           bus.append_trajectory(TrajectoryKind::kEstimated, to_point(*est));
-          std::lock_guard<std::mutex> lock(odo_mutex);
-          estimated.push_back(*est);
+          if (config.trajectory_path) {  // kept only when it is to be written
+            std::lock_guard<std::mutex> lock(odo_mutex);
+            estimated.push_back(*est);
+          }
         }
         if (truth) {
           api::TrajectoryPoint p = to_point(*truth);

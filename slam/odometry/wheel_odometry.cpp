@@ -90,6 +90,7 @@ const api::StampedPose& WheelOdometry::push(const api::WheelSample& wheels) {
   pose.t = wheels.t;
   pose.p = Eigen::Vector3d(x_, y_, 0.0);
   pose.q_xyzw = Eigen::Vector4d(0.0, 0.0, std::sin(0.5 * yaw_), std::cos(0.5 * yaw_));
+  if (!options_.keep_trajectory) trajectory_.clear();
   trajectory_.push_back(pose);
   return trajectory_.back();
 }

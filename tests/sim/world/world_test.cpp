@@ -247,5 +247,30 @@ TEST(WheelOdometryTest, FollowsTheTrueMotionAndTheGyroResistsSlip) {
   EXPECT_NEAR(with_gyro.gyro_bias_radps(), o.imu.initial_gyro_bias_radps.z(), 5e-4);
 }
 
+TEST(WheelOdometryTest, WithoutKeepingTheTrajectoryOnlyTheLatestPoseIsHeldAndItIsTheSame) {
+  WorldOptions o = body_imu_options();
+  World world(o, 0, 0, 0);
+  DiffDriveRobot kinematics(o.robot);
+  auto opts = slam::odometry::WheelOdometryOptions::from_calibration(world.calibration({}));
+  slam::odometry::WheelOdometry all(opts);
+  opts.keep_trajectory = false;
+  slam::odometry::WheelOdometry latest(opts);
+  world.set_callbacks({[&](const api::ImuSample& s) {
+                         all.push(s);
+                         latest.push(s);
+                       },
+                       [&](const api::WheelSample& s) {
+                         all.push(s);
+                         latest.push(s);
+                       },
+                       nullptr, nullptr});
+  world.set_controller(s_curve(kinematics));
+  world.advance_to(6.0);
+  EXPECT_GT(all.trajectory().size(), 500u);
+  ASSERT_EQ(latest.trajectory().size(), 1u);
+  EXPECT_EQ(latest.trajectory().back().t, all.trajectory().back().t);
+  EXPECT_TRUE(latest.trajectory().back().p.isApprox(all.trajectory().back().p));
+}
+
 }  // namespace
 }  // namespace sim

@@ -21,6 +21,9 @@ struct WheelOdometryOptions {
   /// The wheels count as standing still below this speed (rad/s).
   double still_wheel_rate_radps = 0.02;
   Eigen::Isometry3d T_body_imu = Eigen::Isometry3d::Identity();
+  /// Keep every pose in trajectory() (tools that write the whole run). false: keep only the
+  /// latest, so a long-running daemon's memory stays flat. (default: true)
+  bool keep_trajectory = true;
 
   static WheelOdometryOptions from_calibration(const api::Calibration& calibration);
 };
@@ -41,7 +44,8 @@ class WheelOdometry {
   /// Integrates the motion since the previous wheel sample; returns the new pose.
   const api::StampedPose& push(const api::WheelSample& wheels);
 
-  /// Poses so far, one per wheel sample (T_world_body, world = the body's start pose).
+  /// Poses so far, one per wheel sample (T_world_body, world = the body's start pose); only the
+  /// latest one unless options.keep_trajectory.
   const std::vector<api::StampedPose>& trajectory() const { return trajectory_; }
   /// Current gyro z-bias estimate in the body frame (rad/s).
   double gyro_bias_radps() const;
