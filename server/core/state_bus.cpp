@@ -63,58 +63,42 @@ SeriesSlice<Point> StateBus::since(const Series<Point>& s, std::uint64_t seq, st
   return out;
 }
 
-std::uint64_t StateBus::publish_state(api::RobotState state) {
+template <class Write>
+std::uint64_t StateBus::write(Write&& under_lock) {
   BusVersions v;
-  std::uint64_t version = 0;
+  std::uint64_t result = 0;
   {
     std::lock_guard lock(mutex_);
-    state_.value = std::move(state);
-    version = ++state_.version;
+    result = under_lock();
     v = versions_locked();
   }
   changed_.notify_all();
   notify(v);
-  return version;
+  return result;
+}
+
+std::uint64_t StateBus::publish_state(api::RobotState state) {
+  return write([&] {
+    state_.value = std::move(state);
+    return ++state_.version;
+  });
 }
 
 std::uint64_t StateBus::append_trajectory(TrajectoryKind kind, api::TrajectoryPoint point) {
-  BusVersions v;
-  std::uint64_t seq = 0;
-  {
-    std::lock_guard lock(mutex_);
-    seq = append(kind == TrajectoryKind::kEstimated ? estimated_ : ground_truth_, std::move(point));
-    v = versions_locked();
-  }
-  changed_.notify_all();
-  notify(v);
-  return seq;
+  return write([&] {
+    return append(kind == TrajectoryKind::kEstimated ? estimated_ : ground_truth_, std::move(point));
+  });
 }
 
 std::uint64_t StateBus::append_slip(api::SlipPoint point) {
-  BusVersions v;
-  std::uint64_t seq = 0;
-  {
-    std::lock_guard lock(mutex_);
-    seq = append(slip_, std::move(point));
-    v = versions_locked();
-  }
-  changed_.notify_all();
-  notify(v);
-  return seq;
+  return write([&] { return append(slip_, std::move(point)); });
 }
 
 std::uint64_t StateBus::publish_map(std::shared_ptr<const std::string> payload) {
-  BusVersions v;
-  std::uint64_t version = 0;
-  {
-    std::lock_guard lock(mutex_);
+  return write([&] {
     map_.payload = std::move(payload);
-    version = ++map_.version;
-    v = versions_locked();
-  }
-  changed_.notify_all();
-  notify(v);
-  return version;
+    return ++map_.version;
+  });
 }
 
 void StateBus::close() {

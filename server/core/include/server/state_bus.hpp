@@ -140,6 +140,9 @@ class StateBus {
   template <typename Point>
   static SeriesSlice<Point> since(const Series<Point>& s, std::uint64_t seq, std::size_t max_points);
 
+  // Runs `under_lock` under the mutex, then wakes waiters and listeners; returns its result.
+  template <class Write>
+  std::uint64_t write(Write&& under_lock);
   BusVersions versions_locked() const;
   void notify(const BusVersions& v);
 
