@@ -5,4 +5,4 @@ robot_add_executable(slam_eval
 
 robot_add_executable(slam_run
   SOURCES slam_run.cpp
-  DEPS robot::slam_io robot::slam_odometry)
+  DEPS robot::slam_io robot::slam_system robot::slam_core)

@@ -1,27 +1,37 @@
 // slam_run: runs an estimation pipeline over a recorded dataset folder and writes the estimated
-// trajectory in TUM format.
+// trajectory (TUM format), the run statistics (JSON) and, for pipelines that detect slip, the
+// detected slip intervals (slip.txt format).
 //
-//   slam_run DATASET [--pipeline odometry|wheels] [--out FILE]
+//   slam_run --dataset DIR [--pipeline omff|ims|odometry|wheels] [--out TRAJ.txt]
+//            [--stats STATS.json] [--features points|points,lines|points,lines,planes|all]
+//            [--slip-out SLIP.txt] [--encoder-weight slip|fixed|off] [--synchronous]
 //
-// Pipelines so far: `odometry` (wheel encoders + gyro yaw, the baseline the visual pipelines
-// must beat) and `wheels` (encoders alone). The trajectory is the body's, T_world_body, with the
-// world frame at the body's start pose: compare it with the dataset's groundtruth_body.txt.
+// The dataset folder may also be given as the first positional argument (the older form).
+// The visual pipelines (omff, ims) write the camera trajectory T_world_camera, comparable with
+// the dataset's groundtruth.txt; the odometry pipelines write the body's, T_world_body, with the
+// world frame at the body's start pose: compare it with groundtruth_body.txt.
 
 #include <chrono>
 #include <cstdio>
 #include <exception>
 #include <filesystem>
-#include <optional>
+#include <fstream>
 #include <string>
 #include <variant>
+#include <vector>
 
+#include "slam/core/run_stats.hpp"
 #include "slam/io/dataset.hpp"
+#include "slam/io/sensor_files.hpp"
 #include "slam/io/trajectory.hpp"
-#include "slam/odometry/wheel_odometry.hpp"
+#include "slam/system.hpp"
 
 namespace {
 
-constexpr const char* kUsage = "usage: slam_run DATASET [--pipeline odometry|wheels] [--out FILE]\n";
+constexpr const char* kUsage =
+    "usage: slam_run --dataset DIR [--pipeline omff|ims|odometry|wheels] [--out TRAJ.txt]\n"
+    "                [--stats STATS.json] [--features points|points,lines|points,lines,planes|all]\n"
+    "                [--slip-out SLIP.txt] [--encoder-weight slip|fixed|off] [--synchronous]\n";
 
 struct UsageError : std::runtime_error {
   using std::runtime_error::runtime_error;
@@ -29,65 +39,110 @@ struct UsageError : std::runtime_error {
 
 struct Args {
   std::filesystem::path dataset;
-  std::string pipeline = "odometry";
+  slam::SystemOptions system;
   std::filesystem::path out = "estimate.txt";
+  std::filesystem::path stats;
+  std::filesystem::path slip_out;
 };
 
 Args parse(int argc, char** argv) {
   Args a;
   bool have_dataset = false;
+  const auto set_dataset = [&](const std::string& d) {
+    if (have_dataset) throw UsageError("more than one dataset given");
+    a.dataset = d;
+    have_dataset = true;
+  };
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
     const auto value = [&]() -> std::string {
       if (i + 1 >= argc) throw UsageError(arg + " needs a value");
       return argv[++i];
     };
-    if (arg == "--pipeline") a.pipeline = value();
+    if (arg == "--dataset") set_dataset(value());
+    else if (arg == "--pipeline") a.system.pipeline = value();
     else if (arg == "--out") a.out = value();
+    else if (arg == "--stats") a.stats = value();
+    else if (arg == "--features") a.system.features = value();
+    else if (arg == "--slip-out") a.slip_out = value();
+    else if (arg == "--encoder-weight") a.system.encoder_weight = value();
+    else if (arg == "--synchronous") a.system.synchronous = true;
+    else if (arg == "--help" || arg == "-h") throw UsageError("help");
     else if (!arg.empty() && arg[0] == '-') throw UsageError("unknown option '" + arg + "'");
-    else if (have_dataset) throw UsageError("more than one dataset given");
-    else {
-      a.dataset = arg;
-      have_dataset = true;
-    }
+    else set_dataset(arg);
   }
-  if (!have_dataset) throw UsageError("no dataset folder given");
-  if (a.pipeline != "odometry" && a.pipeline != "wheels") {
-    throw UsageError("unknown pipeline '" + a.pipeline + "' (odometry, wheels)");
-  }
+  if (!have_dataset) throw UsageError("no dataset folder given (--dataset DIR)");
   return a;
+}
+
+bool is_visual(const std::string& pipeline) { return pipeline != "odometry" && pipeline != "wheels"; }
+
+void write_text(const std::filesystem::path& path, const std::string& text) {
+  const auto tmp = std::filesystem::path(path.string() + ".tmp");
+  {
+    std::ofstream f(tmp, std::ios::binary);
+    f << text;
+    if (!f.flush()) throw std::runtime_error(path.string() + ": cannot write");
+  }
+  std::filesystem::rename(tmp, path);
+}
+
+api::StampedPose to_stamped(api::Time t, const Eigen::Isometry3d& T) {
+  api::StampedPose p;
+  p.t = t;
+  p.p = T.translation();
+  const Eigen::Quaterniond q(T.linear());
+  p.q_xyzw = Eigen::Vector4d(q.x(), q.y(), q.z(), q.w());
+  return p;
 }
 
 int run(const Args& a) {
   slam::io::PlayerOptions po;
-  po.decode_images = false;  // the odometry pipelines do not look at the camera
+  po.decode_images = is_visual(a.system.pipeline);  // the odometry pipelines do not look at images
   slam::io::DatasetPlayer player(a.dataset, po);
-  if (!player.files().wheels) {
-    throw std::runtime_error(a.dataset.string() + ": the " + a.pipeline + " pipeline needs wheels.txt");
+  if (!is_visual(a.system.pipeline) && !player.files().wheels) {
+    throw std::runtime_error(a.dataset.string() + ": the " + a.system.pipeline + " pipeline needs wheels.txt");
   }
-  auto options = slam::odometry::WheelOdometryOptions::from_calibration(player.calibration());
-  options.use_gyro = a.pipeline == "odometry";
-  slam::odometry::WheelOdometry odometry(options);
+  const bool camera_poses = is_visual(a.system.pipeline);
+  std::vector<api::StampedPose> trajectory;
+  slam::RunStats stats;
+  auto system = slam::create_system(a.system, player.calibration(), [&](const slam::Estimate& e) {
+    // Poses before initialization are not estimates of anything: they stay out of the file.
+    if (e.state == slam::TrackingState::kTracking || e.state == slam::TrackingState::kLost) {
+      trajectory.push_back(to_stamped(e.t, camera_poses ? e.T_world_camera : e.T_world_body));
+    }
+    stats.add(e);
+  });
   const auto t0 = std::chrono::steady_clock::now();
   std::size_t imu = 0, wheels = 0, frames = 0;
   while (auto sample = player.next()) {
-    if (const auto* s = std::get_if<api::ImuSample>(&*sample)) {
-      odometry.push(*s);
-      ++imu;
-    } else if (const auto* w = std::get_if<api::WheelSample>(&*sample)) {
-      odometry.push(*w);
-      ++wheels;
-    } else {
-      ++frames;  // the odometry pipelines do not look at images
-    }
+    std::visit([&](const auto& s) { system->push(s); }, *sample);
+    if (std::holds_alternative<api::ImuSample>(*sample)) ++imu;
+    else if (std::holds_alternative<api::WheelSample>(*sample)) ++wheels;
+    else ++frames;
   }
+  system->finish();
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  slam::io::write_tum_trajectory(a.out, odometry.trajectory());
+  slam::io::write_tum_trajectory(a.out, trajectory);
+  if (!a.stats.empty()) {
+    write_text(a.stats, stats.to_json({{"pipeline", system->name()},
+                                       {"feature_set", a.system.features},
+                                       {"encoder_weight", a.system.encoder_weight},
+                                       {"dataset", a.dataset.string()},
+                                       {"trajectory_frame", camera_poses ? "T_world_camera" : "T_world_body"}}));
+  }
+  if (!a.slip_out.empty()) {
+    std::string text = std::string(slam::io::kSlipHeader) + "\n";
+    for (const auto& s : system->slip_events()) {
+      text += slam::io::format_slip_line(api::SlipInterval{s.t_start, s.t_end, s.wheel}) + "\n";
+    }
+    write_text(a.slip_out, text);
+  }
   for (const auto& w : player.report().warnings) std::fprintf(stderr, "slam_run: warning: %s\n", w.c_str());
-  std::printf("slam_run: %s on %s: %zu wheel, %zu IMU samples (%zu frames not used) in %.2f s -> %s "
-              "(%zu poses, T_world_body)\n",
-              a.pipeline.c_str(), a.dataset.c_str(), wheels, imu, frames, wall, a.out.c_str(),
-              odometry.trajectory().size());
+  std::printf("slam_run: %s on %s: %zu frames, %zu wheel, %zu IMU samples in %.2f s; %zu/%zu estimates "
+              "tracked -> %s (%zu poses, %s)\n",
+              system->name().c_str(), a.dataset.c_str(), frames, wheels, imu, wall, stats.frames_tracked(),
+              stats.frames(), a.out.c_str(), trajectory.size(), camera_poses ? "T_world_camera" : "T_world_body");
   return 0;
 }
 
@@ -97,6 +152,10 @@ int main(int argc, char** argv) {
   try {
     return run(parse(argc, argv));
   } catch (const UsageError& e) {
+    if (std::string(e.what()) == "help") {
+      std::fputs(kUsage, stdout);
+      return 0;
+    }
     std::fprintf(stderr, "slam_run: %s\n%s", e.what(), kUsage);
     return 2;
   } catch (const std::exception& e) {

@@ -1,0 +1,110 @@
+#pragma once
+/// @file
+/// The engine's facade: every pipeline (OMFF-SLAM, IMS-VSLAM, the odometry baseline) is a
+/// slam::System. Samples go in through push(); one slam::Estimate per processed sample of the
+/// pipeline's driving stream (camera frames for the visual pipelines, wheel samples for the
+/// odometry) comes out through the callback given at construction, on the caller's thread of
+/// push() unless the pipeline documents otherwise. Pipelines own their threads (local mapping,
+/// sliding window); finish() drains and joins them.
+///
+/// Built by slam::create_system() (slam/system.hpp); the pipelines' headers are not needed by
+/// callers.
+
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "api/samples.hpp"
+#include "api/time.hpp"
+
+namespace slam {
+
+/// Where a pipeline stands.
+enum class TrackingState : std::uint8_t {
+  kNotInitialized,  ///< waiting for a usable first frame (or for motion, for the VIO)
+  kInitializing,    ///< initialization under way (VIO: collecting frames)
+  kTracking,        ///< the estimate is good
+  kLost,            ///< tracking lost; the pose is a prediction until relocalized
+};
+const char* to_string(TrackingState state);
+
+/// What was wrong with one input sample or frame; several may hold at once.
+enum FrameIssue : std::uint32_t {
+  kIssueNone = 0,
+  kIssueNoDepth = 1u << 0,          ///< the frame has no depth (or none valid)
+  kIssueBlackImage = 1u << 1,       ///< the color image carries no texture
+  kIssueBadTimestamp = 1u << 2,     ///< duplicated or backwards stamp: the sample was skipped
+  kIssueSizeMismatch = 1u << 3,     ///< an image size other than the calibration's: skipped
+  kIssueFewFeatures = 1u << 4,      ///< too few features or matches to track
+  kIssueImuGap = 1u << 5,           ///< IMU samples missing across the frame interval
+  kIssueEncoderJump = 1u << 6,      ///< wheel angles jumped or wrapped: the sample was ignored
+  kIssueInitFailed = 1u << 7,       ///< an initialization attempt failed (it is retried)
+  kIssueOptimizerFailed = 1u << 8,  ///< the solver did not converge; the prediction was kept
+};
+/// Human-readable, comma-separated names of the set bits ("no_depth,few_features").
+std::string issues_to_string(std::uint32_t issues);
+
+/// Time spent in one stage of the per-frame work (ms).
+struct StageTime {
+  const char* name = "";  ///< static string, e.g. "orb", "lines", "planes", "pose_opt"
+  double ms = 0.0;
+};
+
+/// Number of features of each kind used for one frame.
+struct FeatureCounts {
+  int points = 0;      ///< extracted point features (ORB / KLT tracks)
+  int lines = 0;       ///< extracted line segments
+  int planes = 0;      ///< extracted planes
+  int point_matches = 0;  ///< points matched to the map (inliers after optimization)
+  int line_matches = 0;
+  int plane_matches = 0;
+  bool manhattan = false;  ///< a Manhattan frame was seen in this frame
+};
+
+/// The engine's output for one processed sample.
+struct Estimate {
+  api::Time t;
+  TrackingState state = TrackingState::kNotInitialized;
+  Eigen::Isometry3d T_world_body = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d T_world_camera = Eigen::Isometry3d::Identity();
+  Eigen::Vector3d v_world_body_mps = Eigen::Vector3d::Zero();  ///< velocity in world (m/s)
+  double slip_factor = 1.0;           ///< phi_k of the paper's Eq. 9 (1: no slip)
+  bool slipping = false;              ///< inside a detected slip interval
+  double yaw_rate_diff_radps = 0.0;   ///< encoder minus gyro yaw rate (rad/s)
+  Eigen::Vector3d gyro_bias_radps = Eigen::Vector3d::Zero();
+  Eigen::Vector3d accel_bias_mps2 = Eigen::Vector3d::Zero();
+  bool keyframe = false;              ///< this frame became a keyframe
+  bool relocalized = false;           ///< tracking was regained at this frame
+  std::uint32_t issues = kIssueNone;  ///< FrameIssue bits
+  FeatureCounts features;
+  double frame_ms = 0.0;              ///< tracking time of this frame, one thread (ms)
+  std::vector<StageTime> stages;      ///< breakdown of frame_ms
+};
+
+using EstimateCallback = std::function<void(const Estimate&)>;
+
+/// A detected slip interval, in the format of the simulator's slip.txt, with its peak.
+struct SlipEvent {
+  api::Time t_start;
+  api::Time t_end;
+  api::SlipInterval::Wheel wheel = api::SlipInterval::Wheel::kBoth;
+  double peak_yaw_rate_diff_radps = 0.0;
+};
+
+class System {
+ public:
+  virtual ~System() = default;
+  virtual void push(const api::ImageFrame& frame) = 0;
+  virtual void push(const api::ImuSample& imu) = 0;
+  virtual void push(const api::WheelSample& wheels) = 0;
+  /// Processes what is queued, joins the pipeline's threads. No push() after it.
+  virtual void finish() = 0;
+  /// Slip intervals detected so far (pipelines without slip detection: none).
+  virtual std::vector<SlipEvent> slip_events() const { return {}; }
+  /// The pipeline's name as slam_run's --pipeline takes it.
+  virtual std::string name() const = 0;
+};
+
+}  // namespace slam

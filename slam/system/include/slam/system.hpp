@@ -1,0 +1,38 @@
+#pragma once
+/// @file
+/// The one header callers of the engine include: options, and the factory that builds the
+/// pipeline they name. The interface itself (slam::System, slam::Estimate) is in
+/// slam/core/system.hpp.
+
+#include <memory>
+#include <string>
+
+#include "api/calibration.hpp"
+#include "slam/core/system.hpp"
+
+namespace slam {
+
+struct SystemOptions {
+  /// "omff" (RGB-D points/lines/planes/Manhattan), "ims" (camera + IMU + wheels with slip
+  /// factor), "odometry" (wheels + gyro), "wheels" (wheels alone). (default: "odometry")
+  std::string pipeline = "odometry";
+  /// OMFF only: "points", "points,lines", "points,lines,planes" or "all" (= points, lines,
+  /// planes and the Manhattan frame). (default: "all")
+  std::string features = "all";
+  /// IMS only: weight of the encoder factor: "slip" (phi_k, the paper), "fixed" (phi_k = 1),
+  /// "off" (visual-inertial only). (default: "slip")
+  std::string encoder_weight = "slip";
+  /// Run the background stages (local mapping, sliding window) in step with the frames instead
+  /// of on their own threads, so that runs are repeatable (tests). (default: false)
+  bool synchronous = false;
+  /// Odometry pipelines: keep every pose (tools) or only the latest (daemon). (default: true)
+  bool keep_trajectory = true;
+};
+
+/// Builds the named pipeline; throws std::invalid_argument naming the choices for an unknown
+/// pipeline, feature set or encoder weight.
+std::unique_ptr<System> create_system(const SystemOptions& options,
+                                      const api::Calibration& calibration,
+                                      EstimateCallback on_estimate);
+
+}  // namespace slam
