@@ -29,19 +29,23 @@ void StateBus::Subscription::reset() {
   entry_.reset();
 }
 
-StateBus::StateBus(StateBusOptions options) {
-  estimated_.capacity = std::max<std::size_t>(1, options.trajectory_capacity);
-  ground_truth_.capacity = estimated_.capacity;
-  slip_.capacity = std::max<std::size_t>(1, options.slip_capacity);
-}
+StateBus::StateBus(StateBusOptions options)
+    : estimated_(options.trajectory_capacity),
+      ground_truth_(options.trajectory_capacity),
+      slip_(options.slip_capacity) {}
 
 StateBus::~StateBus() { close(); }
 
 template <typename Point>
 std::uint64_t StateBus::append(Series<Point>& s, Point p) {
   p.seq = ++s.last_seq;
-  s.points.push_back(std::move(p));
-  while (s.points.size() > s.capacity) s.points.pop_front();
+  if (s.size < s.ring.size()) {
+    s.ring[(s.head + s.size) % s.ring.size()] = std::move(p);
+    ++s.size;
+  } else {  // full: overwrite the oldest
+    s.ring[s.head] = std::move(p);
+    s.head = (s.head + 1) % s.ring.size();
+  }
   return s.last_seq;
 }
 
@@ -49,16 +53,17 @@ template <typename Point>
 SeriesSlice<Point> StateBus::since(const Series<Point>& s, std::uint64_t seq, std::size_t max_points) {
   SeriesSlice<Point> out;
   out.last_seq = s.last_seq;
-  if (s.points.empty()) return out;
-  out.first_seq = s.points.front().seq;
+  if (s.size == 0) return out;
+  out.first_seq = s.at(0).seq;
   out.truncated = seq + 1 < out.first_seq;
   if (seq >= s.last_seq) return out;
-  // Seqs in the deque are consecutive, so the first wanted point is at a computed index.
+  // Seqs in the ring are consecutive, so the first wanted point is at a computed index.
   const std::uint64_t from = std::max(seq + 1, out.first_seq);
-  const auto begin = s.points.begin() + static_cast<std::ptrdiff_t>(from - out.first_seq);
-  const std::size_t available = static_cast<std::size_t>(s.points.end() - begin);
+  const auto first = static_cast<std::size_t>(from - out.first_seq);
+  const std::size_t available = s.size - first;
   const std::size_t n = std::min(available, max_points);
-  out.points.assign(begin, begin + static_cast<std::ptrdiff_t>(n));
+  out.points.reserve(n);
+  for (std::size_t i = 0; i < n; ++i) out.points.push_back(s.at(first + i));
   out.more = n < available;
   return out;
 }

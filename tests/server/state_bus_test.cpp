@@ -183,7 +183,7 @@ TEST(StateBusTest, ListenerMayDropItsOwnSubscription) {
 TEST(StateBusTest, ConcurrentWritersAndReadersSeeConsistentSeries) {
   constexpr int kWriters = 3;
   constexpr int kPointsPerWriter = 5000;
-  StateBus bus({.trajectory_capacity = 1000000, .slip_capacity = 1000000});
+  StateBus bus({.trajectory_capacity = 20000, .slip_capacity = 20000});  // > all points written
   std::atomic<int> notifications{0};
   auto sub = bus.subscribe([&](const server::BusVersions&) { notifications.fetch_add(1); });
   std::atomic<bool> done{false};

@@ -4,11 +4,11 @@
 /// (REST, WebSocket, DDS, nav: readers). Thread-safe; every read returns a copy, so no lock is
 /// ever held outside this class.
 
+#include <algorithm>
 #include <chrono>
 #include <condition_variable>
 #include <cstddef>
 #include <cstdint>
-#include <deque>
 #include <functional>
 #include <memory>
 #include <mutex>
@@ -22,7 +22,8 @@ namespace server {
 /// Construction options.
 struct StateBusOptions {
   /// Points kept per trajectory series (estimated, ground truth); older points are dropped and
-  /// SeriesSlice::first_seq moves on. 36,000 = 1 h at 10 Hz, ~2 MB per series. (default: 36000)
+  /// SeriesSlice::first_seq moves on. 36,000 = 1 h at 10 Hz, ~2 MB per series, allocated at
+  /// construction so memory does not grow as the series fills. (default: 36000)
   std::size_t trajectory_capacity = 36000;
   /// Points kept in the slip series. (default: 36000)
   std::size_t slip_capacity = 36000;
@@ -128,11 +129,16 @@ class StateBus {
   [[nodiscard]] Subscription subscribe(Listener listener);
 
  private:
+  // A ring of `capacity` points allocated (and touched) up front, so that memory stays flat
+  // while the series fills: the oldest point is at `head`, the newest `size - 1` after it.
   template <typename Point>
   struct Series {
-    std::deque<Point> points;
+    std::vector<Point> ring;
+    std::size_t head = 0;
+    std::size_t size = 0;
     std::uint64_t last_seq = 0;
-    std::size_t capacity = 0;
+    explicit Series(std::size_t capacity) : ring(std::max<std::size_t>(1, capacity)) {}
+    const Point& at(std::size_t i) const { return ring[(head + i) % ring.size()]; }
   };
 
   template <typename Point>
