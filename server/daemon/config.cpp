@@ -1,6 +1,8 @@
 #include "server/daemon/config.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <nlohmann/json.hpp>
@@ -67,6 +69,16 @@ class Reader {
     if (const json* v = find(key)) {
       if (!v->is_string()) fail(key_path(key), std::string("must be a string, not ") + type_name(*v));
       out = v->get<std::string>();
+    }
+  }
+  /// A string that stays nullopt when the key is absent.
+  void optional_string(const std::string& key, std::optional<std::string>& out) {
+    if (j_.contains(key)) {
+      std::string value;
+      string(key, value);
+      out = value;
+    } else {
+      used_.insert(key);
     }
   }
   void boolean(const std::string& key, bool& out) {
@@ -211,6 +223,7 @@ Config parse_config(const std::string& json_text) {
   if (auto r = root.child("api")) {
     r->string("listen", c.api.listen);
     r->string("token", c.api.token);
+    r->optional_string("token_file", c.api.token_file);
     std::string doc_root;
     r->string("doc_root", doc_root);
     if (!doc_root.empty()) c.api.doc_root = doc_root;  // empty: the default
@@ -279,14 +292,66 @@ Config resolve_config(const CommandLine& cl, const char* env_token) {
   return c;
 }
 
-bool ensure_token(Config& config) {
-  if (!config.api.token.empty()) return false;
+std::string effective_token_file(const Config& config, const char* xdg_state_home, const char* home) {
+  if (config.api.token_file) return *config.api.token_file;
+  if (xdg_state_home != nullptr && *xdg_state_home == '/') return std::string(xdg_state_home) + "/robotd/token";
+  if (home != nullptr && *home != '\0') return std::string(home) + "/.local/state/robotd/token";
+  return "";
+}
+
+namespace {
+
+bool valid_token(const std::string& t) {
+  if (t.empty() || t.size() > 256) return false;
+  return std::all_of(t.begin(), t.end(), [](char ch) { return ch > ' ' && ch < 127; });
+}
+
+}  // namespace
+
+TokenOrigin ensure_token(Config& config, const std::string& token_file, std::string* warning) {
+  if (!config.api.token.empty()) return TokenOrigin::kGiven;
+  namespace fs = std::filesystem;
+  if (!token_file.empty()) {
+    std::error_code ec;
+    if (fs::exists(token_file, ec)) {
+      std::ifstream in(token_file, std::ios::binary);
+      std::string t;
+      if (!in || !std::getline(in, t)) throw ConfigError("api.token_file: cannot read " + token_file);
+      if (!t.empty() && t.back() == '\r') t.pop_back();
+      if (!valid_token(t))
+        throw ConfigError("api.token_file: " + token_file +
+                          " does not hold a token (1-256 printable characters, no spaces); fix or delete it");
+      config.api.token = t;
+      return TokenOrigin::kLoaded;
+    }
+  }
   std::random_device rd;
   static const char* hex = "0123456789abcdef";
   std::string t;
   for (int i = 0; i < 32; ++i) t += hex[rd() & 15u];
   config.api.token = t;
-  return true;
+  if (!token_file.empty()) {
+    std::error_code ec;
+    const fs::path path(token_file);
+    if (path.has_parent_path()) fs::create_directories(path.parent_path(), ec);
+    const fs::path tmp = path.string() + ".tmp";
+    bool ok = false;
+    {
+      std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+      out << t << "\n";
+      ok = static_cast<bool>(out.flush());
+    }
+    if (ok) {
+      fs::permissions(tmp, fs::perms::owner_read | fs::perms::owner_write, fs::perm_options::replace, ec);
+      fs::rename(tmp, path, ec);
+      ok = !ec;
+    }
+    if (!ok) {
+      fs::remove(tmp, ec);
+      if (warning) *warning = "cannot save the generated token to " + token_file + ": it is valid for this run only";
+    }
+  }
+  return TokenOrigin::kGenerated;
 }
 
 std::vector<std::string> describe(const Config& c) {
@@ -320,6 +385,8 @@ std::vector<std::string> describe(const Config& c) {
   add("drive.watchdog_s", num(c.drive.watchdog_s) + " s");
   add("api.listen", c.api.listen);
   add("api.token", c.api.token.empty() ? "(none yet: generated)" : "(set, " + std::to_string(c.api.token.size()) + " characters)");
+  add("api.token_file", !c.api.token_file ? "(default: $XDG_STATE_HOME/robotd/token or ~/.local/state/robotd/token)"
+                         : c.api.token_file->empty() ? "(none: a generated token is not kept)" : *c.api.token_file);
   add("api.doc_root", c.api.doc_root);
   add("logging.level", to_string(c.log_level));
   add("output.trajectory_path", c.trajectory_path ? *c.trajectory_path : "(none)");

@@ -62,11 +62,24 @@ int main(int argc, char** argv) {
   }
   const Logger log(config.log_level);
   log.info(std::string("robotd ") + version());
-  const bool generated_token = ensure_token(config);
-  if (generated_token) {
-    // Printed once, on stdout, so a launcher can pick it up; it is not persisted.
-    std::printf("robotd: generated API token: %s\n", config.api.token.c_str());
+  bool generated_token = false;  // generated or loaded from the token file: the link carries it
+  try {
+    const std::string token_file = effective_token_file(config, std::getenv("XDG_STATE_HOME"), std::getenv("HOME"));
+    std::string warning;
+    const TokenOrigin origin = ensure_token(config, token_file, &warning);
+    if (!warning.empty()) log.warn(warning);
+    generated_token = origin != TokenOrigin::kGiven;
+    if (origin == TokenOrigin::kGenerated) {
+      // Printed once, on stdout, so a launcher can pick it up.
+      std::printf("robotd: generated API token: %s%s\n", config.api.token.c_str(),
+                  token_file.empty() || !warning.empty() ? " (not saved)" : (" (saved to " + token_file + ")").c_str());
+    } else if (origin == TokenOrigin::kLoaded) {
+      std::printf("robotd: API token from %s\n", token_file.c_str());
+    }
     std::fflush(stdout);
+  } catch (const ConfigError& e) {
+    std::fprintf(stderr, "robotd: %s\n", e.what());
+    return 2;
   }
 
   std::signal(SIGINT, on_signal);

@@ -1,5 +1,8 @@
 #include <gtest/gtest.h>
+#include <unistd.h>
 
+#include <filesystem>
+#include <fstream>
 #include <string>
 #include <vector>
 
@@ -105,13 +108,53 @@ TEST(DaemonConfigTest, FlagBeatsEnvBeatsFile) {
   EXPECT_THROW(server::daemon::parse_command_line(2, argv_missing), ConfigError);
 }
 
-TEST(DaemonConfigTest, AnEmptyTokenIsGenerated) {
+TEST(DaemonConfigTest, AnEmptyTokenIsGeneratedAndNotKeptWithoutATokenFile) {
+  using server::daemon::TokenOrigin;
   Config c;
-  EXPECT_TRUE(server::daemon::ensure_token(c));
+  EXPECT_EQ(server::daemon::ensure_token(c, ""), TokenOrigin::kGenerated);
   EXPECT_EQ(c.api.token.size(), 32u);
   const std::string first = c.api.token;
-  EXPECT_FALSE(server::daemon::ensure_token(c));
+  EXPECT_EQ(server::daemon::ensure_token(c, ""), TokenOrigin::kGiven);
   EXPECT_EQ(c.api.token, first);
+}
+
+TEST(DaemonConfigTest, AGeneratedTokenIsSavedAndLoadedAtTheNextStart) {
+  using server::daemon::TokenOrigin;
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("robotd_token_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  const std::string file = (dir / "state" / "token").string();
+  Config first;
+  std::string warning;
+  EXPECT_EQ(server::daemon::ensure_token(first, file, &warning), TokenOrigin::kGenerated);
+  EXPECT_TRUE(warning.empty()) << warning;
+  ASSERT_TRUE(fs::exists(file));
+  EXPECT_EQ(fs::status(file).permissions() & fs::perms::all, fs::perms::owner_read | fs::perms::owner_write);
+  Config second;
+  EXPECT_EQ(server::daemon::ensure_token(second, file), TokenOrigin::kLoaded);
+  EXPECT_EQ(second.api.token, first.api.token);
+  // A given token wins and leaves the file alone.
+  Config given;
+  given.api.token = "from-the-flag";
+  EXPECT_EQ(server::daemon::ensure_token(given, file), TokenOrigin::kGiven);
+  EXPECT_EQ(given.api.token, "from-the-flag");
+  // A damaged file is an error, not silently replaced.
+  { std::ofstream(file, std::ios::trunc) << "has spaces in it\n"; }
+  Config damaged;
+  EXPECT_THROW(server::daemon::ensure_token(damaged, file), ConfigError);
+  fs::remove_all(dir);
+}
+
+TEST(DaemonConfigTest, TheTokenFileDefaultsToTheStateFolderAndCanBeTurnedOff) {
+  Config c;
+  EXPECT_EQ(server::daemon::effective_token_file(c, "/xdg", "/home/u"), "/xdg/robotd/token");
+  EXPECT_EQ(server::daemon::effective_token_file(c, nullptr, "/home/u"), "/home/u/.local/state/robotd/token");
+  EXPECT_EQ(server::daemon::effective_token_file(c, nullptr, nullptr), "");
+  c = server::daemon::parse_config(R"({"api": {"token_file": ""}})");
+  EXPECT_EQ(server::daemon::effective_token_file(c, "/xdg", "/home/u"), "");
+  c = server::daemon::parse_config(R"({"api": {"token_file": "/etc/robotd/token"}})");
+  EXPECT_EQ(server::daemon::effective_token_file(c, "/xdg", "/home/u"), "/etc/robotd/token");
+  EXPECT_THROW(server::daemon::parse_config(R"({"api": {"token_file": 3}})"), ConfigError);
 }
 
 }  // namespace

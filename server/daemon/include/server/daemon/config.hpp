@@ -56,7 +56,11 @@ struct DriveSection {
 
 struct ApiSection {
   std::string listen = "127.0.0.1:8080";  ///< HOST:PORT (default: "127.0.0.1:8080")
-  std::string token;                      ///< bearer token; empty: generated at start
+  std::string token;                      ///< bearer token; empty: from token_file or generated
+  /// Where a generated token is kept so that it survives restarts (read when api.token is empty;
+  /// written, mode 0600, when it had to be generated). nullopt: the default,
+  /// $XDG_STATE_HOME/robotd/token or ~/.local/state/robotd/token; "": not persisted.
+  std::optional<std::string> token_file;
   std::string doc_root;                   ///< dashboard files (default: the source tree's web/)
 };
 
@@ -92,8 +96,21 @@ std::string usage();
 /// nullptr when unset), then the flags. Precedence: flag > env > file.
 Config resolve_config(const CommandLine& command_line, const char* env_token);
 
-/// Fills an empty api.token with 32 random hex digits; returns true when it did.
-bool ensure_token(Config& config);
+/// Where api.token came from.
+enum class TokenOrigin : std::uint8_t {
+  kGiven,      ///< flag, environment or config file
+  kLoaded,     ///< read from api.token_file
+  kGenerated,  ///< 32 random hex digits, saved to api.token_file when there is one
+};
+/// The token file in effect: api.token_file, or the default under $XDG_STATE_HOME (else
+/// $HOME/.local/state); empty when persistence is off or there is no home.
+std::string effective_token_file(const Config& config, const char* xdg_state_home, const char* home);
+/// Fills an empty api.token: from `token_file` when it holds a valid token (1-256 printable
+/// characters, no spaces), else with 32 random hex digits written to `token_file` (created with
+/// its folder, mode 0600). An unreadable or invalid file is an error (ConfigError), never
+/// silently replaced; a file that cannot be written is reported in `*warning` and the token is
+/// used for this run only. `token_file` empty: no persistence.
+TokenOrigin ensure_token(Config& config, const std::string& token_file, std::string* warning = nullptr);
 
 /// One "key = value unit" line per key, for the start-up log (the token is masked).
 std::vector<std::string> describe(const Config& config);
