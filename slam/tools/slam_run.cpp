@@ -5,6 +5,14 @@
 //   slam_run --dataset DIR [--pipeline omff|ims|odometry|wheels] [--out TRAJ.txt]
 //            [--stats STATS.json] [--features points|points,lines|points,lines,planes|all]
 //            [--slip-out SLIP.txt] [--encoder-weight slip|fixed|off] [--synchronous]
+//            [--estimates-out ESTIMATES.csv]
+//
+// --estimates-out writes one CSV line per slam::Estimate (every state, before initialization
+// too), for plots such as slip_eval's: the header line names the columns
+//   t,state,slip_factor,slipping,yaw_rate_diff_radps,frame_ms,points,lines,planes,
+//   point_matches,line_matches,plane_matches,manhattan,keyframe,relocalized,issues
+// (t in s with 9 decimals; state as slam::to_string(TrackingState); booleans 0/1; issues the
+// FrameIssue names joined by '|', empty when none).
 //
 // The dataset folder may also be given as the first positional argument (the older form).
 // The visual pipelines (omff, ims) write the camera trajectory T_world_camera, comparable with
@@ -31,7 +39,8 @@ namespace {
 constexpr const char* kUsage =
     "usage: slam_run --dataset DIR [--pipeline omff|ims|odometry|wheels] [--out TRAJ.txt]\n"
     "                [--stats STATS.json] [--features points|points,lines|points,lines,planes|all]\n"
-    "                [--slip-out SLIP.txt] [--encoder-weight slip|fixed|off] [--synchronous]\n";
+    "                [--slip-out SLIP.txt] [--encoder-weight slip|fixed|off] [--synchronous]\n"
+    "                [--estimates-out ESTIMATES.csv]\n";
 
 struct UsageError : std::runtime_error {
   using std::runtime_error::runtime_error;
@@ -43,6 +52,7 @@ struct Args {
   std::filesystem::path out = "estimate.txt";
   std::filesystem::path stats;
   std::filesystem::path slip_out;
+  std::filesystem::path estimates_out;
 };
 
 Args parse(int argc, char** argv) {
@@ -67,6 +77,7 @@ Args parse(int argc, char** argv) {
     else if (arg == "--slip-out") a.slip_out = value();
     else if (arg == "--encoder-weight") a.system.encoder_weight = value();
     else if (arg == "--synchronous") a.system.synchronous = true;
+    else if (arg == "--estimates-out") a.estimates_out = value();
     else if (arg == "--help" || arg == "-h") throw UsageError("help");
     else if (!arg.empty() && arg[0] == '-') throw UsageError("unknown option '" + arg + "'");
     else set_dataset(arg);
@@ -96,6 +107,24 @@ api::StampedPose to_stamped(api::Time t, const Eigen::Isometry3d& T) {
   return p;
 }
 
+constexpr const char* kEstimatesHeader =
+    "t,state,slip_factor,slipping,yaw_rate_diff_radps,frame_ms,points,lines,planes,point_matches,"
+    "line_matches,plane_matches,manhattan,keyframe,relocalized,issues\n";
+
+/// One line of the --estimates-out CSV (see the header comment).
+std::string estimate_csv_line(const slam::Estimate& e) {
+  std::string issues = slam::issues_to_string(e.issues);
+  for (char& c : issues) {
+    if (c == ',') c = '|';
+  }
+  char buf[256];
+  std::snprintf(buf, sizeof buf, ",%s,%.6g,%d,%.6g,%.4f,%d,%d,%d,%d,%d,%d,%d,%d,%d,", slam::to_string(e.state),
+                e.slip_factor, e.slipping ? 1 : 0, e.yaw_rate_diff_radps, e.frame_ms, e.features.points,
+                e.features.lines, e.features.planes, e.features.point_matches, e.features.line_matches,
+                e.features.plane_matches, e.features.manhattan ? 1 : 0, e.keyframe ? 1 : 0, e.relocalized ? 1 : 0);
+  return e.t.to_string() + buf + issues + "\n";
+}
+
 int run(const Args& a) {
   slam::io::PlayerOptions po;
   po.decode_images = is_visual(a.system.pipeline);  // the odometry pipelines do not look at images
@@ -106,12 +135,15 @@ int run(const Args& a) {
   const bool camera_poses = is_visual(a.system.pipeline);
   std::vector<api::StampedPose> trajectory;
   slam::RunStats stats;
+  std::string estimates_csv = kEstimatesHeader;
+  const bool want_estimates = !a.estimates_out.empty();
   auto system = slam::create_system(a.system, player.calibration(), [&](const slam::Estimate& e) {
     // Poses before initialization are not estimates of anything: they stay out of the file.
     if (e.state == slam::TrackingState::kTracking || e.state == slam::TrackingState::kLost) {
       trajectory.push_back(to_stamped(e.t, camera_poses ? e.T_world_camera : e.T_world_body));
     }
     stats.add(e);
+    if (want_estimates) estimates_csv += estimate_csv_line(e);
   });
   const auto t0 = std::chrono::steady_clock::now();
   std::size_t imu = 0, wheels = 0, frames = 0;
@@ -131,6 +163,7 @@ int run(const Args& a) {
                                        {"dataset", a.dataset.string()},
                                        {"trajectory_frame", camera_poses ? "T_world_camera" : "T_world_body"}}));
   }
+  if (want_estimates) write_text(a.estimates_out, estimates_csv);
   if (!a.slip_out.empty()) {
     std::string text = std::string(slam::io::kSlipHeader) + "\n";
     for (const auto& s : system->slip_events()) {
