@@ -2,3 +2,11 @@
 robot_add_executable(sim_bench SOURCES sim_bench.cpp DEPS robot::sim)
 robot_add_executable(drive_bench SOURCES drive_bench.cpp DEPS robot::drive robot::drive_testing)
 robot_add_executable(ws_bench SOURCES ws_bench.cpp DEPS Boost::headers Threads::Threads)
+robot_add_executable(slip_bench SOURCES slip_bench.cpp DEPS robot::slam_odometry robot::slam_io)
+# OpenCV contrib's RGB-D odometry, the OMFF pipeline's peer baseline (issue 4).
+find_package(OpenCV 4.6 QUIET COMPONENTS core imgproc rgbd)
+if(OpenCV_FOUND)
+  robot_add_executable(rgbd_baseline SOURCES rgbd_baseline.cpp
+    DEPS robot::slam_io robot::slam_core nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_rgbd)
+endif()
+robot_add_executable(nav_bench SOURCES nav_bench.cpp DEPS robot::nav_sim nlohmann_json::nlohmann_json)

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <fstream>
 #include <limits>
+#include <utility>
 #include <vector>
 
 #include "slam/eval/error.hpp"
@@ -406,15 +407,247 @@ std::string render_trajectory_svg(std::span<const api::StampedPose> gt,
   return svg;
 }
 
-void write_trajectory_svg(const std::filesystem::path& path, std::span<const api::StampedPose> gt,
-                          std::span<const api::StampedPose> est, const AteResult& ate,
-                          const PlotOptions& options) {
-  const std::string svg = render_trajectory_svg(gt, est, ate, options);
+namespace {
+
+void write_svg(const std::filesystem::path& path, const std::string& svg) {
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   if (!out) throw EvalError(path.string() + ": cannot open the plot file for writing");
   out.write(svg.data(), static_cast<std::streamsize>(svg.size()));
   out.close();
   if (!out) throw EvalError(path.string() + ": writing the plot failed");
+}
+
+/// Tick positions of a nice step covering [lo, hi], about `target` of them.
+std::vector<double> ticks(double lo, double hi, int target) {
+  std::vector<double> out;
+  if (!(hi > lo)) return out;
+  const double step = nice_step((hi - lo) / target);
+  for (double v = std::ceil(lo / step - 1e-9) * step; v <= hi + 1e-9 * step; v += step) {
+    out.push_back(std::abs(v) < 1e-9 * step ? 0.0 : v);
+  }
+  return out;
+}
+
+/// Label of a tick, with as many decimals as the step needs.
+std::string tick_text(double v, double step) {
+  const int decimals = std::max(0, static_cast<int>(-std::floor(std::log10(step) + 1e-9)));
+  const std::string format = "%." + std::to_string(decimals) + "f";
+  return fmt(format.c_str(), v);
+}
+
+}  // namespace
+
+void write_trajectory_svg(const std::filesystem::path& path, std::span<const api::StampedPose> gt,
+                          std::span<const api::StampedPose> est, const AteResult& ate,
+                          const PlotOptions& options) {
+  write_svg(path, render_trajectory_svg(gt, est, ate, options));
+}
+
+std::string render_slip_svg(std::span<const EstimateRow> rows, std::span<const api::SlipInterval> truth,
+                            std::span<const api::SlipInterval> detected, const SlipPlotOptions& options) {
+  constexpr const char* kTruthFill = "#7fbf7b";     // true slips: green boxes, as the paper's
+  constexpr const char* kDetectedFill = "#d6604d";  // detected slips
+  constexpr const char* kDiffColor = "#2166ac";
+  constexpr const char* kPhiColor = "#b2182b";
+  const int W = std::max(options.width_px, 400);
+  const int H = std::max(options.height_px, 350);
+  const double left = 78, right = W - 24.0;
+  const double top = 92, bottom = H - 50.0;
+  const double gap = 46;                        // between the panels (detected bars, labels)
+  const double panel_h = (bottom - top - gap) / 2;
+  const double top1 = top, bottom1 = top + panel_h;  // yaw-rate difference
+  const double top2 = bottom1 + gap, bottom2 = bottom;  // phi_k
+
+  // Time range: the data and every interval.
+  double t_lo = std::numeric_limits<double>::infinity(), t_hi = -t_lo;
+  const auto extend = [&](double t) {
+    if (!std::isfinite(t)) return;
+    t_lo = std::min(t_lo, t);
+    t_hi = std::max(t_hi, t);
+  };
+  for (const auto& r : rows) extend(r.t.seconds());
+  for (const auto* list : {&truth, &detected}) {
+    for (const auto& s : *list) {
+      extend(s.t_start.seconds());
+      extend(s.t_end.seconds());
+    }
+  }
+  if (!(t_lo <= t_hi)) t_lo = t_hi = 0.0;
+  if (t_hi - t_lo < 1e-3) {
+    t_lo -= 0.5;
+    t_hi += 0.5;
+  }
+  double diff_max = 0.0;
+  for (const auto& r : rows) {
+    if (std::isfinite(r.yaw_rate_diff_radps)) diff_max = std::max(diff_max, std::abs(r.yaw_rate_diff_radps));
+  }
+  if (options.threshold_radps > 0) diff_max = std::max(diff_max, 1.5 * options.threshold_radps);
+  if (diff_max <= 0) diff_max = 0.1;
+  diff_max *= 1.08;
+  const auto x_of = [&](double t) { return left + (t - t_lo) / (t_hi - t_lo) * (right - left); };
+  const auto y_diff = [&](double d) { return (top1 + bottom1) / 2 - d / diff_max * (panel_h / 2); };
+  const double phi_lo = -0.05, phi_hi = 1.1;
+  const auto y_phi = [&](double p) { return bottom2 - (p - phi_lo) / (phi_hi - phi_lo) * panel_h; };
+
+  std::string svg;
+  svg.reserve(32 * 1024 + rows.size() * 30);
+  svg += "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n";
+  svg += "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" + std::to_string(W) + "\" height=\"" +
+         std::to_string(H) + "\" viewBox=\"0 0 " + std::to_string(W) + " " + std::to_string(H) +
+         "\" font-family=\"" + kFont + "\">\n";
+  const std::string title = options.title.empty() ? "slip detection" : options.title;
+  svg += "  <title>" + xml_escape(title) + "</title>\n";
+  svg += "  <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
+  svg += "  <text class=\"title\" x=\"" + px(W / 2.0) +
+         "\" y=\"28\" text-anchor=\"middle\" font-size=\"17\" font-weight=\"bold\" fill=\"#222\">" +
+         xml_escape(title) + "</text>\n";
+  svg += "  <text class=\"subtitle\" x=\"" + px(W / 2.0) +
+         "\" y=\"49\" text-anchor=\"middle\" font-size=\"12.5\" fill=\"#555\">" +
+         xml_escape(std::to_string(rows.size()) + " estimates \xC2\xB7 " + std::to_string(truth.size()) +
+                    " true slip intervals \xC2\xB7 " + std::to_string(detected.size()) + " detected") +
+         "</text>\n";
+
+  // Legend.
+  {
+    struct Item {
+      bool box;
+      const char* color;
+      std::string label;
+    };
+    std::vector<Item> items = {{true, kTruthFill, "true slip (slip.txt)"},
+                               {true, kDetectedFill, "detected slip"},
+                               {false, kDiffColor, "encoder \xE2\x88\x92 gyro yaw rate"},
+                               {false, kPhiColor, "slip factor \xCF\x86k"}};
+    if (options.threshold_radps > 0) {
+      items.push_back({false, "#555", "\xC2\xB1\xCE\xB2 = " + fmt("%.3g", options.threshold_radps) + " rad/s"});
+    }
+    const double font = 12.5;
+    double total = 0;
+    for (const auto& it : items) total += 30 + text_width(it.label, font) + 18;
+    double x = W / 2.0 - total / 2;
+    const double y = 72;
+    svg += "  <g class=\"legend\" font-size=\"12.5\" fill=\"#333\">\n";
+    for (const auto& it : items) {
+      if (it.box) {
+        svg += "    <rect x=\"" + px(x) + "\" y=\"" + px(y - 10) + "\" width=\"24\" height=\"11\" fill=\"" +
+               it.color + "\" fill-opacity=\"0.45\"/>\n";
+      } else {
+        svg += "    <line x1=\"" + px(x) + "\" y1=\"" + px(y - 4) + "\" x2=\"" + px(x + 24) + "\" y2=\"" +
+               px(y - 4) + "\" stroke=\"" + it.color + "\" stroke-width=\"2\"/>\n";
+      }
+      svg += "    <text x=\"" + px(x + 30) + "\" y=\"" + px(y) + "\">" + xml_escape(it.label) + "</text>\n";
+      x += 30 + text_width(it.label, font) + 18;
+    }
+    svg += "  </g>\n";
+  }
+
+  // True slips shaded across both panels; detected ones as bars in the gap under the phi panel's
+  // title row, so the two can be compared at a glance.
+  svg += "  <g class=\"true-slips\" fill=\"" + std::string(kTruthFill) + "\" fill-opacity=\"0.35\">\n";
+  for (const auto& s : truth) {
+    const double x0 = x_of(s.t_start.seconds());
+    const double w = std::max(1.0, x_of(s.t_end.seconds()) - x0);
+    for (const auto& [a, b] : {std::pair{top1, bottom1}, std::pair{top2, bottom2}}) {
+      svg += "    <rect x=\"" + px(x0) + "\" y=\"" + px(a) + "\" width=\"" + px(w) + "\" height=\"" + px(b - a) +
+             "\"/>\n";
+    }
+  }
+  svg += "  </g>\n";
+  svg += "  <g class=\"detected-slips\" fill=\"" + std::string(kDetectedFill) + "\" fill-opacity=\"0.75\">\n";
+  for (const auto& s : detected) {
+    const double x0 = x_of(s.t_start.seconds());
+    const double w = std::max(1.5, x_of(s.t_end.seconds()) - x0);
+    svg += "    <rect x=\"" + px(x0) + "\" y=\"" + px(bottom1 + 8) + "\" width=\"" + px(w) + "\" height=\"9\"/>\n";
+  }
+  svg += "  </g>\n";
+  svg += "  <text x=\"" + px(left - 8) + "\" y=\"" + px(bottom1 + 16) +
+         "\" text-anchor=\"end\" font-size=\"11\" fill=\"#555\">detected</text>\n";
+
+  // Grids, axes and labels.
+  const std::vector<double> t_ticks = ticks(t_lo, t_hi, 10);
+  const double t_step = t_ticks.size() >= 2 ? t_ticks[1] - t_ticks[0] : 1.0;
+  const std::vector<double> d_ticks = ticks(-diff_max, diff_max, 6);
+  const double d_step = d_ticks.size() >= 2 ? d_ticks[1] - d_ticks[0] : 0.1;
+  svg += "  <g class=\"grid\" stroke=\"#e4e4e4\" stroke-width=\"1\">\n";
+  std::string labels;
+  for (const double t : t_ticks) {
+    const double x = x_of(t);
+    for (const auto& [a, b] : {std::pair{top1, bottom1}, std::pair{top2, bottom2}}) {
+      svg += "    <line x1=\"" + px(x) + "\" y1=\"" + px(a) + "\" x2=\"" + px(x) + "\" y2=\"" + px(b) + "\"/>\n";
+    }
+    labels += "    <text x=\"" + px(x) + "\" y=\"" + px(bottom2 + 17) + "\" text-anchor=\"middle\">" +
+              tick_text(t, t_step) + "</text>\n";
+  }
+  for (const double d : d_ticks) {
+    const double y = y_diff(d);
+    svg += "    <line x1=\"" + px(left) + "\" y1=\"" + px(y) + "\" x2=\"" + px(right) + "\" y2=\"" + px(y) + "\"/>\n";
+    labels += "    <text x=\"" + px(left - 7) + "\" y=\"" + px(y + 4) + "\" text-anchor=\"end\">" +
+              tick_text(d, d_step) + "</text>\n";
+  }
+  for (const double p : {0.0, 0.25, 0.5, 0.75, 1.0}) {
+    const double y = y_phi(p);
+    svg += "    <line x1=\"" + px(left) + "\" y1=\"" + px(y) + "\" x2=\"" + px(right) + "\" y2=\"" + px(y) + "\"/>\n";
+    labels += "    <text x=\"" + px(left - 7) + "\" y=\"" + px(y + 4) + "\" text-anchor=\"end\">" +
+              tick_text(p, 0.01) + "</text>\n";
+  }
+  svg += "  </g>\n";
+  svg += "  <g class=\"tick-labels\" font-size=\"11.5\" fill=\"#555\">\n" + labels + "  </g>\n";
+  svg += "  <text class=\"axis-label\" x=\"" + px((left + right) / 2) + "\" y=\"" + px(H - 12.0) +
+         "\" text-anchor=\"middle\" font-size=\"13\" fill=\"#333\">t [s]</text>\n";
+  const auto y_label = [&](double mid, const std::string& text) {
+    svg += "  <text class=\"axis-label\" x=\"18\" y=\"" + px(mid) +
+           "\" text-anchor=\"middle\" font-size=\"13\" fill=\"#333\" transform=\"rotate(-90 18 " + px(mid) +
+           ")\">" + xml_escape(text) + "</text>\n";
+  };
+  y_label((top1 + bottom1) / 2, "yaw-rate difference [rad/s]");
+  y_label((top2 + bottom2) / 2, "\xCF\x86k");
+  if (options.threshold_radps > 0) {
+    svg += "  <g class=\"threshold\" stroke=\"#555\" stroke-width=\"1\" stroke-dasharray=\"6 4\">\n";
+    for (const double s : {1.0, -1.0}) {
+      const double y = y_diff(s * options.threshold_radps);
+      svg += "    <line x1=\"" + px(left) + "\" y1=\"" + px(y) + "\" x2=\"" + px(right) + "\" y2=\"" + px(y) +
+             "\"/>\n";
+    }
+    svg += "  </g>\n";
+  }
+
+  // The two series, dropping points closer than 0.4 px to the last one kept (spikes stay).
+  const auto series = [&](const char* cls, const char* color, auto value_of, auto y_of) {
+    std::string pts;
+    double last_x = std::numeric_limits<double>::quiet_NaN(), last_y = last_x;
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+      const double v = value_of(rows[i]);
+      if (!std::isfinite(v)) continue;
+      const double x = x_of(rows[i].t.seconds());
+      const double y = y_of(v);
+      if (i != 0 && i + 1 != rows.size() && std::hypot(x - last_x, y - last_y) < 0.4) continue;
+      if (!pts.empty()) pts += ' ';
+      pts += px(x) + "," + px(y);
+      last_x = x;
+      last_y = y;
+    }
+    svg += "  <polyline class=\"" + std::string(cls) + "\" fill=\"none\" stroke=\"" + color +
+           "\" stroke-width=\"1.4\" stroke-linejoin=\"round\" points=\"" + pts + "\"/>\n";
+  };
+  series(
+      "yaw-rate-diff", kDiffColor, [](const EstimateRow& r) { return r.yaw_rate_diff_radps; },
+      [&](double d) { return y_diff(std::clamp(d, -diff_max, diff_max)); });
+  series(
+      "slip-factor", kPhiColor, [](const EstimateRow& r) { return r.slip_factor; },
+      [&](double p) { return y_phi(std::clamp(p, phi_lo, phi_hi)); });
+
+  for (const auto& [a, b] : {std::pair{top1, bottom1}, std::pair{top2, bottom2}}) {
+    svg += "  <rect class=\"frame\" x=\"" + px(left) + "\" y=\"" + px(a) + "\" width=\"" + px(right - left) +
+           "\" height=\"" + px(b - a) + "\" fill=\"none\" stroke=\"#9a9a9a\" stroke-width=\"1\"/>\n";
+  }
+  svg += "</svg>\n";
+  return svg;
+}
+
+void write_slip_svg(const std::filesystem::path& path, std::span<const EstimateRow> rows,
+                    std::span<const api::SlipInterval> truth, std::span<const api::SlipInterval> detected,
+                    const SlipPlotOptions& options) {
+  write_svg(path, render_slip_svg(rows, truth, detected, options));
 }
 
 }  // namespace slam::eval
