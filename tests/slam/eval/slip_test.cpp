@@ -313,3 +313,36 @@ TEST(SlipEvalCliTest, ScoreJsonAndPlotAndUsageErrors) {
 
 }  // namespace
 }  // namespace slam::eval
+
+namespace slam::eval {
+namespace {
+
+// The contract between slam_run --estimates-out and read_estimates_csv: a tiny wheels-only
+// dataset through the odometry pipeline gives one readable row per estimate.
+TEST(SlipEvalCliTest, SlamRunEstimatesOutIsReadableByTheSlipPlotReader) {
+  TempDir dir;
+  const auto data = dir / "data";
+  std::filesystem::create_directories(data);
+  write_file(data / "calibration.json", "{}\n");
+  std::string wheels = "# timestamp left right\n";
+  for (int i = 0; i <= 100; ++i) {
+    char line[96];
+    std::snprintf(line, sizeof line, "%.9f %.6f %.6f\n", 1.0 + 0.01 * i, 0.05 * i, 0.06 * i);
+    wheels += line;
+  }
+  write_file(data / "wheels.txt", wheels);
+  const std::string cmd = std::string("'") + SLAM_RUN_BIN + "' --dataset '" + data.string() +
+                          "' --pipeline wheels --out '" + (dir / "t.txt").string() + "' --estimates-out '" +
+                          (dir / "e.csv").string() + "' > /dev/null";
+  ASSERT_EQ(run(cmd), 0);
+  const auto rows = read_estimates_csv(dir / "e.csv");
+  ASSERT_EQ(rows.size(), 101u);
+  EXPECT_EQ(rows.front().t, api::Time::from_seconds(1.0));
+  EXPECT_EQ(rows.back().t, api::Time::from_seconds(2.0));
+  EXPECT_EQ(rows.back().state, "tracking");
+  EXPECT_DOUBLE_EQ(rows.back().slip_factor, 1.0);  // the wheels pipeline has no slip detector
+  EXPECT_EQ(read_text(dir / "e.csv").substr(0, std::string(kCsvHeader).size()), kCsvHeader);
+}
+
+}  // namespace
+}  // namespace slam::eval
