@@ -28,8 +28,10 @@ struct TrackerOptions {
   /// refill before the strongest corners anywhere fill the rest. (default: 4 x 3)
   int grid_cols = 4;
   int grid_rows = 3;
-  /// cv::goodFeaturesToTrack qualityLevel (relative to the frame's strongest corner). (default: 0.01)
-  double harris_quality = 0.01;
+  /// cv::goodFeaturesToTrack qualityLevel: the weakest corner kept, relative to the frame's
+  /// strongest Harris response (which grows with contrast^4, hence lower than the 0.01 usual
+  /// for Shi-Tomasi). (default: 0.001)
+  double harris_quality = 0.001;
   double harris_k = 0.04;     ///< Harris detector free parameter (default: 0.04)
   int harris_block_size = 3;  ///< Harris neighbourhood (px) (default: 3)
   /// Images whose gray-level standard deviation is below this carry no texture: no corners are
@@ -45,8 +47,9 @@ struct TrackerOptions {
   /// started is dropped (px). (default: 0.5)
   double max_fb_error_px = 0.5;
   /// Tracks closer than this to the image border are dropped, and corners are not detected
-  /// there (px). (default: 8)
-  double border_px = 8.0;
+  /// there: a flow window reaching outside the image loses accuracy (0.1-0.3 px at 8 px from
+  /// the border with a 21 px window) (px). (default: 12)
+  double border_px = 12.0;
   /// RANSAC on the fundamental matrix between the undistorted points of the two frames.
   /// (default: true)
   bool ransac = true;
@@ -68,7 +71,7 @@ enum class FrameStatus : std::uint8_t {
   kOk,
   kTextureless,   ///< the image has no texture: every track lost, nothing detected
   kBadImage,      ///< empty color image or an unsupported pixel format: frame skipped
-  kSizeMismatch,  ///< color (or depth) size differs from the intrinsics: frame skipped
+  kSizeMismatch,  ///< the color size differs from the intrinsics': frame skipped
 };
 const char* to_string(FrameStatus status);
 
@@ -97,6 +100,9 @@ struct TrackerStats {
   bool ransac_ran = false;   ///< RANSAC was run (enough tracks and it found a model)
   int detected = 0;          ///< new corners added in this frame
   int with_depth = 0;        ///< tracks with a valid depth
+  /// The frame's depth image was not used (another size than color, or an unsupported format);
+  /// every depth is NaN.
+  bool depth_ignored = false;
   double pyramid_ms = 0.0;   ///< gray conversion and pyramid
   double flow_ms = 0.0;      ///< forward and backward optical flow
   double ransac_ms = 0.0;
@@ -125,9 +131,10 @@ class Tracker {
   Tracker& operator=(Tracker&&) noexcept;
 
   /// Tracks the previous frame's features into `frame` and refills. Color: kBgr8, kRgb8 or
-  /// kMono8; depth (optional, registered to color): kDepthU16 (with its depth_scale) or
-  /// kDepthF32. Never throws on bad images: they are reported in stats.status, and a skipped
-  /// frame (kBadImage, kSizeMismatch) returns no tracks and leaves the tracker's state as it was.
+  /// kMono8; depth (optional, registered to color, same size): kDepthU16 (with its depth_scale)
+  /// or kDepthF32, else ignored (stats.depth_ignored). Never throws on bad images: they are
+  /// reported in stats.status, and a skipped frame (kBadImage, kSizeMismatch) returns no tracks
+  /// and leaves the tracker's state as it was.
   TrackedFrame track(const api::ImageFrame& frame);
   /// Forgets every track (ids keep increasing).
   void reset();

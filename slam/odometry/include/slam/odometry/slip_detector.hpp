@@ -97,22 +97,20 @@ class SlipDetector {
   double gyro_bias_z_radps() const;
 
  private:
-  struct Pending {
-    EncoderTwist twist;
-  };
   struct Gyro {
     api::Time t;
     double rate_z;  // body-z yaw rate, not bias-compensated
   };
   void evaluate_ready(bool force);
-  void evaluate(const EncoderTwist& twist, bool allow_partial_gyro);
+  void evaluate(const EncoderTwist& twist);
+  api::SlipInterval::Wheel open_wheel() const;
   std::optional<double> gyro_mean(api::Time from, api::Time to) const;
 
   SlipDetectorOptions options_;
   UpdateCallback on_update_;
   Eigen::Matrix3d R_body_imu_;
   std::optional<api::WheelSample> last_wheels_;
-  std::deque<Pending> pending_;
+  std::deque<EncoderTwist> pending_;
   std::deque<Gyro> gyro_;
   std::deque<EncoderTwist> window_;  // usable twists of the current window
   std::optional<double> given_bias_z_;
@@ -123,7 +121,8 @@ class SlipDetector {
   std::vector<SlipEvent> events_;
   std::optional<SlipEvent> open_;
   std::optional<api::Time> agree_since_;
-  int open_sign_votes_ = 0;
+  // |difference| summed over the open event's samples, by the wheel the sign points to.
+  double votes_left_ = 0.0, votes_right_ = 0.0;
 };
 
 }  // namespace slam::odometry
