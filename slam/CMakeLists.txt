@@ -2,6 +2,7 @@
 add_subdirectory(core)
 add_subdirectory(geometry)
 add_subdirectory(features)
+add_subdirectory(planes)
 add_subdirectory(io)
 add_subdirectory(odometry)
 add_subdirectory(klt)

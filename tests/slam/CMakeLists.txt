@@ -1,5 +1,6 @@
 add_subdirectory(geometry)
 add_subdirectory(features)
+add_subdirectory(planes)
 add_subdirectory(io)
 add_subdirectory(eval)
 add_subdirectory(odometry)

@@ -11,7 +11,8 @@
 ///      MSE (fits from incremental sums: count, sum, 3 x 3 sum of outer products); a node whose
 ///      best merge exceeds the threshold leaves the graph, as a plane when it is large enough;
 ///   4. refine at pixel level: drop block pixels far from their plane, grow each plane into the
-///      pixels of the adjacent unassigned blocks that fit it, refit with all inliers.
+///      pixels of the adjacent unassigned blocks that fit it, refit with all inliers;
+///   5. merge planes that are the same plane but were cut apart in the image (optional).
 /// The depth noise model (sigma growing with z^2, as a RealSense D435) sets every threshold.
 
 #include <Eigen/Core>
@@ -47,18 +48,27 @@ struct PlaneExtractionOptions {
   int block_size_px = 8;
   double min_depth_m = 0.2;  ///< depth below this is missing (m) (default 0.2)
   double max_depth_m = 6.0;  ///< depth beyond this is missing (m) (default 6; noise 70 mm there)
-  /// A block is rejected when more than this fraction of its pixels has no depth (default 0:
-  /// any missing pixel rejects the block, as in Feng et al.).
-  double max_missing_fraction = 0.0;
+  /// A block is rejected when more than this fraction of its pixels has no depth (default 0.2;
+  /// Feng et al. reject any missing pixel, which fragments planes when a sensor drops scattered
+  /// pixels: 1% missing pixels already reject half of the 8 x 8 blocks).
+  double max_missing_fraction = 0.2;
   /// Depth discontinuity: neighbouring processing pixels with |z1 - z2| above
-  /// discontinuity_factor * z^2 * (pixel angle in rad) + discontinuity_min_m reject the block
-  /// (default factor 4: a plane at ~76 deg incidence still passes; min 1 cm).
-  double discontinuity_factor = 4.0;
-  double discontinuity_min_m = 0.01;  ///< (m) (default 0.01)
-  /// Merge threshold on the plane-fit RMS: merge_sigma_factor * sigma(z) + merge_margin_m at the
-  /// merged centroid's depth z (default 2.5 sigma + 2 mm). The same test rejects initial blocks.
-  double merge_sigma_factor = 2.5;
+  /// discontinuity_factor * z * (pixel angle, rad) + 3 sqrt(2) sigma(z) + discontinuity_min_m
+  /// reject the block (the depth step between neighbouring pixels on a plane seen at incidence
+  /// theta is about z * angle * tan(theta); default factor 5: planes up to ~79 deg incidence
+  /// pass). The same test stops the pixel refinement from growing across a step.
+  double discontinuity_factor = 5.0;
+  double discontinuity_min_m = 0.005;  ///< (m) (default 0.005)
+  /// Merge threshold on the plane-fit RMS: merge_sigma_factor * sigma + merge_margin_m, where
+  /// sigma^2 is the mean of sigma(z)^2 over the merged node's points (so the threshold follows
+  /// the depths of the points, growing with z^2) (default 1.5 sigma + 2 mm). The same test
+  /// rejects initial blocks.
+  double merge_sigma_factor = 1.5;
   double merge_margin_m = 0.002;  ///< (m) (default 0.002)
+  /// A block is also rejected when one of its pixels lies farther from the block's plane than
+  /// max_block_residual_sigma * sigma(z) + merge_margin_m: this catches blocks straddling a depth
+  /// step too small for the discontinuity test (default 4).
+  double max_block_residual_sigma = 4.0;
   /// Largest angle between the normals of two nodes that may merge (rad) (default 20 deg).
   double max_merge_angle_rad = 0.3490658503988659;
   /// Smallest plane kept, in full-resolution pixels of inliers (default 3000, Feng's minimum
@@ -68,6 +78,13 @@ struct PlaneExtractionOptions {
   /// refine_sigma_factor * sigma(z) + merge_margin_m (default 3).
   double refine_sigma_factor = 3.0;
   bool refine = true;        ///< run the pixel-level refinement (default true)
+  /// Merge extracted planes that are the same infinite plane though not connected in the image
+  /// (a floor cut in two by an obstacle or a hole): normals within coplanar_max_angle_rad, each
+  /// centroid within coplanar_sigma_factor * sigma + merge_margin_m of the other plane (sigma as
+  /// for the merge threshold), and the merged fit passing the merge threshold (default true).
+  bool merge_coplanar = true;
+  double coplanar_max_angle_rad = 0.05235987755982988;  ///< (rad) (default 3 deg)
+  double coplanar_sigma_factor = 2.0;                     ///< (default 2)
   bool output_labels = true;  ///< fill PlaneExtractionResult::labels (default true)
   DepthNoiseModel noise;
 };
