@@ -69,7 +69,10 @@ struct LineExtractor::Impl {
   LineOptions options;
   cv::Ptr<cv::ximgproc::FastLineDetector> fld;
   cv::Ptr<cv::line_descriptor::BinaryDescriptor> lbd;
-  cv::Mat scaled;
+  // Scaled copies of the current image, by scale (detection and description share one when
+  // their scales are equal). Valid only inside one extract() / detect() call.
+  cv::Mat scaled_detect;
+  cv::Mat scaled_describe;
   std::vector<cv::Vec4f> raw;
   std::vector<cv::line_descriptor::KeyLine> keylines;
   cv::Mat descriptors;
@@ -78,6 +81,9 @@ struct LineExtractor::Impl {
     if (!(o.min_length_px > 0.0f)) throw std::invalid_argument("LineOptions: min_length_px <= 0");
     if (!(o.detection_scale > 0.0f && o.detection_scale <= 1.0f)) {
       throw std::invalid_argument("LineOptions: detection_scale not in (0, 1]");
+    }
+    if (!(o.descriptor_scale > 0.0f && o.descriptor_scale <= 1.0f)) {
+      throw std::invalid_argument("LineOptions: descriptor_scale not in (0, 1]");
     }
     if (o.max_lines < 0 || o.border_px < 0.0f) {
       throw std::invalid_argument("LineOptions: negative max_lines or border_px");
@@ -89,7 +95,17 @@ struct LineExtractor::Impl {
                                                o.fld_canny_threshold_low,
                                                o.fld_canny_threshold_high, o.fld_canny_aperture,
                                                o.fld_merge);
-    lbd = cv::line_descriptor::BinaryDescriptor::createBinaryDescriptor();
+    if (o.lbd_band_width_px < 1) throw std::invalid_argument("LineOptions: lbd_band_width_px < 1");
+    cv::line_descriptor::BinaryDescriptor::Params params;
+    params.widthOfBand_ = o.lbd_band_width_px;
+    lbd = cv::line_descriptor::BinaryDescriptor::createBinaryDescriptor(params);
+  }
+
+  static void resize(const cv::Mat& full, float s, cv::Mat* out) {
+    cv::resize(full, *out,
+               cv::Size(std::max(1, static_cast<int>(std::lround(full.cols * s))),
+                        std::max(1, static_cast<int>(std::lround(full.rows * s)))),
+               0, 0, cv::INTER_AREA);
   }
 
   void detect(const GrayImage& image, std::vector<LineSegment>* out) {
@@ -101,11 +117,8 @@ struct LineExtractor::Impl {
     const cv::Mat full = internal::as_mat(image);
     const float s = options.detection_scale;
     if (s < 1.0f) {
-      cv::resize(full, scaled,
-                 cv::Size(std::max(1, static_cast<int>(std::lround(image.width * s))),
-                          std::max(1, static_cast<int>(std::lround(image.height * s)))),
-                 0, 0, cv::INTER_AREA);
-      fld->detect(scaled, raw);
+      resize(full, s, &scaled_detect);
+      fld->detect(scaled_detect, raw);
     } else {
       fld->detect(full, raw);
     }
@@ -143,28 +156,41 @@ struct LineExtractor::Impl {
     detect(image, &out->segments);
     out->descriptors.clear();
     if (out->segments.empty()) return;
-    // KeyLines on octave 0 of the full-resolution image; class_id is the segment's index, which
-    // BinaryDescriptor::compute uses to order its output rows.
+    // KeyLines on octave 0 of the (scaled) image LBD reads; class_id is the segment's index,
+    // which BinaryDescriptor::compute uses to order its output rows.
+    const float ds = options.descriptor_scale;
+    cv::Mat describe_on = internal::as_mat(image);
+    if (ds < 1.0f) {
+      if (ds == options.detection_scale) {
+        describe_on = scaled_detect;
+      } else {
+        resize(describe_on, ds, &scaled_describe);
+        describe_on = scaled_describe;
+      }
+    }
     keylines.clear();
-    const float max_dim = static_cast<float>(std::max(image.width, image.height));
+    const float max_dim = static_cast<float>(std::max(describe_on.cols, describe_on.rows));
     for (int i = 0; i < static_cast<int>(out->segments.size()); ++i) {
       const LineSegment& seg = out->segments[i];
+      // Pixel centres: x_scaled = (x + 0.5) * s - 0.5.
+      const Eigen::Vector2f a = (seg.start.array() + 0.5f) * ds - 0.5f;
+      const Eigen::Vector2f b = (seg.end.array() + 0.5f) * ds - 0.5f;
       cv::line_descriptor::KeyLine kl;
-      kl.startPointX = kl.sPointInOctaveX = seg.start.x();
-      kl.startPointY = kl.sPointInOctaveY = seg.start.y();
-      kl.endPointX = kl.ePointInOctaveX = seg.end.x();
-      kl.endPointY = kl.ePointInOctaveY = seg.end.y();
-      kl.lineLength = seg.length_px();
+      kl.startPointX = kl.sPointInOctaveX = a.x();
+      kl.startPointY = kl.sPointInOctaveY = a.y();
+      kl.endPointX = kl.ePointInOctaveX = b.x();
+      kl.endPointY = kl.ePointInOctaveY = b.y();
+      kl.lineLength = (b - a).norm();
       kl.angle = seg.angle_rad();
       kl.octave = 0;
       kl.class_id = i;
-      kl.pt = cv::Point2f(0.5f * (seg.start.x() + seg.end.x()), 0.5f * (seg.start.y() + seg.end.y()));
+      kl.pt = cv::Point2f(0.5f * (a.x() + b.x()), 0.5f * (a.y() + b.y()));
       kl.response = kl.lineLength / max_dim;
-      kl.size = std::abs((seg.end.x() - seg.start.x()) * (seg.end.y() - seg.start.y()));
+      kl.size = std::abs((b.x() - a.x()) * (b.y() - a.y()));
       kl.numOfPixels = static_cast<int>(std::lround(kl.lineLength));
       keylines.push_back(kl);
     }
-    lbd->compute(internal::as_mat(image), keylines, descriptors);
+    lbd->compute(describe_on, keylines, descriptors);
     if (descriptors.rows != static_cast<int>(keylines.size()) || descriptors.cols != 32) {
       throw std::runtime_error("LineExtractor: LBD returned an unexpected descriptor matrix");
     }
@@ -213,6 +239,7 @@ std::vector<Match> match_lines(const LineFeatures& query, const LineFeatures& tr
   }
   constexpr int kNone = 1 << 20;
   const float max_mid2 = options.max_midpoint_distance_px * options.max_midpoint_distance_px;
+  std::vector<int> dist(train.size());
   for (int q = 0; q < static_cast<int>(query.size()); ++q) {
     const LineSegment& sq = query.segments[q];
     const float lq = sq.length_px();
@@ -222,6 +249,7 @@ std::vector<Match> match_lines(const LineFeatures& query, const LineFeatures& tr
     int best = kNone;
     int second = kNone;
     int best_index = -1;
+    hamming_distances(query.descriptors[q], train.descriptors, dist.data());
     for (int t = 0; t < static_cast<int>(train.size()); ++t) {
       const LineSegment& st = train.segments[t];
       if (std::abs(wrap_angle(st.angle_rad() - aq)) > options.max_angle_diff_rad) continue;
@@ -232,7 +260,7 @@ std::vector<Match> match_lines(const LineFeatures& query, const LineFeatures& tr
       const float overlap = std::min(std::max(t0, t1), lq) - std::max(std::min(t0, t1), 0.0f);
       const float shorter = std::min(lq, st.length_px());
       if (!(overlap >= options.min_overlap_ratio * shorter)) continue;
-      const int d = hamming_distance(query.descriptors[q], train.descriptors[t]);
+      const int d = dist[t];
       if (d < best) {
         second = best;
         best = d;

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
+#include <cstring>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -10,6 +12,53 @@ namespace slam::features {
 namespace {
 
 constexpr int kNoDistance = std::numeric_limits<int>::max();
+
+// The distance loop, compiled twice: with the POPCNT instruction and portable. The project
+// builds without -march flags, where std::popcount is a libgcc call.
+[[gnu::always_inline]] inline void distances_body(const Descriptor& q, const Descriptor* train,
+                                                  const int* indices, int n, int* out) {
+  std::uint64_t a[4];
+  std::memcpy(a, q.data(), 32);
+  for (int i = 0; i < n; ++i) {
+    const Descriptor& t = train[indices != nullptr ? indices[i] : i];
+    std::uint64_t b[4];
+    std::memcpy(b, t.data(), 32);
+    out[i] = std::popcount(a[0] ^ b[0]) + std::popcount(a[1] ^ b[1]) +
+             std::popcount(a[2] ^ b[2]) + std::popcount(a[3] ^ b[3]);
+  }
+}
+
+void distances_portable(const Descriptor& q, const Descriptor* train, const int* indices, int n,
+                        int* out) {
+  distances_body(q, train, indices, n, out);
+}
+
+using DistancesFn = void (*)(const Descriptor&, const Descriptor*, const int*, int, int*);
+
+#if defined(__x86_64__) && defined(__GNUC__)
+[[gnu::target("popcnt")]] void distances_popcnt(const Descriptor& q, const Descriptor* train,
+                                                const int* indices, int n, int* out) {
+  distances_body(q, train, indices, n, out);
+}
+DistancesFn pick_distances() {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("popcnt") ? distances_popcnt : distances_portable;
+}
+#else
+DistancesFn pick_distances() { return distances_portable; }
+#endif
+
+DistancesFn distances_fn() {
+  static const DistancesFn fn = pick_distances();
+  return fn;
+}
+
+// Scratch distances of the calling thread.
+std::vector<int>& scratch(std::size_t n) {
+  thread_local std::vector<int> buffer;
+  if (buffer.size() < n) buffer.resize(n);
+  return buffer;
+}
 
 // Keeps, for every train index, only the match with the smallest distance (ties: lower query).
 void resolve_train_conflicts(std::vector<Match>* matches, std::size_t train_size) {
@@ -29,18 +78,35 @@ void resolve_train_conflicts(std::vector<Match>* matches, std::size_t train_size
 
 }  // namespace
 
+void hamming_distances(const Descriptor& query, std::span<const Descriptor> train, int* out) {
+  distances_fn()(query, train.data(), nullptr, static_cast<int>(train.size()), out);
+}
+
+void hamming_distances(const Descriptor& query, std::span<const Descriptor> train,
+                       std::span<const int> indices, int* out) {
+  for (const int i : indices) {
+    if (i < 0 || static_cast<std::size_t>(i) >= train.size()) {
+      throw std::out_of_range("hamming_distances: index out of range");
+    }
+  }
+  distances_fn()(query, train.data(), indices.data(), static_cast<int>(indices.size()), out);
+}
+
 std::vector<Match> match_descriptors(std::span<const Descriptor> query,
                                      std::span<const Descriptor> train,
                                      const MatchOptions& options) {
   std::vector<Match> matches;
   if (query.empty() || train.empty()) return matches;
   matches.reserve(query.size());
+  std::vector<int>& dist = scratch(train.size());
+  const DistancesFn distances = distances_fn();
   for (int q = 0; q < static_cast<int>(query.size()); ++q) {
+    distances(query[q], train.data(), nullptr, static_cast<int>(train.size()), dist.data());
     int best = kNoDistance;
     int second = kNoDistance;
     int best_index = -1;
     for (int t = 0; t < static_cast<int>(train.size()); ++t) {
-      const int d = hamming_distance(query[q], train[t]);
+      const int d = dist[t];
       if (d < best) {
         second = best;
         best = d;
@@ -184,8 +250,12 @@ std::vector<int> match_by_projection(std::span<const ProjectionQuery> queries,
     int best_index = -1;
     int best_octave = -1;
     int second_octave = -1;
-    for (const int i : candidates) {
-      const int d = hamming_distance(pq.descriptor, frame.descriptors[i]);
+    std::vector<int>& cand_dist = scratch(candidates.size());
+    distances_fn()(pq.descriptor, frame.descriptors.data(), candidates.data(),
+                   static_cast<int>(candidates.size()), cand_dist.data());
+    for (std::size_t c = 0; c < candidates.size(); ++c) {
+      const int i = candidates[c];
+      const int d = cand_dist[c];
       if (d < best) {
         second = best;
         second_octave = best_octave;

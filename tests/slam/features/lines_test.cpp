@@ -36,7 +36,10 @@ void expect_rectangle_edges(const std::vector<LineSegment>& segs, float tol) {
 }
 
 TEST(LineExtractor, RenderedRectangleGivesItsFourLines) {
-  LineExtractor lines;
+  LineOptions o;
+  o.detection_scale = 1.0f;  // full resolution
+  o.descriptor_scale = 1.0f;
+  LineExtractor lines(o);
   const LineFeatures f = lines.extract(testing::to_gray_image(rectangle_image()));
   ASSERT_EQ(f.segments.size(), 4u);
   ASSERT_EQ(f.descriptors.size(), 4u);
@@ -53,8 +56,8 @@ TEST(LineExtractor, RenderedRectangleGivesItsFourLines) {
 }
 
 TEST(LineExtractor, HalfScaleDetectionGivesTheSameLinesLessPrecisely) {
-  LineOptions o;
-  o.detection_scale = 0.5f;
+  LineOptions o;  // the default: detection and LBD on half resolution
+  ASSERT_EQ(o.detection_scale, 0.5f);
   LineExtractor lines(o);
   const auto segs = lines.detect(testing::to_gray_image(rectangle_image()));
   ASSERT_EQ(segs.size(), 4u);
@@ -103,11 +106,16 @@ cv::Mat boxes_image(int w, int h) {
   return img;
 }
 
-TEST(MatchLines, RecoversAKnownShift) {
+class MatchLinesAtScale : public ::testing::TestWithParam<float> {};
+
+TEST_P(MatchLinesAtScale, RecoversAKnownShift) {
   const cv::Mat big = boxes_image(700, 540);
   const cv::Mat a = big(cv::Rect(20, 20, 640, 480)).clone();
   const cv::Mat b = big(cv::Rect(28, 25, 640, 480)).clone();  // content moves by (-8, -5)
-  LineExtractor lines;
+  LineOptions o;
+  o.detection_scale = GetParam();
+  o.descriptor_scale = GetParam();
+  LineExtractor lines(o);
   const LineFeatures fa = lines.extract(testing::to_gray_image(a));
   const LineFeatures fb = lines.extract(testing::to_gray_image(b));
   ASSERT_GE(fa.size(), 15u);
@@ -127,6 +135,8 @@ TEST(MatchLines, RecoversAKnownShift) {
   }
   EXPECT_GE(good, static_cast<int>(0.95 * matches.size()));
 }
+
+INSTANTIATE_TEST_SUITE_P(FullAndHalfResolution, MatchLinesAtScale, ::testing::Values(1.0f, 0.5f));
 
 TEST(MatchLines, GeometricChecksRejectWrongAngleAndNoOverlap) {
   LineFeatures q;

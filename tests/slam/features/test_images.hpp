@@ -3,6 +3,7 @@
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#include <cstring>
 #include <random>
 
 #include "slam/features/gray_image.hpp"

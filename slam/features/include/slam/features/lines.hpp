@@ -47,9 +47,16 @@ struct LineFeatures {
 struct LineOptions {
   float min_length_px = 30.0f;  ///< shorter segments are dropped (level-0 px) (default: 30)
   /// Detect on the image scaled by this factor (1: full resolution, 0.5: half, about 3x
-  /// faster), endpoints are scaled back to level-0 pixels; LBD always runs at full resolution.
-  /// (default: 1)
-  float detection_scale = 1.0f;
+  /// faster); endpoints are scaled back to level-0 pixels. At 0.5 endpoints are about 1 px
+  /// less precise across the line and up to ~5 px short at corners. (default: 0.5)
+  float detection_scale = 0.5f;
+  /// Compute LBD on the image scaled by this factor (the band is then 7 scaled px wide per
+  /// stripe). LBD costs ~0.1 ms per line at full resolution on this machine, ~0.04 at half.
+  /// (default: 0.5)
+  float descriptor_scale = 0.5f;
+  /// Width of each of LBD's 9 stripes (px of the descriptor image). 7 is LBD's own; 5 saves
+  /// ~30% of LBD's time for a slightly less distinctive descriptor. (default: 7)
+  int lbd_band_width_px = 7;
   /// FLD: a point farther than this from the hypothesised line ends the segment (px).
   float fld_distance_threshold_px = 1.41421356f;
   double fld_canny_threshold_low = 50.0;   ///< FLD's Canny thresholds (default: 50, 50)
