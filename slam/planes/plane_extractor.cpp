@@ -37,13 +37,26 @@ double fit_mse(const Moments& m) {
   return std::max(es.eigenvalues()(0), 0.0);
 }
 
-// Normal (toward the origin) of the best plane.
-Eigen::Vector3d fit_normal(const Moments& m) {
+// MSE and normal (toward the origin) of the best plane, from one eigen decomposition.
+double fit_plane_mse(const Moments& m, Eigen::Vector3d* normal) {
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
   es.computeDirect(m.covariance(), Eigen::ComputeEigenvectors);
   Eigen::Vector3d n = es.eigenvectors().col(0).normalized();
   if (n.dot(m.centroid()) > 0.0) n = -n;
-  return n;
+  *normal = n;
+  return std::max(es.eigenvalues()(0), 0.0);
+}
+
+// Mean squared distance of the points to the plane through their centroid with normal n: the
+// Rayleigh quotient n^T C n, an upper bound of the MSE of the best plane and equal to it when n
+// is the best plane's normal. sum (n.p)^2 / N - (n.c)^2, no eigen decomposition: the cheap
+// ranking of merge candidates.
+double mse_along(const Moments& m, const Eigen::Vector3d& n) {
+  const double nx = n.x(), ny = n.y(), nz = n.z();
+  const double q = nx * nx * m.sxx + ny * ny * m.syy + nz * nz * m.szz +
+                   2.0 * (nx * ny * m.sxy + nx * nz * m.sxz + ny * nz * m.syz);
+  const double l = (nx * m.sx + ny * m.sy + nz * m.sz) / m.n;
+  return std::max(q / m.n - l * l, 0.0);
 }
 
 struct HeapEntry {
@@ -254,9 +267,9 @@ void PlaneExtractor::Impl::init_blocks(PlaneExtractionResult* out) {
         }
       }
       if (broken || m.n < 3.0) continue;
-      const double mse = fit_mse(m);
+      Eigen::Vector3d n;
+      const double mse = fit_plane_mse(m, &n);
       if (mse > mse_max(m)) continue;
-      const Eigen::Vector3d n = fit_normal(m);
       const double d = -n.dot(m.centroid());
       for (int v = y0; v < y0 + B && !broken; ++v) {
         for (int u = x0; u < x0 + B; ++u) {
@@ -346,8 +359,7 @@ void PlaneExtractor::Impl::merge_into(int v, int u) {
   nu.alive = false;
   nu.nbrs.clear();
   nu.blocks.clear();
-  nv.mse = fit_mse(nv.m);
-  nv.normal = fit_normal(nv.m);
+  nv.mse = fit_plane_mse(nv.m, &nv.normal);
   ++nv.version;
 }
 
@@ -363,19 +375,24 @@ std::vector<int> PlaneExtractor::Impl::cluster() {
     heap.pop();
     Node& nv = nodes[e.node];
     if (!nv.alive || nv.version != e.version) continue;
+    // The neighbour giving the lowest merged MSE, ranked by the Rayleigh quotient along the
+    // larger node's normal (exact for a block joining a large plane, and ~20 flops instead of
+    // an eigen decomposition); the winner's merged MSE is then computed exactly.
     int best = -1;
-    double best_mse = std::numeric_limits<double>::infinity();
+    double best_rank = std::numeric_limits<double>::infinity();
     Moments best_m;
     for (int x : nv.nbrs) {
-      if (nv.normal.dot(nodes[x].normal) < cos_max) continue;
-      const Moments mm = nv.m + nodes[x].m;
-      const double mse = fit_mse(mm);
-      if (mse < best_mse) {
-        best_mse = mse;
+      const Node& nx = nodes[x];
+      if (nv.normal.dot(nx.normal) < cos_max) continue;
+      const Moments mm = nv.m + nx.m;
+      const double rank = mse_along(mm, nv.m.n >= nx.m.n ? nv.normal : nx.normal);
+      if (rank < best_rank) {
+        best_rank = rank;
         best = x;
         best_m = mm;
       }
     }
+    const double best_mse = best >= 0 ? fit_mse(best_m) : 0.0;
     if (best < 0 || best_mse > mse_max(best_m)) {
       // v cannot grow: it leaves the graph, as a plane when it is large enough.
       for (int x : nv.nbrs) remove_edge(x, e.node);
