@@ -1,11 +1,13 @@
 #include "server/daemon/daemon.hpp"
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <mutex>
+#include <sstream>
 #include <stdexcept>
 #include <thread>
 #include <variant>
@@ -105,6 +107,12 @@ struct Daemon::Impl {
 
   // Arbiter (after the driver: its sink uses it).
   bool estop_applied = false;  // touched by the sink only (serialized by the arbiter)
+  // Teleop decision -> driver->command() returned (its RPDOs are on the bus), ns; a ring of the
+  // latest kLatencySamples, written by the sink only.
+  static constexpr std::size_t kLatencySamples = 4096;
+  mutable std::mutex latency_mutex;
+  std::vector<std::int64_t> teleop_latency_ns = std::vector<std::int64_t>(kLatencySamples, 0);
+  std::uint64_t teleop_latency_count = 0;
   std::string last_release_error;
   std::unique_ptr<CommandArbiter> arbiter;
 
@@ -137,6 +145,11 @@ struct Daemon::Impl {
       log.info("e-stop released: drive re-enabled");
     }
     const drive::CommandResult r = driver->command(d.linear_mps, d.angular_radps);
+    if (d.source == api::CommandSource::kTeleop) {
+      const std::int64_t ns = drive::steady_now().ns() - d.t.ns();
+      std::lock_guard<std::mutex> lock(latency_mutex);
+      teleop_latency_ns[teleop_latency_count++ % kLatencySamples] = ns;
+    }
     if (r == drive::CommandResult::kRefused && (d.linear_mps != 0.0 || d.angular_radps != 0.0))
       log.debug("drive refused a command: " + std::string(drive::to_string(driver->state().stop_reason)));
   }
@@ -484,6 +497,32 @@ std::optional<drive::DriverState> Daemon::drive_state() const {
 
 std::array<double, 2> Daemon::sim_wheel_speeds_radps() const {
   return {impl_->sim_left_radps.load(), impl_->sim_right_radps.load()};
+}
+
+std::string Daemon::metrics_text() const {
+  const Impl& m = *impl_;
+  std::vector<std::int64_t> samples;
+  std::uint64_t count = 0;
+  {
+    std::lock_guard<std::mutex> lock(m.latency_mutex);
+    count = m.teleop_latency_count;
+    const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(count, Impl::kLatencySamples));
+    samples.assign(m.teleop_latency_ns.begin(), m.teleop_latency_ns.begin() + static_cast<std::ptrdiff_t>(n));
+  }
+  std::sort(samples.begin(), samples.end());
+  const auto quantile = [&](double q) -> double {
+    if (samples.empty()) return 0.0;
+    const auto rank = static_cast<std::size_t>(std::ceil(q * static_cast<double>(samples.size())));
+    return static_cast<double>(samples[std::clamp<std::size_t>(rank, 1, samples.size()) - 1]) * 1e-9;
+  };
+  std::ostringstream o;
+  o << "# HELP robotd_teleop_to_wheel_command_seconds Teleop decision to the drive's wheel command "
+       "frames written (latest 4096 commands).\n"
+       "# TYPE robotd_teleop_to_wheel_command_seconds summary\n";
+  for (const double q : {0.5, 0.99, 1.0})
+    o << "robotd_teleop_to_wheel_command_seconds{quantile=\"" << q << "\"} " << quantile(q) << "\n";
+  o << "robotd_teleop_to_wheel_command_seconds_count " << count << "\n";
+  return o.str();
 }
 
 }  // namespace server::daemon

@@ -10,9 +10,11 @@
 #include <thread>
 #include <ctime>
 
+#include "api/messages_json.hpp"
 #include "drive/can/can_bus.hpp"
 #include "server/daemon/config.hpp"
 #include "server/daemon/daemon.hpp"
+#include "server/dds/bridge.hpp"
 #include "server/http/handlers.hpp"
 #include "server/http/server.hpp"
 
@@ -97,10 +99,40 @@ int main(int argc, char** argv) {
     ho.simulation = config.source.kind == SourceKind::kSim;
     ho.openapi_path = ROBOTD_OPENAPI_PATH;
     ho.slam_reset = daemon.slam_reset_callback();
+    server::dds::BridgeSlot dds;  // started below, once the goal registry (handlers) exists
+    ho.extra_metrics = [&daemon, &dds] { return daemon.metrics_text() + dds.metrics_text(); };
     ho.clock = drive::steady_now;  // goal stamps on the daemon's one time base, as the state's
     server::http::ApiHandlers handlers(ho, daemon.state_bus(), daemon.arbiter());
     server::http::Server http(listen_options(config.api.listen, config.api.doc_root), handlers);
     std::thread http_thread([&http] { http.run(); });
+    struct StopDds {  // the bridge goes before the handlers it hands goals to, on every path
+      server::dds::BridgeSlot& slot;
+      ~StopDds() { slot.reset(); }
+    } stop_dds{dds};
+    if (config.dds.enabled) {
+      // DDS (docs/dds.md): goal_pose goes through the REST goal registry, with its checks,
+      // events and counters; cmd_vel straight to the arbiter, as REST teleop does.
+      server::dds::BridgeOptions bo;
+      bo.domain_id = static_cast<std::uint32_t>(config.dds.domain_id);
+      bo.robot_name = config.dds.robot_name;
+      bo.cyclone_config = config.dds.config;
+      bo.clock = drive::steady_now;
+      auto goal_sink = [&handlers, &config](const api::GoalRequest& g) -> std::string {
+        server::http::Request r{"POST", "/api/v1/goals",
+                                {{"authorization", "Bearer " + config.api.token}, {"content-type", "application/json"}},
+                                api::to_json(g).dump()};
+        const server::http::Response resp = handlers.handle(r);
+        return resp.status / 100 == 2 ? "" : resp.body;
+      };
+      const std::string why = dds.start(bo, daemon.state_bus(), daemon.arbiter(), goal_sink);
+      if (why.empty())
+        log.info("dds: domain " + std::to_string(config.dds.domain_id) + ", topics rt/" + config.dds.robot_name +
+                 "/{pose,odom,slip,state}, subscribed to cmd_vel and goal_pose");
+      else
+        log.error("DDS unavailable: " + why + "; REST and the dashboard keep running without it");
+    } else {
+      log.info("dds: disabled (dds.enabled = false)");
+    }
     const std::string url = "http://" + config.api.listen.substr(0, config.api.listen.rfind(':')) + ":" +
                             std::to_string(http.port()) + "/";
     log.info("dashboard: " + url);
@@ -115,6 +147,7 @@ int main(int argc, char** argv) {
     }
     log.info(std::string("signal ") + std::to_string(static_cast<int>(g_signal)) + ": stopping");
     daemon.arbiter().estop();  // wheels to zero first
+    dds.reset();
     http.stop();
     http_thread.join();
     daemon.stop();

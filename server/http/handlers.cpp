@@ -290,6 +290,7 @@ std::string ApiHandlers::metrics_text() const {
   o << "# TYPE robotd_state_version gauge\nrobotd_state_version " << v.state << "\n"
     << "# TYPE robotd_trajectory_last_seq gauge\nrobotd_trajectory_last_seq " << v.trajectory
     << "\n# TYPE robotd_slip_last_seq gauge\nrobotd_slip_last_seq " << v.slip << "\n";
+  if (options_.extra_metrics) o << options_.extra_metrics();
   return o.str();
 }
 

@@ -384,15 +384,36 @@ struct Server::Impl {
     });
   }
 
-  void arm_timer() {
-    const auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-        std::chrono::duration<double>(1.0 / std::max(1.0, ctx.opts.ws_state_rate_hz)));
-    timer.expires_after(period);
-    timer.async_wait([this](beast::error_code ec) {
-      if (ec) return;
-      tick();
-      arm_timer();
+  // Change-driven fan-out: the StateBus listener (any writer's thread) posts one wake-up to the
+  // fan-out strand; the strand sends at once unless the last fan-out was less than a period ago,
+  // in which case the timer sends when the period is over (at most one state frame per period).
+  void on_bus_change() {
+    if (wake_pending.exchange(true)) return;
+    net::post(timer.get_executor(), [this] {
+      wake_pending = false;
+      if (stopped) return;
+      const auto now = std::chrono::steady_clock::now();
+      if (now - last_fanout >= period()) {
+        fan_out(now);
+      } else if (!timer_armed) {
+        timer_armed = true;
+        timer.expires_at(last_fanout + period());
+        timer.async_wait([this](beast::error_code ec) {
+          timer_armed = false;
+          if (!ec && !stopped) fan_out(std::chrono::steady_clock::now());
+        });
+      }
     });
+  }
+
+  std::chrono::steady_clock::duration period() const {
+    return std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+        std::chrono::duration<double>(1.0 / std::max(1.0, ctx.opts.ws_state_rate_hz)));
+  }
+
+  void fan_out(std::chrono::steady_clock::time_point now) {
+    last_fanout = now;
+    tick();
   }
 
   // Throttled fan-out: at most one state frame per period, increments of each series.
@@ -438,7 +459,11 @@ struct Server::Impl {
   Context ctx;  // before ioc: sessions destroyed with the ioc still use it
   net::io_context ioc;
   tcp::acceptor acceptor;
-  net::steady_timer timer;
+  net::steady_timer timer;  // on the fan-out strand, with everything below
+  bool timer_armed = false;
+  std::chrono::steady_clock::time_point last_fanout{};
+  std::atomic<bool> wake_pending{false};
+  StateBus::Subscription subscription;
   BusVersions last;
   std::uint64_t seen_est = 0, seen_gt = 0, seen_slip = 0;
   std::atomic<bool> stopped{false};
@@ -479,7 +504,8 @@ void Server::run() {
   Impl& m = *impl_;
   if (m.stopped) return;
   m.do_accept();
-  m.arm_timer();
+  m.subscription = m.ctx.handlers.bus().subscribe([&m](const BusVersions&) { m.on_bus_change(); });
+  m.on_bus_change();  // whatever changed before run()
   std::vector<std::thread> extra;
   for (int i = 1; i < m.ctx.opts.threads; ++i) extra.emplace_back([&m] { m.ioc.run(); });
   m.ioc.run();
@@ -489,6 +515,7 @@ void Server::run() {
 void Server::stop() {
   Impl& m = *impl_;
   if (m.stopped.exchange(true)) return;
+  m.subscription.reset();  // no listener call runs after this
   // Every handler stops; the acceptor, the timer and the sessions still open are closed and
   // destroyed with the Server (its io_context).
   m.ioc.stop();

@@ -79,6 +79,11 @@ TEST(DaemonTest, TeleopDrivesTheSimulatedRobotAndTheEstimateFollows) {
   ASSERT_EQ(s.drives.size(), 2u);
   EXPECT_GT(d.state_bus().trajectory_since(server::TrajectoryKind::kEstimated, 0).points.size(), 10u);
   EXPECT_GT(d.state_bus().trajectory_since(server::TrajectoryKind::kGroundTruth, 0).points.size(), 10u);
+  // Each teleop hand-off was timed to its wheel command (30 messages in 3 s at 10 Hz).
+  const std::string metrics = d.metrics_text();
+  const auto at = metrics.find("robotd_teleop_to_wheel_command_seconds_count ");
+  ASSERT_NE(at, std::string::npos) << metrics;
+  EXPECT_GE(std::stoul(metrics.substr(at + std::string("robotd_teleop_to_wheel_command_seconds_count ").size())), 25u);
 
   // Deadman: no teleop for a while -> the robot stops by itself.
   EXPECT_TRUE(wait_until_still(d, 5s));

@@ -54,6 +54,9 @@ class Daemon {
   /// Sim transport only: the last wheel speeds (rad/s at the wheel) the simulated drives applied
   /// to the simulated wheels (left, right).
   std::array<double, 2> sim_wheel_speeds_radps() const;
+  /// The daemon's own /metrics lines (Prometheus text): teleop-in to wheel-command-out latency
+  /// (arbiter decision to the drive's RPDO frames written, over the last 4096 teleop commands).
+  std::string metrics_text() const;
 
  private:
   struct Impl;

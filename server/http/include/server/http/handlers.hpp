@@ -60,6 +60,9 @@ struct HandlerOptions {
   std::function<void()> slam_reset;
   /// Time base of goal stamps; unset -> steady clock since construction.
   std::function<api::Time()> clock;
+  /// More /metrics lines (Prometheus text) from the composition (daemon, DDS bridge, nav);
+  /// called on the request's thread. Unset: none.
+  std::function<std::string()> extra_metrics;
   /// Points per /trajectory or /slip response at most (the reply says `more`). (default: 10000)
   std::size_t max_series_points = 10000;
 };
