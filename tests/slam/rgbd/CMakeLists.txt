@@ -1,0 +1,12 @@
+robot_add_test(slam_rgbd_test
+  SOURCES residuals_test.cpp pose_optimizer_test.cpp
+  DEPS robot::slam_rgbd robot::slam_geometry Ceres::ceres)
+# The residuals are internal to slam_rgbd; their Jacobian tests reach the internal header.
+target_include_directories(slam_rgbd_test PRIVATE ${PROJECT_SOURCE_DIR}/slam/rgbd)
+
+# The pipeline end to end, on sequences the sim library records in the test.
+robot_add_test(omff_system_test
+  SOURCES omff_system_test.cpp
+  DEPS robot::slam_system robot::slam_io robot::slam_eval robot::sim)
+# ATE bounds (m), measured and justified in docs/omff.md.
+target_compile_definitions(omff_system_test PRIVATE ATE_BOUND_REGULAR_M=0.02 ATE_BOUND_SPARSE_M=0.10)

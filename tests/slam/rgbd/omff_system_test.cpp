@@ -1,0 +1,176 @@
+// The "omff" pipeline end to end on short sequences the sim library records here (a regular
+// and a sparse room), and its handling of bad input. Local mapping runs synchronously, so the
+// results are repeatable.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <variant>
+
+#include "sim/recorder.hpp"
+#include "sim/scenario.hpp"
+#include "slam/eval/ate.hpp"
+#include "slam/io/dataset.hpp"
+#include "slam/io/trajectory.hpp"
+#include "slam/system.hpp"
+
+namespace slam {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Seconds recorded per scenario: long enough for several keyframes and a turn of the camera,
+// short enough for the test's time budget.
+constexpr double kSeconds = 5.0;
+
+fs::path record(const std::string& scenario) {
+  const fs::path dir = fs::temp_directory_path() / ("robotd_omff_test_" + scenario);
+  if (!fs::exists(dir / "rgb.txt")) {
+    fs::remove_all(dir);
+    sim::Scenario s = sim::make_scenario(scenario, {});
+    s.duration_s = kSeconds;
+    sim::RecordOptions ro;
+    ro.overwrite = true;
+    sim::record_scenario(s, dir, ro);
+  }
+  return dir;
+}
+
+struct Run {
+  std::vector<Estimate> estimates;
+  std::size_t frames = 0;
+};
+
+template <typename Mutate>
+Run run(const fs::path& dir, const std::string& features, Mutate mutate) {
+  Run r;
+  io::DatasetPlayer player(dir);
+  SystemOptions o;
+  o.pipeline = "omff";
+  o.features = features;
+  o.synchronous = true;
+  auto sys = create_system(o, player.calibration(), [&](const Estimate& e) { r.estimates.push_back(e); });
+  while (auto sample = player.next()) {
+    auto* frame = std::get_if<api::ImageFrame>(&*sample);
+    if (!frame) continue;  // omff looks at the camera only
+    mutate(static_cast<int>(r.frames), *frame);
+    ++r.frames;
+    sys->push(*frame);
+  }
+  sys->finish();
+  return r;
+}
+Run run(const fs::path& dir, const std::string& features) {
+  return run(dir, features, [](int, api::ImageFrame&) {});
+}
+
+double ate_rmse(const fs::path& dir, const Run& r) {
+  std::vector<api::StampedPose> est;
+  for (const auto& e : r.estimates) {
+    if (e.state != TrackingState::kTracking && e.state != TrackingState::kLost) continue;
+    if (!est.empty() && e.t <= est.back().t) continue;  // skipped frames repeat a pose
+    api::StampedPose p;
+    p.t = e.t;
+    p.p = e.T_world_camera.translation();
+    const Eigen::Quaterniond q(e.T_world_camera.linear());
+    p.q_xyzw = Eigen::Vector4d(q.x(), q.y(), q.z(), q.w());
+    est.push_back(p);
+  }
+  return eval::evaluate_ate(io::read_tum_trajectory(dir / "groundtruth.txt"), est).error_m.rmse;
+}
+
+std::size_t tracked(const Run& r) {
+  std::size_t n = 0;
+  for (const auto& e : r.estimates) n += e.state == TrackingState::kTracking ? 1 : 0;
+  return n;
+}
+
+TEST(OmffSystem, RejectsAnUnknownFeatureSet) {
+  SystemOptions o;
+  o.pipeline = "omff";
+  o.features = "points,walls";
+  EXPECT_THROW(create_system(o, api::Calibration{}, {}), std::invalid_argument);
+}
+
+TEST(OmffSystem, TracksTheRegularRoomWithinTheAteBound) {
+  const fs::path dir = record("in_ge_quad");
+  const Run r = run(dir, "all");
+  ASSERT_EQ(r.estimates.size(), r.frames);
+  const double rmse = ate_rmse(dir, r);
+  std::printf("omff all on %.0f s of in_ge_quad: ATE RMSE %.4f m, %zu/%zu tracked\n", kSeconds, rmse, tracked(r),
+              r.frames);
+  EXPECT_EQ(tracked(r), r.frames);  // initialized at the first frame, never lost
+  EXPECT_LT(rmse, ATE_BOUND_REGULAR_M);
+  int keyframes = 0;
+  for (const auto& e : r.estimates) {
+    ASSERT_TRUE(e.T_world_camera.matrix().allFinite());
+    keyframes += e.keyframe ? 1 : 0;
+    EXPECT_EQ(e.issues & ~static_cast<std::uint32_t>(kIssueFewFeatures), 0u) << e.t.seconds();
+  }
+  EXPECT_GE(keyframes, 2);
+  // Per-stage timings come with every tracked frame.
+  const auto& last = r.estimates.back();
+  for (const char* stage : {"gray", "orb", "lines", "planes", "manhattan", "match", "pose_opt"}) {
+    bool found = false;
+    for (const auto& s : last.stages) found |= std::string(s.name) == stage;
+    EXPECT_TRUE(found) << stage;
+  }
+  EXPECT_GT(last.features.points, 100);
+  EXPECT_GT(last.features.point_matches, 50);
+}
+
+TEST(OmffSystem, TracksTheSparseRoomWithAllFeatures) {
+  const fs::path dir = record("in_sp_quad");
+  const Run r = run(dir, "all");
+  ASSERT_EQ(r.estimates.size(), r.frames);
+  const double rmse = ate_rmse(dir, r);
+  std::printf("omff all on %.0f s of in_sp_quad: ATE RMSE %.4f m, %zu/%zu tracked\n", kSeconds, rmse, tracked(r),
+              r.frames);
+  EXPECT_EQ(tracked(r), r.frames);
+  EXPECT_LT(rmse, ATE_BOUND_SPARSE_M);
+  int with_planes = 0;
+  for (const auto& e : r.estimates) with_planes += e.features.plane_matches > 0 ? 1 : 0;
+  EXPECT_GT(with_planes, static_cast<int>(r.frames) / 2);
+}
+
+TEST(OmffSystem, BadFramesAreReportedAndTrackingContinues) {
+  const fs::path dir = record("in_ge_quad");
+  const int kBlack = 40, kNoDepth = 50, kBackwards = 60, kSmallDepth = 70;
+  const Run r = run(dir, "all", [&](int i, api::ImageFrame& f) {
+    if (i == kBlack) {
+      f.color.data = std::make_shared<std::vector<std::uint8_t>>(f.color.data->size(), 0);
+    } else if (i == kNoDepth) {
+      f.depth = api::Image{};
+    } else if (i == kBackwards) {
+      f.t = f.t + (-0.5);
+    } else if (i == kSmallDepth) {
+      api::Image d = f.depth;
+      d.width /= 2;
+      d.height /= 2;
+      d.step = static_cast<std::size_t>(d.width) * 2;
+      d.data = std::make_shared<std::vector<std::uint8_t>>(d.step * static_cast<std::size_t>(d.height), 0);
+      f.depth = d;
+    }
+  });
+  ASSERT_EQ(r.estimates.size(), r.frames);
+  for (const auto& e : r.estimates) ASSERT_TRUE(e.T_world_camera.matrix().allFinite());
+  EXPECT_TRUE(r.estimates[kBlack].issues & kIssueBlackImage);
+  EXPECT_TRUE(r.estimates[kNoDepth].issues & kIssueNoDepth);
+  EXPECT_EQ(r.estimates[kNoDepth].state, TrackingState::kTracking);  // points track without depth
+  EXPECT_FALSE(r.estimates[kNoDepth].keyframe);
+  EXPECT_TRUE(r.estimates[kBackwards].issues & kIssueBadTimestamp);
+  EXPECT_TRUE(r.estimates[kSmallDepth].issues & kIssueSizeMismatch);
+  EXPECT_EQ(r.estimates[kSmallDepth].state, TrackingState::kTracking);
+  // Tracking resumes after the black frame and the rest of the run is tracked.
+  for (std::size_t i = kBlack + 2; i < r.estimates.size(); ++i) {
+    EXPECT_EQ(r.estimates[i].state, TrackingState::kTracking) << "frame " << i;
+  }
+  const double rmse = ate_rmse(dir, r);
+  std::printf("omff all on in_ge_quad with bad frames: ATE RMSE %.4f m\n", rmse);
+  EXPECT_LT(rmse, ATE_BOUND_REGULAR_M);
+}
+
+}  // namespace
+}  // namespace slam
