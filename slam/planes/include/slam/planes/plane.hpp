@@ -26,7 +26,10 @@ struct Plane {
   double fit_mse_m2 = 0.0;
   /// Covariance of (n, d) (4 x 4, units 1 and m; rank 3 because |n| = 1): from the inliers'
   /// scatter and the per-point noise (max of the fit MSE and the depth noise model at the
-  /// centroid's depth). See information_minimal() for the 3 x 3 form.
+  /// centroid's depth). See information_minimal() for the 3 x 3 form. It assumes independent
+  /// per-pixel noise, so with tens of thousands of inliers it is optimistic for a real sensor
+  /// (whose depth errors are correlated); a consumer may floor it (information_minimal's
+  /// min_variance) or scale it.
   Eigen::Matrix4d covariance = Eigen::Matrix4d::Zero();
   /// In-plane principal directions of the inliers (unit columns, orthogonal to n; the first is
   /// the direction of largest spread).
