@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <utility>
 #include <stdexcept>
 
 #include "test_images.hpp"
@@ -106,15 +107,17 @@ cv::Mat boxes_image(int w, int h) {
   return img;
 }
 
-class MatchLinesAtScale : public ::testing::TestWithParam<float> {};
+// (detection and LBD scale, LBD band width)
+class MatchLinesAtScale : public ::testing::TestWithParam<std::pair<float, int>> {};
 
 TEST_P(MatchLinesAtScale, RecoversAKnownShift) {
   const cv::Mat big = boxes_image(700, 540);
   const cv::Mat a = big(cv::Rect(20, 20, 640, 480)).clone();
   const cv::Mat b = big(cv::Rect(28, 25, 640, 480)).clone();  // content moves by (-8, -5)
   LineOptions o;
-  o.detection_scale = GetParam();
-  o.descriptor_scale = GetParam();
+  o.detection_scale = GetParam().first;
+  o.descriptor_scale = GetParam().first;
+  o.lbd_band_width_px = GetParam().second;
   LineExtractor lines(o);
   const LineFeatures fa = lines.extract(testing::to_gray_image(a));
   const LineFeatures fb = lines.extract(testing::to_gray_image(b));
@@ -136,7 +139,9 @@ TEST_P(MatchLinesAtScale, RecoversAKnownShift) {
   EXPECT_GE(good, static_cast<int>(0.95 * matches.size()));
 }
 
-INSTANTIATE_TEST_SUITE_P(FullAndHalfResolution, MatchLinesAtScale, ::testing::Values(1.0f, 0.5f));
+INSTANTIATE_TEST_SUITE_P(FullAndHalfResolution, MatchLinesAtScale,
+                         ::testing::Values(std::make_pair(1.0f, 7), std::make_pair(0.5f, 7),
+                                           std::make_pair(0.5f, 5)));
 
 TEST(MatchLines, GeometricChecksRejectWrongAngleAndNoOverlap) {
   LineFeatures q;
