@@ -56,6 +56,34 @@ float side_contrast(const cv::Mat& img, const Eigen::Vector2f& a, const Eigen::V
   return n > 0 ? sum / n : 0.0f;
 }
 
+// Liang-Barsky: clips the segment to the box [x0, x1] x [y0, y1]; false when nothing is left.
+bool clip_segment(LineSegment* seg, float x0, float y0, float x1, float y1) {
+  if (x1 < x0 || y1 < y0) return false;
+  const Eigen::Vector2f d = seg->end - seg->start;
+  float t0 = 0.0f;
+  float t1 = 1.0f;
+  const float p[4] = {-d.x(), d.x(), -d.y(), d.y()};
+  const float q[4] = {seg->start.x() - x0, x1 - seg->start.x(), seg->start.y() - y0,
+                      y1 - seg->start.y()};
+  for (int i = 0; i < 4; ++i) {
+    if (p[i] == 0.0f) {
+      if (q[i] < 0.0f) return false;  // parallel to this edge and outside it
+      continue;
+    }
+    const float t = q[i] / p[i];
+    if (p[i] < 0.0f) {
+      t0 = std::max(t0, t);
+    } else {
+      t1 = std::min(t1, t);
+    }
+    if (t0 > t1) return false;
+  }
+  const Eigen::Vector2f a = seg->start;
+  seg->start = a + t0 * d;
+  seg->end = a + t1 * d;
+  return true;
+}
+
 float wrap_angle(float a) {
   constexpr float kPi = std::numbers::pi_v<float>;
   while (a > kPi) a -= 2.0f * kPi;
@@ -126,18 +154,14 @@ struct LineExtractor::Impl {
     const float b = options.border_px;
     const float w = static_cast<float>(image.width) - 1.0f;
     const float h = static_cast<float>(image.height) - 1.0f;
-    auto inside = [&](const Eigen::Vector2f& p) {
-      return p.x() >= b && p.y() >= b && p.x() <= w - b && p.y() <= h - b;
-    };
     for (const cv::Vec4f& l : raw) {
       // Pixel centres: x_full = (x_scaled + 0.5) / s - 0.5.
       LineSegment seg;
       seg.start = Eigen::Vector2f((l[0] + 0.5f) * inv - 0.5f, (l[1] + 0.5f) * inv - 0.5f);
       seg.end = Eigen::Vector2f((l[2] + 0.5f) * inv - 0.5f, (l[3] + 0.5f) * inv - 0.5f);
-      seg.start = seg.start.cwiseMax(Eigen::Vector2f(0.0f, 0.0f)).cwiseMin(Eigen::Vector2f(w, h));
-      seg.end = seg.end.cwiseMax(Eigen::Vector2f(0.0f, 0.0f)).cwiseMin(Eigen::Vector2f(w, h));
+      // Clip to [b, w - b] x [b, h - b] (at least the image itself).
+      if (!clip_segment(&seg, b, b, w - b, h - b)) continue;
       if (seg.length_px() < options.min_length_px) continue;
-      if (b > 0.0f && (!inside(seg.start) || !inside(seg.end))) continue;
       // A fixed orientation convention: the brighter side on the left of start -> end.
       if (side_contrast(full, seg.start, seg.end) < 0.0f) std::swap(seg.start, seg.end);
       out->push_back(seg);

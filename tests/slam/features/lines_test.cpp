@@ -79,6 +79,28 @@ TEST(LineExtractor, MinimumLengthAndMaxLines) {
   EXPECT_EQ(LineExtractor(o).detect(testing::to_gray_image(img)).size(), 1u);
 }
 
+TEST(LineExtractor, BorderMarginClipsSegmentsInsteadOfDroppingThem) {
+  // A bright band from x = 0 to the right edge: its two horizontal edges run across the image.
+  cv::Mat img(480, 640, CV_8UC1, cv::Scalar(60));
+  cv::rectangle(img, cv::Point(0, 200), cv::Point(639, 260), cv::Scalar(200), cv::FILLED);
+  LineOptions o;
+  o.detection_scale = 1.0f;
+  o.border_px = 40.0f;
+  const auto segs = LineExtractor(o).detect(testing::to_gray_image(img));
+  ASSERT_EQ(segs.size(), 2u);
+  for (const auto& s : segs) {
+    for (const Eigen::Vector2f& p : {s.start, s.end}) {
+      EXPECT_GE(p.x(), 40.0f - 1e-3f);
+      EXPECT_LE(p.x(), 599.0f + 1e-3f);
+    }
+    EXPECT_GT(s.length_px(), 540.0f);  // clipped to ~559 px, not dropped
+  }
+  // A margin that leaves less than min_length_px drops them: 640 - 2 * 200 = 240 < 300.
+  o.border_px = 200.0f;
+  o.min_length_px = 300.0f;
+  EXPECT_TRUE(LineExtractor(o).detect(testing::to_gray_image(img)).empty());
+}
+
 TEST(LineExtractor, BlackImageGivesNoLinesAndEmptyImageThrows) {
   LineExtractor lines;
   GrayImage black;

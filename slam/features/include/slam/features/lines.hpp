@@ -65,8 +65,8 @@ struct LineOptions {
   bool fld_merge = false;                  ///< FLD's merging of collinear segments
   /// Keep at most this many segments, the longest (0: all). (default: 0)
   int max_lines = 0;
-  /// Segments whose endpoints are closer than this to the border are clipped off or dropped,
-  /// since LBD's band would leave the image (px). (default: 0: keep all)
+  /// Segments are clipped to the image shrunk by this margin (px), e.g. so that LBD's band
+  /// stays inside; what is left must still be min_length_px long. (default: 0: the image)
   float border_px = 0.0f;
 };
 
