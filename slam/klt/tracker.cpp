@@ -61,8 +61,10 @@ void validate(const TrackerOptions& o) {
   };
   if (o.max_features < 1) fail("max_features must be >= 1");
   if (!(o.min_distance_px > 0.0)) fail("min_distance_px must be > 0");
+  if (!(o.refill_ratio > 0.0 && o.refill_ratio <= 1.0)) fail("refill_ratio must be in (0, 1]");
   if (o.grid_cols < 1 || o.grid_rows < 1) fail("grid_cols and grid_rows must be >= 1");
   if (!(o.harris_quality > 0.0 && o.harris_quality < 1.0)) fail("harris_quality must be in (0, 1)");
+  if (!(o.min_harris_response >= 0.0)) fail("min_harris_response must be >= 0");
   if (o.harris_block_size < 3 || o.harris_block_size % 2 == 0) {
     fail("harris_block_size must be odd and >= 3");
   }
@@ -133,7 +135,7 @@ class Tracker::Impl {
   TrackedFrame track(const api::ImageFrame& frame);
   void reset() {
     tracks_.clear();
-    prev_pyramid_.clear();
+    have_previous_ = false;
   }
   const TrackerOptions& options() const { return options_; }
 
@@ -154,17 +156,25 @@ class Tracker::Impl {
     return std::isfinite(p.x) && std::isfinite(p.y) && p.x >= b && p.y >= b &&
            p.x <= camera_.intrinsics().width - 1 - b && p.y <= camera_.intrinsics().height - 1 - b;
   }
-  void flow(const std::vector<cv::Mat>& pyramid, TrackerStats& stats);
+  void flow(const std::vector<cv::Mat>& previous, const std::vector<cv::Mat>& current,
+            TrackerStats& stats);
   void detect(const cv::Mat& gray, TrackerStats& stats);
+  void harris(const cv::Mat& gray);
 
   TrackerOptions options_;
   geometry::PinholeCamera camera_;
   std::vector<Track> tracks_;          // the latest frame's tracks
-  std::vector<cv::Mat> prev_pyramid_;  // its pyramid (with derivatives)
   std::uint64_t next_id_ = 1;
+  // Every image-sized buffer is kept from frame to frame: allocating them anew costs thousands
+  // of page faults per frame, which on a virtual machine was most of the tracker's time.
+  std::array<std::vector<cv::Mat>, 2> pyramids_;  // with derivatives; [current_] is the newest
+  int current_ = 0;
+  bool have_previous_ = false;  // pyramids_[1 - current_] holds the previous frame
+  cv::Mat gray_, mask_, dx_, dy_, xx_, xy_, yy_, sxx_, sxy_, syy_, response_, dilated_;
 };
 
-void Tracker::Impl::flow(const std::vector<cv::Mat>& pyramid, TrackerStats& stats) {
+void Tracker::Impl::flow(const std::vector<cv::Mat>& previous, const std::vector<cv::Mat>& pyramid,
+                         TrackerStats& stats) {
   const auto t0 = Clock::now();
   std::vector<cv::Point2f> p0, p1, p0_back;
   p0.reserve(tracks_.size());
@@ -177,12 +187,12 @@ void Tracker::Impl::flow(const std::vector<cv::Mat>& pyramid, TrackerStats& stat
   const cv::Size win(options_.klt_window_px, options_.klt_window_px);
   const cv::TermCriteria criteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS,
                                   options_.klt_max_iterations, options_.klt_epsilon_px);
-  cv::calcOpticalFlowPyrLK(prev_pyramid_, pyramid, p0, p1, status, err, win,
+  cv::calcOpticalFlowPyrLK(previous, pyramid, p0, p1, status, err, win,
                            options_.klt_pyramid_levels, criteria, cv::OPTFLOW_USE_INITIAL_FLOW);
   // Backward from where the forward flow landed; a good track comes back where it started.
   p0_back = p1;
   std::vector<float> err_back;
-  cv::calcOpticalFlowPyrLK(pyramid, prev_pyramid_, p1, p0_back, status_back, err_back, win,
+  cv::calcOpticalFlowPyrLK(pyramid, previous, p1, p0_back, status_back, err_back, win,
                            options_.klt_pyramid_levels, criteria, cv::OPTFLOW_USE_INITIAL_FLOW);
   stats.flow_ms = ms_since(t0);
 
@@ -233,14 +243,46 @@ void Tracker::Impl::flow(const std::vector<cv::Mat>& pyramid, TrackerStats& stat
   tracks_ = std::move(kept);
 }
 
+// The Harris response exactly as cv::cornerHarris(gray, R, block, 3, k) computes it (same
+// scaling and borders), into buffers that are kept between frames.
+void Tracker::Impl::harris(const cv::Mat& gray) {
+  const int block = options_.harris_block_size;
+  const double scale = 1.0 / (4.0 * block * 255.0);
+  cv::Sobel(gray, dx_, CV_32F, 1, 0, 3, scale, 0, cv::BORDER_REFLECT_101);
+  cv::Sobel(gray, dy_, CV_32F, 0, 1, 3, scale, 0, cv::BORDER_REFLECT_101);
+  cv::multiply(dx_, dx_, xx_);
+  cv::multiply(dx_, dy_, xy_);
+  cv::multiply(dy_, dy_, yy_);
+  const cv::Size box(block, block);
+  cv::boxFilter(xx_, sxx_, CV_32F, box, cv::Point(-1, -1), false, cv::BORDER_REFLECT_101);
+  cv::boxFilter(xy_, sxy_, CV_32F, box, cv::Point(-1, -1), false, cv::BORDER_REFLECT_101);
+  cv::boxFilter(yy_, syy_, CV_32F, box, cv::Point(-1, -1), false, cv::BORDER_REFLECT_101);
+  response_.create(gray.size(), CV_32F);
+  const float k = static_cast<float>(options_.harris_k);
+  for (int y = 0; y < gray.rows; ++y) {
+    const float* a = sxx_.ptr<float>(y);
+    const float* b = sxy_.ptr<float>(y);
+    const float* c = syy_.ptr<float>(y);
+    float* r = response_.ptr<float>(y);
+    for (int x = 0; x < gray.cols; ++x) {
+      r[x] = a[x] * c[x] - b[x] * b[x] - k * (a[x] + c[x]) * (a[x] + c[x]);
+    }
+  }
+}
+
 void Tracker::Impl::detect(const cv::Mat& gray, TrackerStats& stats) {
   const int need = options_.max_features - static_cast<int>(tracks_.size());
-  if (need <= 0) return;
+  if (need <= 0 ||
+      static_cast<double>(tracks_.size()) >= options_.refill_ratio * options_.max_features) {
+    return;
+  }
   const auto t0 = Clock::now();
   const int w = gray.cols, h = gray.rows;
   const int b = static_cast<int>(std::ceil(options_.border_px));
   if (w - 2 * b < 2 || h - 2 * b < 2) return;
-  cv::Mat mask(h, w, CV_8UC1, cv::Scalar(0));
+  mask_.create(h, w, CV_8UC1);
+  mask_.setTo(0);
+  cv::Mat& mask = mask_;
   mask(cv::Rect(b, b, w - 2 * b, h - 2 * b)).setTo(255);
   const int radius = static_cast<int>(std::ceil(options_.min_distance_px));
   for (const Track& t : tracks_) {
@@ -248,11 +290,59 @@ void Tracker::Impl::detect(const cv::Mat& gray, TrackerStats& stats) {
                                static_cast<int>(std::lround(t.uv_px.y()))),
                radius, cv::Scalar(0), cv::FILLED);
   }
+  // Harris corners as cv::goodFeaturesToTrack(useHarrisDetector) selects them (response above
+  // quality * max, local 3x3 maxima, strongest first, min distance), with an absolute floor so
+  // that camera noise on a textureless surface gives no corners.
+  harris(gray);
+  const cv::Mat& response = response_;
+  double max_response = 0.0;
+  cv::minMaxLoc(response, nullptr, &max_response, nullptr, nullptr, mask);
+  const float threshold = static_cast<float>(
+      std::max(options_.harris_quality * max_response, options_.min_harris_response));
+  cv::dilate(response, dilated_, cv::Mat());
+  const cv::Mat& dilated = dilated_;
+  struct Candidate {
+    float response;
+    int x, y;
+  };
+  std::vector<Candidate> candidates;
+  for (int y = b; y < h - b; ++y) {
+    const float* r = response.ptr<float>(y);
+    const float* d = dilated.ptr<float>(y);
+    const std::uint8_t* m = mask.ptr<std::uint8_t>(y);
+    for (int x = b; x < w - b; ++x) {
+      if (m[x] && r[x] > threshold && r[x] == d[x]) candidates.push_back({r[x], x, y});
+    }
+  }
+  std::sort(candidates.begin(), candidates.end(),
+            [](const Candidate& p, const Candidate& q) { return p.response > q.response; });
   std::vector<cv::Point2f> corners;
-  // More candidates than needed, strongest first, so that the grid can pick among them.
-  cv::goodFeaturesToTrack(gray, corners, 2 * options_.max_features, options_.harris_quality,
-                          options_.min_distance_px, mask, options_.harris_block_size,
-                          /*useHarrisDetector=*/true, options_.harris_k);
+  corners.reserve(candidates.size());
+  for (const Candidate& c : candidates) {
+    corners.emplace_back(static_cast<float>(c.x), static_cast<float>(c.y));
+  }
+  // Minimum distance among the new corners: a grid of min_distance cells, 3x3 neighbourhood.
+  const double min_d2 = options_.min_distance_px * options_.min_distance_px;
+  const int gcell = std::max(1, static_cast<int>(options_.min_distance_px));
+  const int gcols = (w + gcell - 1) / gcell, grows = (h + gcell - 1) / gcell;
+  std::vector<std::vector<cv::Point2f>> accepted(static_cast<std::size_t>(gcols * grows));
+  auto far_enough = [&](const cv::Point2f& p) {
+    const int gx = static_cast<int>(p.x) / gcell, gy = static_cast<int>(p.y) / gcell;
+    for (int yy = std::max(0, gy - 1); yy <= std::min(grows - 1, gy + 1); ++yy) {
+      for (int xx = std::max(0, gx - 1); xx <= std::min(gcols - 1, gx + 1); ++xx) {
+        for (const cv::Point2f& q : accepted[static_cast<std::size_t>(yy * gcols + xx)]) {
+          const double dx = p.x - q.x, dy = p.y - q.y;
+          if (dx * dx + dy * dy < min_d2) return false;
+        }
+      }
+    }
+    return true;
+  };
+  auto accept = [&](const cv::Point2f& p) {
+    accepted[static_cast<std::size_t>((static_cast<int>(p.y) / gcell) * gcols +
+                                      static_cast<int>(p.x) / gcell)]
+        .push_back(p);
+  };
 
   // Even spread: every grid cell first gets up to its share, then the strongest of the rest.
   const int cols = options_.grid_cols, rows = options_.grid_rows;
@@ -272,6 +362,8 @@ void Tracker::Impl::detect(const cv::Mat& gray, TrackerStats& stats) {
       const std::size_t cell = static_cast<std::size_t>(cell_of(corners[i].x, corners[i].y));
       if (pass == 0 && count[cell] >= share) continue;
       taken[i] = true;
+      if (!far_enough(corners[i])) continue;
+      accept(corners[i]);
       ++count[cell];
       ++added;
       Track t;
@@ -313,10 +405,12 @@ TrackedFrame Tracker::Impl::track(const api::ImageFrame& frame) {
   if (color.format == api::PixelFormat::kMono8) {
     gray = wrap(color, CV_8UC1);
   } else {
-    cv::cvtColor(wrap(color, CV_8UC3), gray,
+    cv::cvtColor(wrap(color, CV_8UC3), gray_,
                  color.format == api::PixelFormat::kBgr8 ? cv::COLOR_BGR2GRAY : cv::COLOR_RGB2GRAY);
+    gray = gray_;
   }
-  std::vector<cv::Mat> pyramid;
+  std::vector<cv::Mat>& pyramid = pyramids_[static_cast<std::size_t>(current_)];
+  const std::vector<cv::Mat>& previous = pyramids_[static_cast<std::size_t>(1 - current_)];
   const cv::Size win(options_.klt_window_px, options_.klt_window_px);
   cv::buildOpticalFlowPyramid(gray, pyramid, win, options_.klt_pyramid_levels, true);
   // Texture, measured on the coarsest level (cheap; blurring keeps corners' contrast).
@@ -331,11 +425,12 @@ TrackedFrame Tracker::Impl::track(const api::ImageFrame& frame) {
     stats.lost_flow = static_cast<int>(tracks_.size());
     tracks_.clear();
   } else {
-    if (!tracks_.empty() && !prev_pyramid_.empty()) flow(pyramid, stats);
+    if (!tracks_.empty() && have_previous_) flow(previous, pyramid, stats);
     else tracks_.clear();
     detect(gray, stats);
   }
-  prev_pyramid_ = textureless ? std::vector<cv::Mat>{} : std::move(pyramid);
+  have_previous_ = !textureless;
+  current_ = 1 - current_;
 
   const api::Image& depth = frame.depth;
   const bool depth_ok = !depth.empty() && consistent(depth) &&

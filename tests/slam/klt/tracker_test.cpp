@@ -71,7 +71,7 @@ api::Image to_image(const std::vector<float>& gray, api::PixelFormat format) {
 // A dense random texture of overlapping blobs, larger than the image so that shifts keep it full.
 std::vector<Blob> texture(unsigned seed, int count = 1400) {
   std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> ux(-60, kW + 60), uy(-60, kH + 60), us(2.0, 6.0),
+  std::uniform_real_distribution<double> ux(-60, kW + 60), uy(-60, kH + 60), us(1.5, 4.0),
       ua(-90, 90);
   std::vector<Blob> blobs;
   for (int i = 0; i < count; ++i) blobs.push_back({ux(rng), uy(rng), us(rng), ua(rng)});

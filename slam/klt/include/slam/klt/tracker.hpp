@@ -1,7 +1,8 @@
 #pragma once
 /// @file
 /// The visual front end of the IMS-VSLAM pipeline (paper section 3.2): Harris corners kept at a
-/// minimum spacing and evenly spread over the image, tracked between consecutive frames by
+/// minimum spacing and evenly spread over the image (the selection of cv::goodFeaturesToTrack
+/// with useHarrisDetector, plus an absolute response floor and a grid quota), tracked between consecutive frames by
 /// pyramidal Lucas-Kanade optical flow with a forward-backward check, a border check and RANSAC
 /// on the fundamental matrix (on undistorted points). Feature ids are stable across frames and
 /// never reused. Depth, when the frame has it, is sampled per track; the tracker works from the
@@ -24,21 +25,31 @@ struct TrackerOptions {
   /// Minimum distance between two tracks, new corners are masked around existing ones (px).
   /// (default: 30)
   double min_distance_px = 30.0;
+  /// New corners are detected only once fewer than refill_ratio * max_features tracks remain
+  /// (1: in every frame that lost any; lower values detect less often, in larger batches).
+  /// (default: 0.9)
+  double refill_ratio = 0.9;
   /// Corners are spread over a grid_cols x grid_rows grid: each cell gets an equal share of the
   /// refill before the strongest corners anywhere fill the rest. (default: 4 x 3)
   int grid_cols = 4;
   int grid_rows = 3;
-  /// cv::goodFeaturesToTrack qualityLevel: the weakest corner kept, relative to the frame's
-  /// strongest Harris response (which grows with contrast^4, hence lower than the 0.01 usual
-  /// for Shi-Tomasi). (default: 0.001)
+  /// The weakest corner kept, relative to the frame's strongest Harris response (as
+  /// cv::goodFeaturesToTrack's qualityLevel; the response grows with contrast^4, hence lower
+  /// than the 0.01 usual for Shi-Tomasi). (default: 0.001)
   double harris_quality = 0.001;
+  /// Absolute floor on the Harris response (cv::cornerHarris of the 8-bit gray image, block
+  /// harris_block_size, Sobel 3): camera noise of sigma 1.5 gray levels alone reaches ~1.5e-8,
+  /// so corners below this are noise, which KLT cannot follow. (default: 5e-7, ~2.4x the noise
+  /// contrast)
+  double min_harris_response = 5e-7;
   double harris_k = 0.04;     ///< Harris detector free parameter (default: 0.04)
   int harris_block_size = 3;  ///< Harris neighbourhood (px) (default: 3)
   /// Images whose gray-level standard deviation is below this carry no texture: no corners are
   /// detected (a black or uniform frame) (gray levels). (default: 2)
   double min_texture_stddev = 2.0;
-  /// Lucas-Kanade window side (px, odd). (default: 21)
-  int klt_window_px = 21;
+  /// Lucas-Kanade window side (px, odd); 15 was as accurate as 21 on the simulator's frames
+  /// (0.054 vs 0.060 px median against the true motion) at half the flow time. (default: 15)
+  int klt_window_px = 15;
   /// Pyramid levels above the full image (cv maxLevel). (default: 3)
   int klt_pyramid_levels = 3;
   int klt_max_iterations = 30;   ///< per level (default: 30)
