@@ -9,6 +9,8 @@
 #include <variant>
 #include <vector>
 
+#include "sim/world.hpp"
+
 namespace slam::odometry {
 namespace {
 
@@ -423,6 +425,65 @@ TEST(SlipDetector, BadOptionsThrow) {
   o = test_options();
   o.encoder.track_width_m = -1.0;
   EXPECT_THROW(SlipDetector{o}, std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace slam::odometry
+
+// The simulator's robot, IMU and encoder models (physics at 1 kHz, traction, bias walk, count
+// quantization): driving with two forced slips and a turn in place.
+namespace slam::odometry {
+namespace {
+
+struct SimRun {
+  std::vector<SlipEvent> events;
+  std::vector<api::SlipInterval> truth;
+};
+
+SimRun drive(const std::vector<sim::SlipEvent>& slips) {
+  sim::WorldOptions wo;
+  wo.slip_events = slips;
+  wo.seed = 3;
+  sim::World world(wo, 0.0, 0.0, 0.0);
+  const api::Calibration cal = world.calibration(api::CameraIntrinsics{});
+  SlipDetector detector(SlipDetectorOptions::from_calibration(cal));
+  sim::WorldCallbacks cb;
+  cb.on_imu = [&](const api::ImuSample& s) { detector.push(s); };
+  cb.on_wheels = [&](const api::WheelSample& s) { detector.push(s); };
+  world.set_callbacks(cb);
+  // Rest 1.5 s, straight at 0.6 m/s, turn in place at 1.2 rad/s, straight again.
+  world.set_controller([&](double t, const sim::BodyState&) -> Eigen::Vector2d {
+    if (t < 1.5) return Eigen::Vector2d::Zero();
+    if (t < 6.0) return world.robot().wheel_rates_for(0.6, 0.0);
+    if (t < 8.0) return world.robot().wheel_rates_for(0.0, 1.2);
+    return world.robot().wheel_rates_for(0.6, 0.0);
+  });
+  world.advance_to(11.0);
+  detector.finish();
+  return {detector.events(), world.slip_intervals()};
+}
+
+TEST(SlipDetectorOnSimulator, ForcedSlipsAreDetectedAndNothingElse) {
+  // Sim time 3-4 s: left wheel spins (s = 0.5); 9-9.6 s: right wheel skids (s = -0.3).
+  const SimRun r = drive({{3.0, 4.0, {0.5, 0.0}}, {9.0, 9.6, {0.0, -0.3}}});
+  ASSERT_EQ(r.truth.size(), 2u);
+  ASSERT_EQ(r.events.size(), 2u);
+  for (std::size_t i = 0; i < 2; ++i) {
+    const double latency = api::seconds_between(r.events[i].t_start, r.truth[i].t_start);
+    EXPECT_GE(latency, 0.0) << i;
+    EXPECT_LE(latency, 0.3) << i;
+    EXPECT_GE(api::seconds_between(r.events[i].t_end, r.truth[i].t_end), -0.1) << i;
+    EXPECT_LE(api::seconds_between(r.events[i].t_end, r.truth[i].t_end), 0.3) << i;
+  }
+  EXPECT_EQ(r.events[0].wheel, api::SlipInterval::Wheel::kLeft);
+  // A skidding right wheel under-reads, which the sign rule cannot tell from a spinning left one.
+  EXPECT_EQ(r.events[1].wheel, api::SlipInterval::Wheel::kLeft);
+}
+
+TEST(SlipDetectorOnSimulator, DrivingAndTurningInPlaceWithoutSlipIsQuiet) {
+  const SimRun r = drive({});
+  EXPECT_TRUE(r.truth.empty());
+  EXPECT_TRUE(r.events.empty());
 }
 
 }  // namespace
