@@ -3,6 +3,8 @@
 #include <stdexcept>
 
 #include "odometry_system.hpp"
+#include "slam/rgbd/omff_system.hpp"
+#include "slam/vio/ims_system.hpp"
 
 namespace slam {
 
@@ -14,8 +16,18 @@ std::unique_ptr<System> create_system(const SystemOptions& options, const api::C
     o.keep_trajectory = false;  // the estimates carry every pose
     return internal::create_odometry_system(o, calibration.T_body_camera, std::move(on_estimate));
   }
-  // Pipelines register here as they land: "omff" (slam/rgbd), "ims" (slam/vio).
-  throw std::invalid_argument("unknown pipeline '" + options.pipeline + "' (odometry, wheels)");
+  if (options.pipeline == "ims") {
+    vio::ImsOptions o;
+    o.encoder_weight = options.encoder_weight;
+    o.synchronous = options.synchronous;
+    return vio::create_ims_system(o, calibration, std::move(on_estimate));
+  }
+  if (options.pipeline == "omff") {
+    rgbd::OmffOptions o = rgbd::OmffOptions::from_feature_set(options.features);
+    o.synchronous = options.synchronous;
+    return rgbd::create_omff_system(o, calibration, std::move(on_estimate));
+  }
+  throw std::invalid_argument("unknown pipeline '" + options.pipeline + "' (odometry, wheels, ims, omff)");
 }
 
 }  // namespace slam

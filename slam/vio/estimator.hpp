@@ -1,0 +1,147 @@
+#pragma once
+// Internal: the sliding-window estimator of IMS-VSLAM (paper section 3.2, Eq. 10). It is fed one
+// FramePacket per camera frame (features, the IMU readings since the previous frame, the encoder
+// measurement and phi_k) and keeps ~10 keyframes plus the newest frame in one Ceres problem:
+// IMU preintegration factors, encoder velocity factors weighted by phi_k, inverse-depth
+// reprojection factors with a Huber loss, and the marginalization prior. Single-threaded: the
+// System runs it on its own thread (or in step). See docs/ims.md.
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <deque>
+#include <limits>
+#include <map>
+#include <memory>
+#include <vector>
+
+#include "api/samples.hpp"
+#include "slam/core/system.hpp"
+#include "slam/geometry/so3.hpp"
+#include "slam/vio/preintegration.hpp"
+
+namespace slam::vio::internal {
+
+struct PriorInfo;
+}  // namespace slam::vio::internal
+namespace ceres {
+class LossFunction;
+}
+namespace slam::vio::internal {
+
+struct FeatureObservation {
+  std::uint64_t id = 0;
+  Eigen::Vector2d xy = Eigen::Vector2d::Zero();     ///< undistorted normalized coordinates
+  Eigen::Vector2d uv_px = Eigen::Vector2d::Zero();  ///< pixel position (parallax)
+  double depth_m = std::numeric_limits<double>::quiet_NaN();  ///< from a depth image, or NaN
+};
+
+/// What the wheels say about one frame interval.
+struct EncoderMeasurement {
+  bool valid = false;                                ///< usable wheel intervals covered it
+  Eigen::Vector3d v_imu_mps = Eigen::Vector3d::Zero();  ///< IMU velocity in the IMU frame
+  double phi = 1.0;                                  ///< slip factor phi_k at the frame
+  bool still = false;                                ///< the wheels stood still
+};
+
+struct FramePacket {
+  api::Time t;
+  std::vector<FeatureObservation> features;
+  /// Readings covering (previous frame, t]: the first one is the reading valid at the previous
+  /// frame's stamp (its stamp is that stamp), the last one is stamped t.
+  std::vector<api::ImuSample> imu;
+  EncoderMeasurement encoder;
+  std::uint32_t issues = kIssueNone;
+};
+
+struct EstimatorOptions {
+  ImuOptions imu;
+  Eigen::Isometry3d T_imu_camera = Eigen::Isometry3d::Identity();
+  double focal_px = 615.0;          ///< for the reprojection weight and parallax
+  double pixel_sigma_px = 1.5;      ///< reprojection noise (px)
+  double huber_px = 2.0;            ///< Huber threshold on the reprojection error (px)
+  int window_keyframes = 10;        ///< keyframes in the window (plus the newest frame)
+  double keyframe_parallax_px = 12.0;  ///< mean parallax to the last keyframe for a new one (px)
+  double keyframe_max_interval_s = 0.5;  ///< a keyframe at least this often (s)
+  int keyframe_min_common = 30;     ///< fewer common tracks with the last keyframe: keyframe
+  /// Encoder weight: 0 "slip" (phi_k), 1 "fixed" (phi_k = 1), 2 "off" (no encoder factor).
+  int encoder_mode = 0;
+  /// Encoder velocity noise in the IMU frame (forward, lateral, vertical) (m/s).
+  Eigen::Vector3d encoder_sigma_mps = Eigen::Vector3d(0.02, 0.02, 0.02);
+  double min_phi_for_init = 0.8;    ///< refuse to initialize below this phi_k
+  double rest_gyro_tolerance_radps = 0.05;  ///< at rest: gyro within this of its mean
+  double rest_accel_tolerance_mps2 = 0.3;   ///< at rest: |accel| within this of its mean
+  double rest_parallax_px = 1.0;    ///< at rest: mean feature motion below this per frame (px)
+  double min_rest_s = 0.3;          ///< rest needed before a static initialization (s)
+  int max_iterations = 8;           ///< Ceres iterations per solve
+  double max_solve_s = 0.05;        ///< Ceres time limit per solve (s)
+  double max_reprojection_px = 4.0;  ///< features beyond this after a solve are dropped (px)
+  double min_depth_m = 0.15, max_depth_m = 40.0;  ///< accepted point depths (m)
+};
+
+/// The estimate of the newest frame after a step.
+struct WindowState {
+  api::Time t;
+  TrackingState state = TrackingState::kNotInitialized;
+  geometry::SO3 R_world_imu;
+  Eigen::Vector3d p_world_imu = Eigen::Vector3d::Zero();
+  Eigen::Vector3d v_world_mps = Eigen::Vector3d::Zero();
+  Eigen::Vector3d gyro_bias_radps = Eigen::Vector3d::Zero();
+  Eigen::Vector3d accel_bias_mps2 = Eigen::Vector3d::Zero();
+  bool keyframe = false;
+  int features_in_window = 0;  ///< points with a depth in the problem
+  int tracked = 0;             ///< tracks of this frame
+  double solve_ms = 0.0;
+  std::uint32_t issues = kIssueNone;
+};
+
+class Estimator {
+ public:
+  explicit Estimator(const EstimatorOptions& options);
+  ~Estimator();
+  Estimator(const Estimator&) = delete;
+  Estimator& operator=(const Estimator&) = delete;
+
+  WindowState process(const FramePacket& packet);
+  const WindowState& last() const { return last_; }
+
+ private:
+  struct Frame;
+  struct Feature;
+  struct Residual;
+
+  WindowState try_initialize(const FramePacket& packet);
+  void add_frame(const FramePacket& packet, bool first);
+  bool is_keyframe(const Frame& frame) const;
+  void triangulate();
+  double solve();
+  void remove_outliers();
+  void repropagate_if_needed();
+  void marginalize_oldest();
+  void drop_second_newest();
+  void remove_frame_observations(int frame_id);
+  std::vector<Residual> build_residuals(bool only_touching_oldest);
+  WindowState snapshot(const Frame& f) const;
+  int index_of(int frame_id) const;
+  Eigen::Vector3d point_world(const Feature& feature) const;
+
+  EstimatorOptions options_;
+  std::deque<std::unique_ptr<Frame>> frames_;
+  std::map<std::uint64_t, Feature> features_;
+  std::shared_ptr<PriorInfo> prior_;
+  int next_frame_id_ = 0;
+  WindowState last_;
+  bool initialized_ = false;
+  // Static initialization: readings and time at rest so far.
+  double rest_s_ = 0.0;
+  Eigen::Vector3d rest_gyro_sum_ = Eigen::Vector3d::Zero(), rest_accel_sum_ = Eigen::Vector3d::Zero();
+  long rest_count_ = 0;
+  std::vector<FeatureObservation> previous_features_;
+  std::unique_ptr<FramePacket> last_rest_packet_;
+  // The first frame's state when initialization succeeds.
+  geometry::SO3 init_R_;
+  Eigen::Vector3d init_v_ = Eigen::Vector3d::Zero(), init_bg_ = Eigen::Vector3d::Zero();
+  std::unique_ptr<ceres::LossFunction> huber_;
+};
+
+}  // namespace slam::vio::internal

@@ -1,0 +1,403 @@
+#include "slam/vio/ims_system.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <deque>
+#include <iterator>
+#include <mutex>
+#include <optional>
+#include <stdexcept>
+#include <thread>
+
+#include "estimator.hpp"
+#include "slam/klt/tracker.hpp"
+#include "slam/odometry/encoder_twist.hpp"
+#include "slam/odometry/slip_detector.hpp"
+#include "slam/vio/preintegration.hpp"
+
+namespace slam::vio {
+namespace {
+
+using internal::EncoderMeasurement;
+using internal::Estimator;
+using internal::EstimatorOptions;
+using internal::FramePacket;
+using internal::WindowState;
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+bool finite(const Eigen::Isometry3d& T) { return T.matrix().allFinite(); }
+
+class ImsSystem final : public System {
+ public:
+  ImsSystem(const ImsOptions& options, const api::Calibration& calibration, EstimateCallback on_estimate)
+      : options_(options),
+        calibration_(calibration),
+        on_estimate_(std::move(on_estimate)),
+        tracker_(calibration.camera),
+        detector_(odometry::SlipDetectorOptions::from_calibration(calibration)),
+        twist_options_(odometry::EncoderTwistOptions::from_calibration(calibration)) {
+    EstimatorOptions eo;
+    eo.imu = ImuOptions::from_calibration(calibration.imu);
+    eo.imu.interval_mean_readings = options.imu_interval_mean;
+    T_imu_camera_ = calibration.T_body_imu.inverse() * calibration.T_body_camera;
+    T_imu_body_ = calibration.T_body_imu.inverse();
+    eo.T_imu_camera = T_imu_camera_;
+    eo.focal_px = 0.5 * (calibration.camera.fx + calibration.camera.fy);
+    eo.pixel_sigma_px = options.pixel_sigma_px;
+    eo.window_keyframes = options.window_keyframes;
+    eo.encoder_sigma_mps = Eigen::Vector3d::Constant(options.encoder_sigma_mps);
+    if (options.encoder_weight == "slip") eo.encoder_mode = 0;
+    else if (options.encoder_weight == "fixed") eo.encoder_mode = 1;
+    else if (options.encoder_weight == "off") eo.encoder_mode = 2;
+    else throw std::invalid_argument("unknown encoder weight '" + options.encoder_weight + "' (slip, fixed, off)");
+    if (options.window_keyframes < 2) throw std::invalid_argument("ims: window_keyframes must be >= 2");
+    imu_options_ = eo.imu;
+    estimator_ = std::make_unique<Estimator>(eo);
+    if (!options.synchronous) worker_ = std::thread([this] { run_window(); });
+  }
+
+  ~ImsSystem() override { stop_worker(); }
+
+  void push(const api::ImageFrame& frame) override {
+    if (finished_) return;
+    pending_frames_.push_back(frame);
+    // A frame waits until the IMU covers its stamp; a newer frame releases the older ones.
+    while (pending_frames_.size() > 1) {
+      const api::ImageFrame f = pending_frames_.front();
+      pending_frames_.pop_front();
+      process_frame(f);
+    }
+    release_covered_frames();
+  }
+
+  void push(const api::ImuSample& imu) override {
+    if (finished_) return;
+    if (!imu.gyro_radps.allFinite() || !imu.accel_mps2.allFinite()) {
+      pending_issues_ |= kIssueBadTimestamp;
+      return;
+    }
+    if (!imu_.empty()) {
+      const double dt = api::seconds_between(imu.t, imu_.back().t);
+      if (!(dt > 0.0)) {
+        pending_issues_ |= kIssueBadTimestamp;  // out of order or duplicated: skipped
+        return;
+      }
+      if (nominal_imu_dt_ > 0.0 && dt > std::max(3.0 * nominal_imu_dt_, 0.02)) pending_issues_ |= kIssueImuGap;
+      if (dt < 0.1) nominal_imu_dt_ = nominal_imu_dt_ > 0.0 ? 0.99 * nominal_imu_dt_ + 0.01 * dt : dt;
+    }
+    imu_.push_back(imu);
+    detector_.push(imu);
+    release_covered_frames();
+  }
+
+  void push(const api::WheelSample& wheels) override {
+    if (finished_) return;
+    if (last_wheels_) {
+      const odometry::EncoderTwist tw = odometry::encoder_twist(*last_wheels_, wheels, twist_options_);
+      if (odometry::usable(tw.status)) {
+        twists_.push_back(tw);
+        while (twists_.size() > 2000) twists_.pop_front();
+      } else if (tw.status == odometry::EncoderStatus::kJump) {
+        pending_issues_ |= kIssueEncoderJump;
+      } else {
+        pending_issues_ |= kIssueBadTimestamp;
+        return;  // keep the last good sample
+      }
+    }
+    last_wheels_ = wheels;
+    have_wheels_ = true;
+    detector_.push(wheels);
+  }
+
+  void finish() override {
+    if (finished_) return;
+    while (!pending_frames_.empty()) {
+      const api::ImageFrame f = pending_frames_.front();
+      pending_frames_.pop_front();
+      process_frame(f);
+    }
+    detector_.finish();
+    stop_worker();
+    finished_ = true;
+  }
+
+  std::vector<SlipEvent> slip_events() const override {
+    std::vector<SlipEvent> out = detector_.events();
+    if (const auto open = detector_.open_event()) out.push_back(*open);
+    return out;
+  }
+
+  std::string name() const override { return "ims"; }
+
+ private:
+  void release_covered_frames() {
+    while (!pending_frames_.empty() && !imu_.empty() && imu_.back().t >= pending_frames_.front().t) {
+      const api::ImageFrame f = pending_frames_.front();
+      pending_frames_.pop_front();
+      process_frame(f);
+    }
+  }
+
+  // The reading valid at t: interval mean -> the reading whose interval holds t; instantaneous
+  // -> linear interpolation. Holds the last reading past the end.
+  api::ImuSample reading_at(api::Time t) const {
+    api::ImuSample s;
+    s.t = t;
+    const auto it = std::lower_bound(imu_.begin(), imu_.end(), t, [](const api::ImuSample& a, api::Time b) { return a.t < b; });
+    if (it == imu_.end()) {
+      s.gyro_radps = imu_.back().gyro_radps;
+      s.accel_mps2 = imu_.back().accel_mps2;
+    } else if (it->t == t || it == imu_.begin() || imu_options_.interval_mean_readings) {
+      s.gyro_radps = it->gyro_radps;
+      s.accel_mps2 = it->accel_mps2;
+    } else {
+      const auto prev = std::prev(it);
+      const double a = api::seconds_between(t, prev->t) / api::seconds_between(it->t, prev->t);
+      s.gyro_radps = (1 - a) * prev->gyro_radps + a * it->gyro_radps;
+      s.accel_mps2 = (1 - a) * prev->accel_mps2 + a * it->accel_mps2;
+    }
+    return s;
+  }
+
+  // Readings for (from, to]: the reading at `from` first, then those inside, then one at `to`.
+  std::vector<api::ImuSample> readings(api::Time from, api::Time to) const {
+    std::vector<api::ImuSample> out;
+    if (imu_.empty()) return out;
+    out.push_back(reading_at(from));
+    for (const auto& s : imu_) {
+      if (s.t > from && s.t < to) out.push_back(s);
+    }
+    out.push_back(reading_at(to));
+    return out;
+  }
+
+  EncoderMeasurement encoder_between(api::Time from, api::Time to) const {
+    EncoderMeasurement m;
+    double sum_dt = 0.0;
+    Eigen::Vector3d v = Eigen::Vector3d::Zero();
+    bool still = true;
+    for (auto it = twists_.rbegin(); it != twists_.rend(); ++it) {
+      if (it->t_to <= from) break;
+      if (it->t_to > to) continue;
+      v += it->v_imu_mps * it->dt_s;
+      sum_dt += it->dt_s;
+      still = still && std::abs(it->left_rate_radps) < 0.02 && std::abs(it->right_rate_radps) < 0.02;
+    }
+    if (sum_dt <= 0.0) {
+      // No wheel interval ended inside: the one that spans the frame, if recent.
+      if (!twists_.empty() && api::seconds_between(to, twists_.back().t_to) < 0.05) {
+        const auto& tw = twists_.back();
+        v = tw.v_imu_mps;
+        sum_dt = 1.0;
+        still = std::abs(tw.left_rate_radps) < 0.02 && std::abs(tw.right_rate_radps) < 0.02;
+      } else {
+        return m;
+      }
+    } else {
+      v /= sum_dt;
+    }
+    m.valid = true;
+    m.v_imu_mps = v;
+    m.still = still;
+    m.phi = detector_.phi();
+    return m;
+  }
+
+  void process_frame(const api::ImageFrame& frame) {
+    const auto t0 = std::chrono::steady_clock::now();
+    std::uint32_t issues = pending_issues_;
+    pending_issues_ = kIssueNone;
+    if (last_frame_t_ && frame.t <= *last_frame_t_) {
+      emit_repeat(frame.t, issues | kIssueBadTimestamp);
+      return;
+    }
+    // Front end: KLT.
+    const klt::TrackedFrame tf = tracker_.track(frame);
+    const double klt_ms = ms_since(t0);
+    switch (tf.stats.status) {
+      case klt::FrameStatus::kOk: break;
+      case klt::FrameStatus::kTextureless: issues |= kIssueBlackImage; break;
+      case klt::FrameStatus::kBadImage: issues |= kIssueBlackImage; break;
+      case klt::FrameStatus::kSizeMismatch: issues |= kIssueSizeMismatch; break;
+    }
+    if (frame.depth.empty() || tf.stats.with_depth == 0) issues |= kIssueNoDepth;
+    if (tf.tracks.size() < 20) issues |= kIssueFewFeatures;
+
+    const auto t1 = std::chrono::steady_clock::now();
+    FramePacket packet;
+    packet.t = frame.t;
+    packet.features.reserve(tf.tracks.size());
+    for (const auto& tr : tf.tracks) {
+      internal::FeatureObservation o;
+      o.id = tr.id;
+      o.xy = tr.xy_normalized;
+      o.uv_px = tr.uv_px;
+      o.depth_m = tr.depth_m;
+      packet.features.push_back(o);
+    }
+    if (last_frame_t_) {
+      packet.imu = readings(*last_frame_t_, frame.t);
+    } else if (!imu_.empty()) {
+      packet.imu.push_back(reading_at(frame.t));
+    }
+    if (imu_.empty() || imu_.back().t < frame.t + (-0.02)) issues |= kIssueImuGap;
+    if (have_wheels_ && last_frame_t_) packet.encoder = encoder_between(*last_frame_t_, frame.t);
+    packet.issues = issues;
+    last_frame_t_ = frame.t;
+    // Old IMU readings are kept for 2 s (propagation from the window's latest state).
+    while (imu_.size() > 2 && imu_.front().t < frame.t + (-2.0)) imu_.pop_front();
+    const double pre_ms = ms_since(t1);
+
+    // Back end: in step, or queued for the window thread.
+    WindowState state;
+    double solve_ms = 0.0;
+    if (options_.synchronous) {
+      state = estimator_->process(packet);
+      solve_ms = state.solve_ms;
+    } else {
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        space_.wait(lock, [&] { return queue_.size() < static_cast<std::size_t>(options_.queue_capacity); });
+        queue_.push_back(packet);
+      }
+      work_.notify_one();
+      std::lock_guard<std::mutex> lock(mutex_);
+      state = latest_;
+      solve_ms = latest_solve_ms_;
+    }
+    const auto t2 = std::chrono::steady_clock::now();
+    // IMU-rate propagation from the window's latest state to this frame.
+    if (state.t < frame.t && (state.state == TrackingState::kTracking || state.state == TrackingState::kLost)) {
+      ImuPreintegration pre(state.t, state.gyro_bias_radps, state.accel_bias_mps2, imu_options_);
+      const auto r = readings(state.t, frame.t);
+      if (!r.empty()) {
+        pre.set_start_reading(r.front().gyro_radps, r.front().accel_mps2);
+        for (std::size_t i = 1; i < r.size(); ++i) pre.add(r[i]);
+      }
+      geometry::SO3 R;
+      Eigen::Vector3d p, v;
+      pre.predict(state.R_world_imu, state.p_world_imu, state.v_world_mps, Eigen::Vector3d(0.0, 0.0, -9.81), &R, &p, &v);
+      state.R_world_imu = R;
+      state.p_world_imu = p;
+      state.v_world_mps = v;
+    }
+    const double prop_ms = ms_since(t2);
+
+    Estimate e;
+    e.t = frame.t;
+    e.state = state.state;
+    Eigen::Isometry3d T_world_imu = Eigen::Isometry3d::Identity();
+    T_world_imu.linear() = state.R_world_imu.matrix();
+    T_world_imu.translation() = state.p_world_imu;
+    e.T_world_body = T_world_imu * T_imu_body_;
+    e.T_world_camera = T_world_imu * T_imu_camera_;
+    e.v_world_body_mps = state.v_world_mps;
+    e.gyro_bias_radps = state.gyro_bias_radps;
+    e.accel_bias_mps2 = state.accel_bias_mps2;
+    e.issues = issues | (options_.synchronous ? state.issues : 0u);
+    if (!finite(e.T_world_body) || !e.v_world_body_mps.allFinite()) {
+      // Never a NaN pose: the last good one, flagged.
+      e.T_world_body = last_good_.T_world_body;
+      e.T_world_camera = last_good_.T_world_camera;
+      e.v_world_body_mps.setZero();
+      e.issues |= kIssueOptimizerFailed;
+    }
+    const auto& slip = detector_.state();
+    e.slip_factor = slip.phi;
+    e.slipping = slip.slipping;
+    e.yaw_rate_diff_radps = slip.yaw_rate_diff_radps;
+    e.keyframe = options_.synchronous && state.keyframe;
+    e.features.points = static_cast<int>(tf.tracks.size());
+    e.features.point_matches = state.features_in_window;
+    e.frame_ms = klt_ms + pre_ms + prop_ms;
+    e.stages = {{"klt", klt_ms}, {"preintegration", pre_ms + prop_ms}, {"solve", solve_ms}};
+    if (e.state == TrackingState::kTracking || e.state == TrackingState::kLost) {
+      detector_.set_gyro_bias(state.gyro_bias_radps);
+    }
+    last_good_ = e;
+    if (on_estimate_) on_estimate_(e);
+  }
+
+  void emit_repeat(api::Time t, std::uint32_t issues) {
+    Estimate e = last_good_;
+    e.t = t;
+    e.issues = issues;
+    e.stages.clear();
+    e.frame_ms = 0.0;
+    if (on_estimate_) on_estimate_(e);
+  }
+
+  void run_window() {
+    for (;;) {
+      FramePacket packet;
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        work_.wait(lock, [&] { return stop_ || !queue_.empty(); });
+        if (queue_.empty()) return;  // stop_ and drained
+        packet = std::move(queue_.front());
+        queue_.pop_front();
+      }
+      space_.notify_one();
+      const WindowState s = estimator_->process(packet);
+      std::lock_guard<std::mutex> lock(mutex_);
+      latest_ = s;
+      latest_solve_ms_ = s.solve_ms;
+    }
+  }
+
+  void stop_worker() {
+    if (!worker_.joinable()) return;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    work_.notify_all();
+    worker_.join();
+  }
+
+  ImsOptions options_;
+  api::Calibration calibration_;
+  EstimateCallback on_estimate_;
+  klt::Tracker tracker_;
+  odometry::SlipDetector detector_;
+  odometry::EncoderTwistOptions twist_options_;
+  ImuOptions imu_options_;
+  Eigen::Isometry3d T_imu_camera_ = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d T_imu_body_ = Eigen::Isometry3d::Identity();
+  std::unique_ptr<Estimator> estimator_;
+
+  // Push thread.
+  std::deque<api::ImuSample> imu_;
+  double nominal_imu_dt_ = 0.0;
+  std::deque<odometry::EncoderTwist> twists_;
+  std::optional<api::WheelSample> last_wheels_;
+  bool have_wheels_ = false;
+  std::deque<api::ImageFrame> pending_frames_;
+  std::optional<api::Time> last_frame_t_;
+  std::uint32_t pending_issues_ = kIssueNone;
+  Estimate last_good_;
+  bool finished_ = false;
+
+  // Shared with the window thread.
+  std::mutex mutex_;
+  std::condition_variable work_, space_;
+  std::deque<FramePacket> queue_;
+  WindowState latest_;
+  double latest_solve_ms_ = 0.0;
+  bool stop_ = false;
+  std::thread worker_;
+};
+
+}  // namespace
+
+std::unique_ptr<System> create_ims_system(const ImsOptions& options, const api::Calibration& calibration,
+                                          EstimateCallback on_estimate) {
+  return std::make_unique<ImsSystem>(options, calibration, std::move(on_estimate));
+}
+
+}  // namespace slam::vio

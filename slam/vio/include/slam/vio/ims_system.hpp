@@ -1,0 +1,42 @@
+#pragma once
+/// @file
+/// IMS-VSLAM (paper section 3.2): camera + IMU + wheel encoders in a sliding window, the encoder
+/// factor weighted by the slip factor phi_k. Built through slam::create_system (pipeline "ims");
+/// this header is for the facade and for tests. See docs/ims.md.
+
+#include <memory>
+#include <string>
+
+#include "api/calibration.hpp"
+#include "slam/core/system.hpp"
+
+namespace slam::vio {
+
+struct ImsOptions {
+  /// Weight of the encoder factor: "slip" (phi_k, the paper), "fixed" (phi_k = 1), "off"
+  /// (visual-inertial only). (default: "slip")
+  std::string encoder_weight = "slip";
+  /// Run the window optimization in step with the frames (repeatable) instead of on its own
+  /// thread. (default: false)
+  bool synchronous = false;
+  /// Keyframes in the sliding window (the newest frame comes on top). (default: 10)
+  int window_keyframes = 10;
+  /// Frames queued for the window thread before push() blocks. (default: 3)
+  int queue_capacity = 3;
+  /// IMU readings are means over the interval ending at their stamp (the simulator's IMU);
+  /// false: instantaneous readings (EuRoC). (default: true)
+  bool imu_interval_mean = true;
+  /// Reprojection noise (px). (default: 1.5)
+  double pixel_sigma_px = 1.5;
+  /// Encoder velocity noise per axis of the IMU frame (m/s). (default: 0.02)
+  double encoder_sigma_mps = 0.02;
+};
+
+/// Throws std::invalid_argument for an unknown encoder_weight or a window below 2 keyframes.
+/// The estimate callback runs on the caller's thread of push() (one Estimate per camera frame,
+/// possibly during a later push(), since a frame waits until the IMU covers its stamp) and
+/// during finish().
+std::unique_ptr<System> create_ims_system(const ImsOptions& options, const api::Calibration& calibration,
+                                          EstimateCallback on_estimate);
+
+}  // namespace slam::vio

@@ -1,0 +1,242 @@
+// The "ims" pipeline end to end: a still IMU stream gives no motion (and no initialization), a
+// short simulated sequence recorded here with the sim library is tracked within an ATE bound,
+// and bad input (IMU gaps and out-of-order samples, encoder jumps, textureless frames) is
+// reported per frame without NaN poses.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <random>
+#include <variant>
+
+#include "sim/recorder.hpp"
+#include "sim/scenario.hpp"
+#include "slam/eval/ate.hpp"
+#include "slam/io/dataset.hpp"
+#include "slam/io/trajectory.hpp"
+#include "slam/vio/ims_system.hpp"
+
+namespace slam {
+namespace {
+
+namespace fs = std::filesystem;
+
+api::Time at(double s) { return api::Time::from_ns(static_cast<std::int64_t>(std::llround(s * 1e9))); }
+
+api::Calibration sim_calibration() {
+  api::Calibration c;
+  c.camera = sim::default_camera_intrinsics();
+  c.T_body_imu.translation() = Eigen::Vector3d(0.18, 0.0, 0.55);
+  c.T_body_camera = c.T_body_imu;
+  // Camera looking forward: z_cam = x_body, x_cam = -y_body, y_cam = -z_body.
+  Eigen::Matrix3d R;
+  R << 0, 0, 1, -1, 0, 0, 0, -1, 0;
+  c.T_body_camera.linear() = R;
+  return c;
+}
+
+api::Image random_texture(int w, int h, std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_int_distribution<int> d(0, 255);
+  auto data = std::make_shared<std::vector<std::uint8_t>>(static_cast<std::size_t>(w * h));
+  // Blocks of 8 px, so that corners are trackable.
+  std::vector<std::uint8_t> blocks(static_cast<std::size_t>((w / 8 + 1) * (h / 8 + 1)));
+  for (auto& b : blocks) b = static_cast<std::uint8_t>(d(rng));
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) (*data)[y * w + x] = blocks[(y / 8) * (w / 8 + 1) + x / 8];
+  }
+  api::Image img;
+  img.width = w;
+  img.height = h;
+  img.format = api::PixelFormat::kMono8;
+  img.step = static_cast<std::size_t>(w);
+  img.data = data;
+  return img;
+}
+
+struct PipelineRun {
+  std::vector<Estimate> estimates;
+  std::vector<SlipEvent> slips;
+};
+
+// 5 s at rest: IMU with bias and noise, wheels still (or none), a static textured image.
+PipelineRun run_still(const std::string& encoder_weight, bool wheels) {
+  PipelineRun run;
+  vio::ImsOptions o;
+  o.encoder_weight = encoder_weight;
+  o.synchronous = true;
+  const api::Calibration calib = sim_calibration();
+  auto sys = vio::create_ims_system(o, calib, [&](const Estimate& e) { run.estimates.push_back(e); });
+  std::mt19937 rng(11);
+  std::normal_distribution<double> n(0.0, 1.0);
+  const Eigen::Vector3d bg(0.003, -0.002, 0.004), ba(0.02, -0.01, 0.03);
+  const Eigen::Matrix3d R_world_imu = Eigen::AngleAxisd(0.03, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  const api::Image image = random_texture(calib.camera.width, calib.camera.height, 3);
+  const double T = 5.0;
+  for (int k = 0; k <= static_cast<int>(T * 1000); ++k) {
+    const double t = 1.0 + k * 0.001;
+    if (k % 5 == 0) {
+      api::ImuSample s;
+      s.t = at(t);
+      s.gyro_radps = bg + 0.003 * Eigen::Vector3d(n(rng), n(rng), n(rng));
+      s.accel_mps2 = R_world_imu.transpose() * Eigen::Vector3d(0, 0, 9.81) + ba +
+                     0.02 * Eigen::Vector3d(n(rng), n(rng), n(rng));
+      sys->push(s);
+    }
+    if (wheels && k % 10 == 0) sys->push(api::WheelSample{at(t), 0.0, 0.0});
+    if (k % 33 == 0) {
+      api::ImageFrame f;
+      f.t = at(t);
+      f.color = image;
+      sys->push(f);
+    }
+  }
+  sys->finish();
+  run.slips = sys->slip_events();
+  return run;
+}
+
+void expect_no_motion(const PipelineRun& run) {
+  ASSERT_GT(run.estimates.size(), 140u);
+  const Eigen::Vector3d p0 = run.estimates.back().T_world_body.translation();
+  double max_drift = 0.0;
+  for (const auto& e : run.estimates) {
+    ASSERT_TRUE(e.T_world_body.matrix().allFinite());
+    ASSERT_TRUE(e.T_world_camera.matrix().allFinite());
+    EXPECT_NE(e.state, TrackingState::kTracking) << "initialized without motion at " << e.t.seconds();
+    // The held pose (from the first frame with an IMU interval on) stays put.
+    if (e.state == TrackingState::kInitializing) {
+      max_drift = std::max(max_drift, (e.T_world_body.translation() - p0).norm());
+    }
+    EXPECT_LT(e.v_world_body_mps.norm(), 0.01);
+  }
+  EXPECT_LE(max_drift, 0.01);
+  EXPECT_EQ(run.estimates.back().state, TrackingState::kInitializing);
+  EXPECT_TRUE(run.slips.empty());
+}
+
+TEST(ImsSystem, StillStreamWithWheelsGivesNoMotion) { expect_no_motion(run_still("slip", true)); }
+
+TEST(ImsSystem, StillStreamWithoutWheelsGivesNoMotion) { expect_no_motion(run_still("off", false)); }
+
+TEST(ImsSystem, RejectsUnknownEncoderWeight) {
+  vio::ImsOptions o;
+  o.encoder_weight = "sometimes";
+  EXPECT_THROW(vio::create_ims_system(o, sim_calibration(), {}), std::invalid_argument);
+}
+
+// The first 11 s of in_sp_slip (the robot starts at rest, drives the sparse room; the first
+// injected slip is at 9-10 s), recorded once for the tests below.
+class ImsSimulated : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = fs::temp_directory_path() / "robotd_ims_test_in_sp_slip";
+    if (!fs::exists(dir_ / "rgb.txt")) {
+      fs::remove_all(dir_);
+      sim::Scenario s = sim::make_scenario("in_sp_slip", {});
+      s.duration_s = 11.0;
+      sim::RecordOptions ro;
+      ro.overwrite = true;
+      sim::record_scenario(s, dir_, ro);
+    }
+  }
+
+  // Plays the dataset through the pipeline; `mutate` may drop or alter samples.
+  template <typename Mutate>
+  static PipelineRun run(const std::string& encoder_weight, Mutate mutate) {
+    PipelineRun r;
+    io::DatasetPlayer player(dir_);
+    vio::ImsOptions o;
+    o.encoder_weight = encoder_weight;
+    o.synchronous = true;
+    auto sys = vio::create_ims_system(o, player.calibration(), [&](const Estimate& e) { r.estimates.push_back(e); });
+    while (auto sample = player.next()) {
+      if (!mutate(*sample)) continue;
+      std::visit([&](const auto& s) { sys->push(s); }, *sample);
+    }
+    sys->finish();
+    r.slips = sys->slip_events();
+    return r;
+  }
+  static PipelineRun run(const std::string& encoder_weight) {
+    return run(encoder_weight, [](io::Sample&) { return true; });
+  }
+
+  static double ate_rmse(const PipelineRun& r, std::size_t* n_tracked) {
+    std::vector<api::StampedPose> est;
+    for (const auto& e : r.estimates) {
+      if (e.state != TrackingState::kTracking && e.state != TrackingState::kLost) continue;
+      api::StampedPose p;
+      p.t = e.t;
+      p.p = e.T_world_camera.translation();
+      const Eigen::Quaterniond q(e.T_world_camera.linear());
+      p.q_xyzw = Eigen::Vector4d(q.x(), q.y(), q.z(), q.w());
+      est.push_back(p);
+    }
+    *n_tracked = est.size();
+    const auto gt = io::read_tum_trajectory(dir_ / "groundtruth.txt");
+    return eval::evaluate_ate(gt, est).error_m.rmse;
+  }
+
+  static double distance_travelled_m() {
+    const auto gt = io::read_tum_trajectory(dir_ / "groundtruth.txt");
+    double d = 0.0;
+    for (std::size_t i = 1; i < gt.size(); ++i) d += (gt[i].p - gt[i - 1].p).norm();
+    return d;
+  }
+
+  static inline fs::path dir_;
+};
+
+TEST_F(ImsSimulated, TracksTheSequenceWithinTheAteBound) {
+  const PipelineRun r = run("slip");
+  std::size_t tracked = 0;
+  const double rmse = ate_rmse(r, &tracked);
+  const double dist = distance_travelled_m();
+  std::printf("ims slip: ATE RMSE %.4f m over %.2f m (%.2f %%), %zu of %zu frames tracked\n", rmse, dist,
+              100.0 * rmse / dist, tracked, r.estimates.size());
+  for (const auto& e : r.estimates) ASSERT_TRUE(e.T_world_camera.matrix().allFinite());
+  EXPECT_GT(tracked, r.estimates.size() * 7 / 10);
+  EXPECT_LT(rmse, 0.05);
+}
+
+TEST_F(ImsSimulated, BadInputIsReportedAndNeverGivesNaN) {
+  int imu_count = 0, wheel_count = 0, frame_count = 0;
+  const PipelineRun r = run("slip", [&](io::Sample& s) {
+    if (auto* imu = std::get_if<api::ImuSample>(&s)) {
+      ++imu_count;
+      if (imu_count > 1000 && imu_count <= 1040) return false;  // a 0.2 s IMU gap at ~6 s
+      if (imu_count == 1200) imu->t = imu->t + (-0.5);           // out of order
+    } else if (auto* w = std::get_if<api::WheelSample>(&s)) {
+      ++wheel_count;
+      if (wheel_count == 700) w->left_rad += 500.0;              // an encoder jump
+    } else if (auto* f = std::get_if<api::ImageFrame>(&s)) {
+      ++frame_count;
+      if (frame_count >= 220 && frame_count < 225) {              // black frames
+        auto black = std::make_shared<std::vector<std::uint8_t>>(f->color.data->size(), 0);
+        f->color.data = black;
+        f->depth = api::Image{};
+      }
+    }
+    return true;
+  });
+  std::uint32_t seen = 0;
+  for (const auto& e : r.estimates) {
+    ASSERT_TRUE(e.T_world_camera.matrix().allFinite()) << e.t.seconds();
+    ASSERT_TRUE(e.v_world_body_mps.allFinite());
+    seen |= e.issues;
+  }
+  EXPECT_TRUE(seen & kIssueImuGap);
+  EXPECT_TRUE(seen & kIssueBadTimestamp);
+  EXPECT_TRUE(seen & kIssueEncoderJump);
+  EXPECT_TRUE(seen & kIssueBlackImage);
+  // It keeps going: the last frames are tracked.
+  EXPECT_EQ(r.estimates.back().state, TrackingState::kTracking);
+  std::size_t tracked = 0;
+  const double rmse = ate_rmse(r, &tracked);
+  std::printf("ims with bad input: ATE RMSE %.4f m\n", rmse);
+  EXPECT_LT(rmse, 0.15);
+}
+
+}  // namespace
+}  // namespace slam
