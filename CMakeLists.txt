@@ -33,6 +33,7 @@ add_subdirectory(api)
 add_subdirectory(slam)
 add_subdirectory(sim)
 add_subdirectory(drive)
+add_subdirectory(nav)
 add_subdirectory(server)
 add_subdirectory(bench)
 

@@ -1,0 +1,118 @@
+#include <gtest/gtest.h>
+
+#include "nav/occupancy_grid.hpp"
+#include "synthetic_depth.hpp"
+
+namespace nav {
+namespace {
+
+using testing::Box;
+
+GridOptions small_grid() {
+  GridOptions o;
+  o.origin_xy_m = {-5.0, -5.0};
+  o.width_cells = 200;
+  o.height_cells = 200;
+  o.pixel_stride = 1;
+  return o;
+}
+
+void integrate(OccupancyGrid& grid, const std::vector<Box>& boxes, int frames, double t0 = 1.0,
+               const Eigen::Isometry3d& T = testing::camera_pose(0, 0, 0)) {
+  const auto K = testing::small_camera();
+  const api::Image depth = testing::render_depth(K, T, boxes);
+  for (int i = 0; i < frames; ++i) {
+    const auto s = grid.integrate_depth(api::Time::from_seconds(t0 + 0.1 * i), depth, K, T);
+    ASSERT_FALSE(s.rejected) << s.reason;
+  }
+}
+
+TEST(OccupancyGrid, BoxInFrontMarksItsFaceOccupiedAndTheFloorBeforeItFree) {
+  OccupancyGrid grid(small_grid());
+  const Box box{{2.0, -0.3, 0.0}, {2.4, 0.3, 0.5}};
+  integrate(grid, {box}, 3);
+  // The front face (x = 2.0) is occupied across the box's width.
+  for (double y = -0.25; y <= 0.25; y += 0.05) {
+    EXPECT_TRUE(grid.occupied(grid.cell_of({2.01, y}))) << "y " << y;
+  }
+  // Free in front of it, and beside it.
+  for (double x = 1.0; x <= 1.85; x += 0.05) {
+    const Cell c = grid.cell_of({x, 0.0});
+    EXPECT_LT(grid.log_odds(c), 0.0f) << "x " << x;
+    EXPECT_FALSE(grid.occupied(c));
+  }
+  EXPECT_LT(grid.log_odds(grid.cell_of({2.2, 0.9})), 0.0f);
+  // Behind it the floor is hidden (the rays over its top reach the floor beyond the range).
+  EXPECT_FALSE(grid.known(grid.cell_of({3.0, 0.0})));
+  // Nothing is occupied away from the box.
+  int occupied_elsewhere = 0;
+  for (int y = 0; y < grid.height(); ++y) {
+    for (int x = 0; x < grid.width(); ++x) {
+      const Eigen::Vector2d p = grid.centre_of({x, y});
+      const bool near_box = p.x() > 1.9 && p.x() < 2.5 && std::abs(p.y()) < 0.4;
+      if (!near_box && grid.occupied({x, y})) ++occupied_elsewhere;
+    }
+  }
+  EXPECT_EQ(occupied_elsewhere, 0);
+
+  const GridSnapshot s = grid.snapshot(true);
+  ASSERT_GT(s.width, 0);
+  auto at = [&](double x, double y) {
+    const int ix = static_cast<int>(std::floor((x - s.origin_x_m) / s.resolution_m));
+    const int iy = static_cast<int>(std::floor((y - s.origin_y_m) / s.resolution_m));
+    return s.cells[static_cast<std::size_t>(iy * s.width + ix)];
+  };
+  EXPECT_GT(at(2.01, 0.0), 50);
+  EXPECT_GE(at(1.5, 0.0), 0);
+  EXPECT_LT(at(1.5, 0.0), 50);
+  EXPECT_EQ(at(3.0, 0.0), -1);
+  EXPECT_EQ(s.version, grid.version());
+}
+
+TEST(OccupancyGrid, MovedObstacleIsClearedAndTheNewPlaceMarked) {
+  OccupancyGrid grid(small_grid());
+  const Box a{{2.0, -0.3, 0.0}, {2.4, 0.3, 0.5}};
+  const Box b{{2.0, 0.6, 0.0}, {2.4, 1.0, 0.5}};  // still in view (22 deg off axis)
+  integrate(grid, {a}, 5, 1.0);
+  ASSERT_TRUE(grid.occupied(grid.cell_of({2.01, 0.0})));
+  integrate(grid, {b}, 20, 1.5);
+  EXPECT_FALSE(grid.occupied(grid.cell_of({2.01, 0.0})));
+  EXPECT_FALSE(grid.occupied(grid.cell_of({2.01, 0.2})));
+  EXPECT_TRUE(grid.occupied(grid.cell_of({2.01, 0.8})));
+}
+
+TEST(OccupancyGrid, UnobservedCellsInViewDecayOutOfViewOnesAreKept) {
+  OccupancyGrid grid(small_grid());
+  // A wall hides the cell at (4, 0) from every ray; (-2, 0) is behind the camera.
+  const Box wall{{3.0, -3.0, 0.0}, {3.2, 3.0, 2.0}};
+  const Cell hidden = grid.cell_of({4.0, 0.0}), behind = grid.cell_of({-2.0, 0.0});
+  grid.set_log_odds(hidden, 3.5f);
+  grid.set_log_odds(behind, 3.5f);
+  integrate(grid, {wall}, 30, 1.0);  // 3 s at 10 Hz, tau 1 s
+  EXPECT_FALSE(grid.occupied(hidden));
+  EXPECT_LT(std::abs(grid.log_odds(hidden)), 0.3f);
+  EXPECT_TRUE(grid.occupied(behind));
+  EXPECT_FLOAT_EQ(grid.log_odds(behind), 3.5f);
+}
+
+TEST(OccupancyGrid, BadFramesAreRejectedAndChangeNothing) {
+  OccupancyGrid grid(small_grid());
+  const auto K = testing::small_camera();
+  const auto T = testing::camera_pose(0, 0, 0);
+  api::Image depth = testing::render_depth(K, T, {});
+  api::CameraIntrinsics wrong = K;
+  wrong.width = 100;
+  EXPECT_TRUE(grid.integrate_depth(api::Time::from_seconds(1), depth, wrong, T).rejected);
+  Eigen::Isometry3d bad = T;
+  bad.translation().x() = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_TRUE(grid.integrate_depth(api::Time::from_seconds(1), depth, K, bad).rejected);
+  api::Image mono = depth;
+  mono.format = api::PixelFormat::kMono8;
+  EXPECT_TRUE(grid.integrate_depth(api::Time::from_seconds(1), mono, K, T).rejected);
+  EXPECT_TRUE(grid.integrate_depth(api::Time::from_seconds(1), api::Image{}, K, T).rejected);
+  EXPECT_EQ(grid.version(), 0u);
+  EXPECT_FALSE(grid.known_bounds().has_value());
+}
+
+}  // namespace
+}  // namespace nav
