@@ -296,7 +296,7 @@ std::string ApiHandlers::metrics_text() const {
 
 std::string ApiHandlers::route_label(std::string_view path) {
   static const std::set<std::string, std::less<>> kRoutes = {
-      "/health", "/state", "/trajectory", "/slip", "/metrics", "/openapi.yaml", "/stream",
+      "/health", "/state", "/trajectory", "/slip", "/map", "/metrics", "/openapi.yaml", "/stream",
       "/teleop", "/goals", "/estop", "/estop/release", "/slam/reset"};
   if (path.substr(0, kPrefix.size()) != kPrefix) return "unknown";
   const std::string_view sub = path.substr(kPrefix.size());
@@ -319,7 +319,7 @@ Response ApiHandlers::route(const Request& req, std::string& label) {
   std::string allow;
   bool command = false;
   if (sub == "/health" || sub == "/state" || sub == "/trajectory" || sub == "/slip" ||
-      sub == "/metrics" || sub == "/openapi.yaml" || sub == "/stream") {
+      sub == "/map" || sub == "/metrics" || sub == "/openapi.yaml" || sub == "/stream") {
     allow = "GET";
   } else if (sub == "/teleop" || sub == "/goals" || sub == "/estop" || sub == "/estop/release" ||
              sub == "/slam/reset") {
@@ -405,6 +405,14 @@ Response ApiHandlers::route(const Request& req, std::string& label) {
     }
     j["points"] = std::move(pts);
     return json_response(200, j);
+  }
+  if (sub == "/map") {
+    const MapSnapshot m = bus_.map();
+    if (m.version == 0 || !m.payload)
+      return error(ErrorCode::kNotFound, "no map yet: the navigator publishes one once depth frames arrive");
+    Response r;
+    r.body = *m.payload;
+    return r;
   }
   if (sub == "/metrics") {
     Response r;
@@ -541,7 +549,7 @@ std::string ApiHandlers::handle_ws_message(std::string_view text, WsClientState&
       for (const auto& c : body["channels"]) {
         if (!c.is_string()) return err(ErrorCode::kBadRequest, "subscribe.channels: strings expected");
         const auto s = c.get<std::string>();
-        if (s != "state" && s != "trajectory" && s != "slip" && s != "events")
+        if (s != "state" && s != "trajectory" && s != "slip" && s != "events" && s != "map")
           return err(ErrorCode::kBadRequest, "subscribe.channels: unknown channel " + s);
         ch.insert(s);
       }

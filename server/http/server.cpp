@@ -41,6 +41,15 @@ Frame state_frame(StateBus& bus) {
       json{{"type", "state"}, {"version", s.version}, {"data", api::to_json(s.value)}}.dump());
 }
 
+// The map channel's frame: {"type":"map","version":N,"data":<the map payload, GET /map's body>};
+// null when there is no map yet. The payload is already JSON text, so it is spliced, not parsed.
+Frame map_frame(StateBus& bus) {
+  const MapSnapshot m = bus.map();
+  if (m.version == 0 || !m.payload) return nullptr;
+  return std::make_shared<const std::string>(R"({"type":"map","version":)" + std::to_string(m.version) +
+                                             R"(,"data":)" + *m.payload + "}");
+}
+
 /// Holds the open sessions as weak_ptrs (chat-multi's shared_state).
 class Broadcaster {
  public:
@@ -203,11 +212,15 @@ class WsSession : public std::enable_shared_from_this<WsSession> {
     const std::string text = beast::buffers_to_string(buffer_.data());
     buffer_.consume(buffer_.size());
     const bool had_state = st_.channels.count("state") > 0;
+    const bool had_map = st_.channels.count("map") > 0;
     std::string reply = ctx_.handlers.handle_ws_message(text, st_);
     if (!reply.empty()) enqueue(std::make_shared<const std::string>(std::move(reply)), false);
     // A new state subscriber gets the latest state at once, not at the next change.
     if (!had_state && st_.channels.count("state") && ctx_.handlers.bus().versions().state > 0)
       enqueue(state_frame(ctx_.handlers.bus()), true);
+    // ... and a new map subscriber the current map.
+    if (!had_map && st_.channels.count("map"))
+      if (auto f = map_frame(ctx_.handlers.bus())) enqueue(f, true);
     do_read();
   }
 
@@ -433,6 +446,8 @@ struct Server::Impl {
                                     {"last_seq", seen}, {"truncated", s.truncated}}.dump()),
                            "trajectory", false);
     };
+    if (v.map != last.map)
+      if (auto f = map_frame(bus)) ctx.broadcaster.send(f, "map", true);
     if (v.trajectory != last.trajectory) traj(TrajectoryKind::kEstimated, seen_est, "estimated");
     if (v.ground_truth != last.ground_truth)
       traj(TrajectoryKind::kGroundTruth, seen_gt, "ground_truth");

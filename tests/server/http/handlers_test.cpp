@@ -96,6 +96,19 @@ TEST(ApiHandlers, SlipIsIncremental) {
   EXPECT_EQ(f.call("GET", "/api/v1/slip?kind=estimated").status, 400);
 }
 
+TEST(ApiHandlers, MapIs404UntilOneIsPublishedThenItsPayload) {
+  Fixture f;
+  auto none = f.call("GET", "/api/v1/map");
+  EXPECT_EQ(none.status, 404);
+  EXPECT_EQ(code_of(none), "not_found");
+  f.bus.publish_map(std::make_shared<const std::string>(R"({"version":1,"grid":{"width":3}})"));
+  auto r = f.call("GET", "/api/v1/map");
+  ASSERT_EQ(r.status, 200);
+  EXPECT_EQ(r.content_type, "application/json");
+  EXPECT_EQ(json::parse(r.body)["grid"]["width"], 3);
+  EXPECT_EQ(f.call("POST", "/api/v1/map").status, 405);
+}
+
 TEST(ApiHandlers, TeleopWithTokenReachesTheSink) {
   Fixture f;
   auto r = f.call("POST", "/api/v1/teleop", R"({"linear_mps":0.3,"angular_radps":-0.5})", true);

@@ -207,6 +207,20 @@ TEST(ServerLoopback, NewStateSubscriberGetsTheLatestStateAtOnce) {
   EXPECT_DOUBLE_EQ(api::robot_state_from_json(ws.read_type("state")["data"]).pose.x, 7.0);
 }
 
+TEST(ServerLoopback, MapSubscriberGetsTheCurrentMapThenEachNewOne) {
+  Loopback lb;
+  lb.bus.publish_map(std::make_shared<const std::string>(R"({"grid":{"width":1}})"));
+  WsClient ws(lb.port());
+  ws.send({{"type", "subscribe"}, {"channels", {"map"}}});
+  json first = ws.read_type("map");
+  EXPECT_EQ(first["version"], 1);
+  EXPECT_EQ(first["data"]["grid"]["width"], 1);
+  lb.bus.publish_map(std::make_shared<const std::string>(R"({"grid":{"width":2}})"));
+  json second = ws.read_type("map");
+  EXPECT_EQ(second["version"], 2);
+  EXPECT_EQ(second["data"]["grid"]["width"], 2);
+}
+
 TEST(ServerLoopback, GoalOverWebSocketIsAnEvent) {
   Loopback lb;
   WsClient ws(lb.port());
