@@ -30,6 +30,15 @@ const char* to_string(Transport transport) {
   return "?";
 }
 
+const char* to_string(Pipeline pipeline) {
+  switch (pipeline) {
+    case Pipeline::kOdometry: return "odometry";
+    case Pipeline::kOmff: return "omff";
+    case Pipeline::kIms: return "ims";
+  }
+  return "?";
+}
+
 const char* version() { return ROBOTD_VERSION; }
 
 Config::Config() { api.doc_root = ROBOTD_DEFAULT_DOC_ROOT; }
@@ -215,9 +224,17 @@ Config parse_config(const std::string& json_text) {
   Reader root(j, "");
   if (auto r = root.child("source")) read_source(*r, c.source);
   if (auto p = root.choice("pipeline", {"odometry", "omff", "ims"})) {
-    if (*p != "odometry")
-      Reader::fail("pipeline", "is \"" + *p + "\": that pipeline is not available yet (use \"odometry\")");
-    c.pipeline = Pipeline::kOdometry;
+    if (*p == "odometry") c.pipeline = Pipeline::kOdometry;
+    if (*p == "omff") c.pipeline = Pipeline::kOmff;
+    if (*p == "ims") c.pipeline = Pipeline::kIms;
+  }
+  if (c.pipeline != Pipeline::kOdometry && c.source.kind == SourceKind::kSim) {
+    // The visual pipelines need camera frames: rendering follows the pipeline unless turned off.
+    const bool render_given = j.contains("source") && j["source"].contains("render");
+    if (render_given && !c.source.render)
+      Reader::fail("source.render", std::string("is false, but pipeline \"") + to_string(c.pipeline) +
+                                        "\" needs camera frames (set it true or leave it out)");
+    c.source.render = true;
   }
   if (auto r = root.child("drive")) read_drive(*r, c.drive);
   if (auto r = root.child("api")) {
@@ -369,7 +386,7 @@ std::vector<std::string> describe(const Config& c) {
   add("source.render", c.source.render ? "true" : "false");
   add("source.dataset_path", c.source.dataset_path.empty() ? "(none)" : c.source.dataset_path);
   add("source.replay_rate", num(c.source.replay_rate) + " x real time");
-  add("pipeline", "odometry");
+  add("pipeline", to_string(c.pipeline));
   add("drive.transport", to_string(c.drive.transport));
   add("drive.interface", c.drive.interface);
   add("drive.udp_bind", c.drive.udp_bind);

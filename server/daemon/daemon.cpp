@@ -21,6 +21,7 @@
 #include "slam/io/dataset.hpp"
 #include "slam/io/trajectory.hpp"
 #include "slam/odometry/wheel_odometry.hpp"
+#include "slam_runner.hpp"
 
 namespace server::daemon {
 
@@ -97,13 +98,25 @@ struct Daemon::Impl {
   std::unique_ptr<drive::WheelDriver> driver;
   std::atomic<double> sim_left_radps{0.0}, sim_right_radps{0.0};
 
-  // Estimator: odometry frame = the body at the estimator's (re)start; T_world_odom anchors it.
+  // Estimator: the SLAM thread runs the configured slam::System. Its world frame ("odom") is
+  // whatever the pipeline chose; T_world_odom anchors its first estimate after each (re)start at
+  // `anchor` (the true start pose in simulation, the current estimate on a reset).
   mutable std::mutex odo_mutex;
-  std::unique_ptr<slam::odometry::WheelOdometry> odometry;
-  slam::odometry::WheelOdometryOptions odometry_options;
+  std::unique_ptr<SlamRunner> slam;
+  slam::odometry::WheelOdometryOptions odometry_options;  // effective wheel geometry
   Eigen::Isometry3d T_world_odom = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d anchor = Eigen::Isometry3d::Identity();
+  bool anchored = false;
   std::optional<api::StampedPose> T_odom_body;  // latest
+  slam::TrackingState tracking = slam::TrackingState::kNotInitialized;
+  bool relocalized_recently = false;
+  double slip_factor = 1.0;
+  bool slipping = false;
   std::vector<api::StampedPose> estimated;      // 10 Hz, T_world_body, for output.trajectory_path
+  // Simulation: sim time -> the daemon's steady clock (the drive's encoder samples are stamped on
+  // it): the smallest arrival-minus-stamp seen, i.e. the sim-to-steady offset up to the
+  // callback's delay. INT64_MAX: no sample yet.
+  std::atomic<std::int64_t> sim_to_steady_ns{INT64_MAX};
 
   // Arbiter (after the driver: its sink uses it).
   bool estop_applied = false;  // touched by the sink only (serialized by the arbiter)
@@ -154,13 +167,32 @@ struct Daemon::Impl {
       log.debug("drive refused a command: " + std::string(drive::to_string(driver->state().stop_reason)));
   }
 
-  void push_wheels(const api::WheelSample& s) {
+  void push_wheels(const api::WheelSample& s) { slam->push(s); }
+  void push_imu(const api::ImuSample& s) { slam->push(s); }
+  void push_frame(const api::ImageFrame& f) { slam->push(f); }
+
+  // Runs on the SLAM thread.
+  void on_estimate(const slam::Estimate& e) {
     std::lock_guard<std::mutex> lock(odo_mutex);
-    T_odom_body = odometry->push(s);
+    tracking = e.state;
+    if (e.relocalized) relocalized_recently = true;
+    slip_factor = e.slip_factor;
+    slipping = e.slipping;
+    if (e.state != slam::TrackingState::kTracking && e.state != slam::TrackingState::kLost) return;
+    if (!anchored) {
+      T_world_odom = anchor * e.T_world_body.inverse();
+      anchored = true;
+    }
+    T_odom_body = to_stamped(e.t, e.T_world_body);
   }
-  void push_imu(const api::ImuSample& s) {
-    std::lock_guard<std::mutex> lock(odo_mutex);
-    odometry->push(s);
+
+  // Sim time -> steady clock (see sim_to_steady_ns); `arrival` is the steady clock now.
+  api::Time sim_to_steady(api::Time t_sim) {
+    const std::int64_t offset = drive::steady_now().ns() - t_sim.ns();
+    std::int64_t best = sim_to_steady_ns.load();
+    while (offset < best && !sim_to_steady_ns.compare_exchange_weak(best, offset)) {
+    }
+    return api::Time::from_ns(t_sim.ns() + std::min(offset, best));
   }
 
   std::optional<api::StampedPose> estimate() const {
@@ -178,14 +210,21 @@ struct Daemon::Impl {
       wo.speed_factor = c.source.speed_factor;
       wo.render = c.source.render;
       sim::LiveCallbacks cb;
-      // The sim's IMU is stamped in sim time, the drive's encoder samples on the daemon's clock
-      // (steady_now); restamp the IMU on arrival so the odometry sees one time base (the sim
-      // runs in real time, speed_factor 1, when it drives through the CAN chain).
+      // The sim's IMU and camera are stamped in sim time, the drive's encoder samples on the
+      // daemon's clock (steady_now); map sim time onto it so the engine sees one time base (the
+      // sim runs in real time, speed_factor 1, when it drives through the CAN chain).
       cb.on_imu = [this](const api::ImuSample& s) {
         api::ImuSample r = s;
-        r.t = drive::steady_now();
+        r.t = sim_to_steady(s.t);
         push_imu(r);
       };
+      if (c.source.render) {
+        cb.on_frame = [this](const api::ImageFrame& f) {
+          api::ImageFrame r = f;
+          r.t = sim_to_steady(f.t);
+          push_frame(r);
+        };
+      }
       try {
         live = std::make_unique<sim::LiveWorld>(wo, std::move(cb));
       } catch (const std::invalid_argument& e) {
@@ -196,7 +235,7 @@ struct Daemon::Impl {
         log.warn("source.speed_factor != 1: the drive chain runs in wall time, the odometry will be off");
     } else if (c.source.kind == SourceKind::kDataset) {
       slam::io::PlayerOptions po;
-      po.decode_images = false;  // no pipeline looks at frames yet
+      po.decode_images = c.pipeline != Pipeline::kOdometry;  // the odometry does not look at frames
       player = std::make_unique<slam::io::DatasetPlayer>(c.source.dataset_path, po);
       if (player->has_calibration()) calibration = player->calibration();
       for (const auto& w : player->report().warnings) log.warn("dataset: " + w);
@@ -207,8 +246,16 @@ struct Daemon::Impl {
     odometry_options = slam::odometry::WheelOdometryOptions::from_calibration(calibration);
     if (c.drive.wheel_radius_m) odometry_options.wheel_radius_m = *c.drive.wheel_radius_m;
     if (c.drive.track_width_m) odometry_options.track_width_m = *c.drive.track_width_m;
-    odometry_options.keep_trajectory = false;  // the daemon keeps its own 10 Hz series
-    odometry = std::make_unique<slam::odometry::WheelOdometry>(odometry_options);
+    calibration.wheel_radius_m = odometry_options.wheel_radius_m;
+    calibration.track_width_m = odometry_options.track_width_m;
+    SlamRunnerOptions so;
+    so.system.pipeline = to_string(c.pipeline);
+    so.system.keep_trajectory = false;  // the daemon keeps its own 10 Hz series
+    try {
+      slam = std::make_unique<SlamRunner>(so, calibration, [this](const slam::Estimate& e) { on_estimate(e); });
+    } catch (const std::invalid_argument& e) {
+      throw ConfigError(std::string("pipeline: ") + e.what());
+    }
 
     if (c.source.kind == SourceKind::kSim) build_drive();
 
@@ -281,9 +328,19 @@ struct Daemon::Impl {
     api::RobotState st;
     st.stamp = est ? est->t : drive::steady_now();
     if (est) st.pose = to_api_pose(*est);
-    st.tracking = api::TrackingState::kTracking;  // dead reckoning always "tracks"
-    st.slip.factor = 1.0;                         // no slip detector yet
-    st.slip.slipping = false;
+    {
+      std::lock_guard<std::mutex> lock(odo_mutex);
+      switch (tracking) {
+        case slam::TrackingState::kNotInitialized:
+        case slam::TrackingState::kInitializing: st.tracking = api::TrackingState::kInitializing; break;
+        case slam::TrackingState::kTracking:
+          st.tracking = relocalized_recently ? api::TrackingState::kRelocalized : api::TrackingState::kTracking;
+          break;
+        case slam::TrackingState::kLost: st.tracking = api::TrackingState::kLost; break;
+      }
+      st.slip.factor = slip_factor;
+      st.slip.slipping = slipping;
+    }
     st.estop = arbiter->estopped();
     st.command_source = arbiter->last().source;
     if (driver) {
@@ -324,6 +381,17 @@ struct Daemon::Impl {
       if (live) truth = live->ground_truth();
       bus.publish_state(make_state(est, truth));
       if (k % 3 == 0) {  // 10 Hz
+        {
+          api::SlipPoint sp;
+          {
+            std::lock_guard<std::mutex> lock(odo_mutex);
+            sp.factor = slip_factor;
+            sp.slipping = slipping;
+            relocalized_recently = false;  // "relocalized" shows for one 10 Hz period at least
+          }
+          sp.t = est ? est->t : drive::steady_now();
+          bus.append_slip(sp);
+        }
         if (est) {
           bus.append_trajectory(TrajectoryKind::kEstimated, to_point(*est));
           if (config.trajectory_path) {  // kept only when it is to be written
@@ -399,6 +467,11 @@ std::string Daemon::start() {
       return "simulated drives: " + ec.message();
     }
   }
+  if (m.live) {
+    std::lock_guard<std::mutex> lock(m.odo_mutex);
+    m.anchor = to_isometry(m.live->ground_truth());
+  }
+  m.slam->start();
   if (m.live) m.live->start();
   if (m.driver) {
     const std::string why = m.driver->start();
@@ -407,10 +480,6 @@ std::string Daemon::start() {
       stop();
       return "drive: " + why;
     }
-  }
-  if (m.live) {
-    std::lock_guard<std::mutex> lock(m.odo_mutex);
-    m.T_world_odom = to_isometry(m.live->ground_truth());
   }
   m.stop_threads = false;
   m.running = true;
@@ -447,6 +516,7 @@ void Daemon::stop() {
     m.live->set_wheel_speeds(0.0, 0.0);  // the plant, in case a node stopped mid-ramp
     m.live->stop();
   }
+  m.slam->stop();
   m.bus.close();
   // 3. Outputs.
   if (m.config.trajectory_path) {
@@ -478,10 +548,14 @@ const Config& Daemon::config() const { return impl_->config; }
 void Daemon::reset_slam() {
   Impl& m = *impl_;
   const auto est = m.estimate();
-  std::lock_guard<std::mutex> lock(m.odo_mutex);
-  if (est) m.T_world_odom = to_isometry(*est);
-  m.odometry = std::make_unique<slam::odometry::WheelOdometry>(m.odometry_options);
-  m.T_odom_body.reset();
+  {
+    std::lock_guard<std::mutex> lock(m.odo_mutex);
+    if (est) m.anchor = to_isometry(*est);
+    m.anchored = false;
+    m.T_odom_body.reset();
+    m.tracking = slam::TrackingState::kNotInitialized;
+  }
+  m.slam->reset();
   m.log.info("estimator reset (anchored at the current estimated pose)");
 }
 

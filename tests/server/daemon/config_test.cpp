@@ -71,12 +71,21 @@ TEST(DaemonConfigTest, WrongTypesAreRejected) {
   EXPECT_NE(error_of("{ not json").find("JSON"), std::string::npos);
 }
 
+TEST(DaemonConfigTest, TheVisualPipelinesTurnRenderingOnAndRefuseItOff) {
+  using server::daemon::Pipeline;
+  EXPECT_FALSE(server::daemon::parse_config("{}").source.render);  // odometry: no frames needed
+  const Config omff = server::daemon::parse_config(R"({"pipeline": "omff"})");
+  EXPECT_EQ(omff.pipeline, Pipeline::kOmff);
+  EXPECT_TRUE(omff.source.render);
+  EXPECT_EQ(server::daemon::parse_config(R"({"pipeline": "ims"})").pipeline, Pipeline::kIms);
+  EXPECT_NE(error_of(R"({"pipeline": "ims", "source": {"render": false}})").find("source.render"), std::string::npos);
+}
+
 TEST(DaemonConfigTest, BadEnumValuesAreRejected) {
   EXPECT_NE(error_of(R"({"source": {"kind": "lidar"}})").find("source.kind"), std::string::npos);
   EXPECT_NE(error_of(R"({"logging": {"level": "loud"}})").find("logging.level"), std::string::npos);
   EXPECT_NE(error_of(R"({"drive": {"transport": "ethercat"}})").find("drive.transport"), std::string::npos);
-  EXPECT_NE(error_of(R"({"pipeline": "omff"})").find("not available yet"), std::string::npos);
-  EXPECT_NE(error_of(R"({"pipeline": "ims"})").find("not available yet"), std::string::npos);
+  EXPECT_NE(error_of(R"({"pipeline": "orbslam"})").find("pipeline"), std::string::npos);
   EXPECT_NE(error_of(R"({"source": {"kind": "camera"}})").find("not supported yet"), std::string::npos);
   EXPECT_NE(error_of(R"({"source": {"kind": "dataset"}})").find("source.dataset_path"), std::string::npos);
 }

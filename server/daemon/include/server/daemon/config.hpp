@@ -22,7 +22,9 @@ class ConfigError : public std::runtime_error {
 };
 
 enum class SourceKind : std::uint8_t { kSim, kDataset, kCamera };
-enum class Pipeline : std::uint8_t { kOdometry };
+/// The estimation pipeline (slam::create_system's names).
+enum class Pipeline : std::uint8_t { kOdometry, kOmff, kIms };
+const char* to_string(Pipeline pipeline);
 enum class Transport : std::uint8_t { kSim, kSocketCan, kUdp };
 
 const char* to_string(SourceKind kind);
@@ -33,8 +35,8 @@ struct SourceConfig {
   std::string scenario = "in_ge_quad";  ///< sim: the named scenario (default: "in_ge_quad")
   std::uint64_t seed = 1;               ///< sim: random seed (default: 1)
   double speed_factor = 1.0;            ///< sim: sim seconds per wall second, > 0 (default: 1)
-  /// sim: render camera frames. Off by default: no pipeline looks at them yet and rendering
-  /// costs a core; the visual pipelines will need it on. (default: false)
+  /// sim: render camera frames. Rendering costs a core, so it is off for the odometry pipeline
+  /// and on (it must be) for the visual ones. (default: false; true with pipeline omff/ims)
   bool render = false;
   std::string dataset_path;  ///< dataset: the recorded folder (required for kind "dataset")
   double replay_rate = 1.0;  ///< dataset: replay speed, x real time, > 0 (default: 1)
@@ -66,7 +68,10 @@ struct ApiSection {
 
 struct Config {
   SourceConfig source;
-  Pipeline pipeline = Pipeline::kOdometry;  ///< "odometry" (default; "omff"/"ims" not yet)
+  /// "odometry" (wheels + gyro), "omff" (RGB-D points, lines, planes), "ims" (camera + IMU +
+  /// wheels with the slip factor). The visual ones need camera frames: source.render in
+  /// simulation. (default: "odometry")
+  Pipeline pipeline = Pipeline::kOdometry;
   DriveSection drive;
   ApiSection api;
   LogLevel log_level = LogLevel::kInfo;  ///< logging.level (default: "info")

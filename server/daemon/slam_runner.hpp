@@ -1,0 +1,93 @@
+#pragma once
+// server::daemon::SlamRunner: the daemon's SLAM thread. Sensor callbacks (simulator thread, CAN
+// receive thread, replay thread) hand samples over without blocking; the runner's own thread
+// puts them in time order (a short reorder window, since the streams come from different
+// threads) and pushes them into the slam::System. A tracker slower than the camera loses the
+// oldest pending frames, counted, never the IMU or wheel samples.
+
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <thread>
+#include <variant>
+
+#include "api/calibration.hpp"
+#include "api/samples.hpp"
+#include "slam/system.hpp"
+
+namespace server::daemon {
+
+struct SlamRunnerOptions {
+  slam::SystemOptions system;
+  /// Frames waiting for the tracker at most; older ones are dropped. (default: 2)
+  std::size_t max_pending_frames = 2;
+  /// IMU + wheel samples waiting at most (a stalled engine must not grow memory). (default: 20000)
+  std::size_t max_pending_samples = 20000;
+  /// A sample is processed once a sample this much newer has arrived, or once it has waited
+  /// twice this long (s), so that streams from different threads reach the engine in stamp
+  /// order. (default: 0.03)
+  double reorder_window_s = 0.03;
+};
+
+struct SlamRunnerCounters {
+  std::uint64_t samples_in = 0;        ///< samples handed over
+  std::uint64_t frames_dropped = 0;    ///< frames dropped because the tracker was behind
+  std::uint64_t samples_dropped = 0;   ///< IMU/wheel samples dropped (queue full)
+  std::uint64_t late_samples = 0;      ///< arrived older than one already processed: dropped
+  std::uint64_t estimates = 0;         ///< estimates out
+  std::uint64_t resets = 0;
+};
+
+class SlamRunner {
+ public:
+  using Sample = std::variant<api::ImageFrame, api::ImuSample, api::WheelSample>;
+
+  /// Builds the pipeline (throws std::invalid_argument for an unknown one, as create_system).
+  /// `on_estimate` runs on the runner's thread.
+  SlamRunner(SlamRunnerOptions options, api::Calibration calibration, slam::EstimateCallback on_estimate);
+  ~SlamRunner();  ///< stop()
+  SlamRunner(const SlamRunner&) = delete;
+  SlamRunner& operator=(const SlamRunner&) = delete;
+
+  void start();
+  /// Processes nothing more; finishes the pipeline and joins the thread. Idempotent.
+  void stop();
+
+  /// Any thread; never blocks on the engine.
+  void push(Sample sample);
+  /// Rebuilds the pipeline on the runner's thread (pending samples are discarded).
+  void reset();
+
+  SlamRunnerCounters counters() const;
+  std::string pipeline() const { return options_.system.pipeline; }
+
+ private:
+  struct Pending {
+    Sample sample;
+    std::chrono::steady_clock::time_point arrived;
+  };
+  void loop();
+  std::unique_ptr<slam::System> make_system();
+
+  const SlamRunnerOptions options_;
+  const api::Calibration calibration_;
+  const slam::EstimateCallback on_estimate_;
+  std::unique_ptr<slam::System> system_;  // touched by the runner's thread only (after start)
+
+  mutable std::mutex mutex_;
+  std::condition_variable wake_;
+  std::multimap<std::int64_t, Pending> pending_;  // by stamp (ns)
+  std::size_t pending_frames_ = 0;
+  std::int64_t newest_ns_ = INT64_MIN;     // newest stamp handed over
+  std::int64_t processed_ns_ = INT64_MIN;  // stamp of the last sample pushed into the engine
+  bool reset_requested_ = false;
+  bool stop_ = false;
+  SlamRunnerCounters counters_;
+  std::thread thread_;
+};
+
+}  // namespace server::daemon
