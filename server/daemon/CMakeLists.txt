@@ -5,10 +5,10 @@ robot_add_library(server_daemon ALIAS server_daemon
   SOURCES config.cpp logger.cpp daemon.cpp slam_runner.cpp
   DEPS robot::server_core robot::api robot::drive robot::drive_sim robot::sim robot::slam_io
        robot::slam_odometry robot::slam_system Threads::Threads
-  PRIVATE_DEPS nlohmann_json::nlohmann_json)
+  PRIVATE_DEPS nlohmann_json::nlohmann_json robot::server_dds)
 target_compile_definitions(server_daemon PRIVATE
   ROBOTD_DEFAULT_DOC_ROOT="${PROJECT_SOURCE_DIR}/web"
   ROBOTD_VERSION="${PROJECT_VERSION}")
 
-robot_add_executable(robotd SOURCES robotd_main.cpp DEPS robot::server_daemon robot::server_http)
+robot_add_executable(robotd SOURCES robotd_main.cpp DEPS robot::server_daemon robot::server_http robot::server_dds)
 target_compile_definitions(robotd PRIVATE ROBOTD_OPENAPI_PATH="${PROJECT_SOURCE_DIR}/api/openapi.yaml")

@@ -10,6 +10,8 @@
 #include <set>
 #include <sstream>
 
+#include "server/dds/names.hpp"
+
 namespace server::daemon {
 
 const char* to_string(SourceKind kind) {
@@ -211,6 +213,21 @@ void read_drive(Reader& r, DriveSection& d) {
     Reader::fail("drive.udp_peer", "is required when drive.transport is \"udp\"");
 }
 
+void read_dds(Reader& r, DdsSection& d) {
+  r.boolean("enabled", d.enabled);
+  std::int64_t domain = d.domain_id;
+  r.integer("domain_id", domain, 0, 232);
+  d.domain_id = static_cast<int>(domain);
+  r.string("robot_name", d.robot_name);
+  r.string("config", d.config);
+  r.finish();
+  try {
+    server::dds::validate_robot_name(d.robot_name);
+  } catch (const std::invalid_argument& e) {
+    Reader::fail("dds.robot_name", std::string("is invalid: ") + e.what());
+  }
+}
+
 }  // namespace
 
 Config parse_config(const std::string& json_text) {
@@ -246,6 +263,7 @@ Config parse_config(const std::string& json_text) {
     if (!doc_root.empty()) c.api.doc_root = doc_root;  // empty: the default
     r->finish();
   }
+  if (auto r = root.child("dds")) read_dds(*r, c.dds);
   if (auto r = root.child("logging")) {
     if (auto l = r->choice("level", {"debug", "info", "warn", "error"})) {
       if (*l == "debug") c.log_level = LogLevel::kDebug;
@@ -278,7 +296,8 @@ Config load_config_file(const std::filesystem::path& path) {
 }
 
 std::string usage() {
-  return "usage: robotd [--config FILE] [--listen HOST:PORT] [--token TOKEN] [--version]\n"
+  return "usage: robotd [--config FILE] [--listen HOST:PORT] [--token TOKEN] [--robot-name NAME]\n"
+         "              [--dds-domain N] [--version]\n"
          "  the token may also come from the environment variable ROBOTD_TOKEN\n"
          "  (precedence: flag > ROBOTD_TOKEN > config file); see docs/config.md\n";
 }
@@ -294,6 +313,13 @@ CommandLine parse_command_line(int argc, const char* const* argv) {
     if (a == "--config") cl.config_path = value("--config");
     else if (a == "--listen") cl.listen = value("--listen");
     else if (a == "--token") cl.token = value("--token");
+    else if (a == "--robot-name") cl.robot_name = value("--robot-name");
+    else if (a == "--dds-domain") {
+      const std::string v = value("--dds-domain");
+      const bool digits = !v.empty() && v.size() <= 3 && std::all_of(v.begin(), v.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
+      if (!digits || std::stoi(v) > 232) throw ConfigError("--dds-domain: \"" + v + "\" is not a domain id 0..232");
+      cl.dds_domain = std::stoi(v);
+    }
     else if (a == "--version") cl.version = true;
     else if (a == "--help" || a == "-h") cl.help = true;
     else throw ConfigError("unknown argument '" + a + "'\n" + usage());
@@ -306,6 +332,15 @@ Config resolve_config(const CommandLine& cl, const char* env_token) {
   if (env_token != nullptr && *env_token != '\0') c.api.token = env_token;
   if (cl.token) c.api.token = *cl.token;
   if (cl.listen) c.api.listen = *cl.listen;
+  if (cl.dds_domain) c.dds.domain_id = *cl.dds_domain;
+  if (cl.robot_name) {
+    try {
+      server::dds::validate_robot_name(*cl.robot_name);
+    } catch (const std::invalid_argument& e) {
+      throw ConfigError(std::string("--robot-name: ") + e.what());
+    }
+    c.dds.robot_name = *cl.robot_name;
+  }
   return c;
 }
 
@@ -405,6 +440,11 @@ std::vector<std::string> describe(const Config& c) {
   add("api.token_file", !c.api.token_file ? "(default: $XDG_STATE_HOME/robotd/token or ~/.local/state/robotd/token)"
                          : c.api.token_file->empty() ? "(none: a generated token is not kept)" : *c.api.token_file);
   add("api.doc_root", c.api.doc_root);
+  add("dds.enabled", c.dds.enabled ? "true" : "false");
+  add("dds.domain_id", std::to_string(c.dds.domain_id));
+  add("dds.robot_name", c.dds.robot_name + " (topics rt/" + c.dds.robot_name + "/...)");
+  add("dds.config", c.dds.config.empty() ? "(none: CYCLONEDDS_URI or Cyclone's defaults)"
+                    : c.dds.config.size() > 120 ? c.dds.config.substr(0, 120) + "..." : c.dds.config);
   add("logging.level", to_string(c.log_level));
   add("output.trajectory_path", c.trajectory_path ? *c.trajectory_path : "(none)");
   return lines;

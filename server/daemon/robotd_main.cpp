@@ -10,6 +10,8 @@
 #include <thread>
 #include <ctime>
 
+#include <nlohmann/json.hpp>
+
 #include "api/messages_json.hpp"
 #include "drive/can/can_bus.hpp"
 #include "server/daemon/config.hpp"

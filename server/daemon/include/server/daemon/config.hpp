@@ -66,6 +66,15 @@ struct ApiSection {
   std::string doc_root;                   ///< dashboard files (default: the source tree's web/)
 };
 
+/// DDS bridge (issue 8, docs/dds.md): topics rt/<robot_name>/{pose,odom,slip,state,cmd_vel,goal_pose}.
+struct DdsSection {
+  bool enabled = true;        ///< publish on DDS (default: true); off: no participant at all
+  int domain_id = 0;          ///< DDS domain id, 0..232 (ROS_DOMAIN_ID) (default: 0); --dds-domain N
+  std::string robot_name = "robot";  ///< the robot's namespace (default: "robot"); --robot-name NAME
+  /// Cyclone DDS XML or file URI (as CYCLONEDDS_URI); empty: CYCLONEDDS_URI or Cyclone's defaults
+  std::string config;
+};
+
 struct Config {
   SourceConfig source;
   /// "odometry" (wheels + gyro), "omff" (RGB-D points, lines, planes), "ims" (camera + IMU +
@@ -74,6 +83,7 @@ struct Config {
   Pipeline pipeline = Pipeline::kOdometry;
   DriveSection drive;
   ApiSection api;
+  DdsSection dds;
   LogLevel log_level = LogLevel::kInfo;  ///< logging.level (default: "info")
   std::optional<std::string> trajectory_path;  ///< output.trajectory_path: TUM file on stop
 
@@ -90,6 +100,8 @@ struct CommandLine {
   std::optional<std::string> config_path;  ///< --config FILE
   std::optional<std::string> listen;       ///< --listen HOST:PORT
   std::optional<std::string> token;        ///< --token TOKEN
+  std::optional<std::string> robot_name;   ///< --robot-name NAME (dds.robot_name)
+  std::optional<int> dds_domain;           ///< --dds-domain N (dds.domain_id)
   bool version = false;                    ///< --version
   bool help = false;                       ///< --help / -h
 };
