@@ -189,9 +189,9 @@ PlanResult GlobalPlanner::plan_in(const OccupancyGrid& grid, const Eigen::Aligne
   std::vector<std::int32_t> parent(n, -1);
   std::vector<std::uint8_t> closed(n, 0);
   std::priority_queue<Node, std::vector<Node>, std::greater<Node>> open;
-  auto heuristic = [&](int x, int y) {  // octile distance (m): admissible, costs are >= length
+  auto heuristic = [&](int x, int y) {  // octile distance (m), admissible (costs >= length) at weight 1
     const double dx = std::abs(x - gc.x), dy = std::abs(y - gc.y);
-    return res * (std::max(dx, dy) + (std::sqrt(2.0) - 1.0) * std::min(dx, dy));
+    return options_.heuristic_weight * res * (std::max(dx, dy) + (std::sqrt(2.0) - 1.0) * std::min(dx, dy));
   };
   const std::size_t s_i = idx(sc.x, sc.y), g_i = idx(gc.x, gc.y);
   g[s_i] = 0.0f;

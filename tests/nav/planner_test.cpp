@@ -22,10 +22,12 @@ void fill(OccupancyGrid& g, const Eigen::Vector2d& lo, const Eigen::Vector2d& hi
   }
 }
 
+// Optimal A* on length alone.
 PlannerOptions shortest_only() {
   PlannerOptions o;
   o.cost_weight = 0.0;
   o.unknown_cost = 0.0;
+  o.heuristic_weight = 1.0;
   return o;
 }
 
@@ -74,6 +76,13 @@ TEST(GlobalPlanner, ShortestPathAroundAWall) {
     }
   }
   EXPECT_GT(max_y, 3.0 + lethal - 0.06);
+  // The default weighted A* (with the shortcuts) is close to it.
+  PlannerOptions weighted = shortest_only();
+  weighted.heuristic_weight = PlannerOptions{}.heuristic_weight;
+  const PlanResult w = GlobalPlanner(weighted).plan(g, start, goal);
+  ASSERT_TRUE(w.found);
+  EXPECT_LT(w.length_m, lower + 0.4);
+  EXPECT_LE(w.expansions, r.expansions);
   // Without the wall the path is the straight line.
   OccupancyGrid empty(grid_10m());
   const PlanResult straight = planner.plan(empty, start, goal);

@@ -30,6 +30,10 @@ struct PlannerOptions {
   double soft_disc_cost = 4.0;     ///< extra cost per metre inside a soft disc
   double window_margin_m = 3.0;    ///< search window: bbox(start, goal) plus this (m)
   int max_expansions = 2'000'000;  ///< give up after this many cell expansions
+  /// Weight on the A* heuristic (1: optimal A*; > 1: weighted A*, paths at most this factor
+  /// costlier, far fewer expansions when the soft cost makes the heuristic loose). The line-of-
+  /// sight shortcuts afterwards take out most of the difference. (default 1.5)
+  double heuristic_weight = 1.5;
 };
 
 /// A circular region to avoid softly (a moving obstacle's predicted position).
