@@ -47,7 +47,7 @@ struct PlaneExtractionOptions {
   /// downsample 2).
   int block_size_px = 8;
   double min_depth_m = 0.2;  ///< depth below this is missing (m) (default 0.2)
-  double max_depth_m = 6.0;  ///< depth beyond this is missing (m) (default 6; noise 70 mm there)
+  double max_depth_m = 6.0;  ///< depth beyond this is missing (m) (default 6; noise 61 mm there)
   /// A block is rejected when more than this fraction of its pixels has no depth (default 0.2;
   /// Feng et al. reject any missing pixel, which fragments planes when a sensor drops scattered
   /// pixels: 1% missing pixels already reject half of the 8 x 8 blocks).
@@ -107,8 +107,9 @@ struct PlaneExtractionResult {
   std::string message;        ///< details when status != kOk
   std::vector<Plane> planes;  ///< largest first; planes[i].label == i + 1
   /// Per-pixel plane labels at the processing resolution (width / downsample x height /
-  /// downsample, kMono8): 0 = no plane, k = planes[k - 1]. At most 254 planes are labelled
-  /// (later, smaller ones are dropped). Empty when output_labels is false or status != kOk.
+  /// downsample, kMono8): 0 = no plane, k = planes[k - 1]. At most 254 planes are labelled:
+  /// planes beyond the 254th stay in `planes` but have label 0 in the image. Empty when
+  /// output_labels is false or status != kOk.
   api::Image labels;
   int label_downsample = 1;   ///< full-resolution pixels per label pixel
   int valid_blocks = 0;       ///< blocks that passed the block tests (diagnostics)
