@@ -8,23 +8,23 @@
 // dataset's rgb.txt (with the depth.txt frame of the same index for back-projection), decoded
 // up front, then processed in order R times (default 1), one thread. Times are the thread's
 // CPU time (CLOCK_THREAD_CPUTIME_ID), which a shared, loaded machine inflates far less than
-// wall time; --wall reports wall-clock time instead. Stages: gray (to_gray), orb (OrbExtractor::extract), grid
-// (KeypointGrid::build), match_bf (match_features against the previous frame, 1000 x 1000),
-// match_proj (match_by_projection of the previous frame's keypoints at their own positions),
-// fld (LineExtractor::detect), lines (LineExtractor::extract: FLD + LBD), lbd (lines - fld of
-// the same frame), backproject (backproject_line of every segment), match_lines.
-// Exit status 0, or 2 on bad usage or unreadable input.
+// wall time; --wall reports wall-clock time instead. Stages: gray (to_gray), orb
+// (OrbExtractor::extract), grid (KeypointGrid::build), match_bf (match_features against the
+// previous frame, 1000 x 1000), match_proj (match_by_projection of the previous frame's keypoints
+// at their own positions), fld (LineExtractor::detect), lines (LineExtractor::extract: FLD + LBD),
+// lbd (lines - fld of the same frame), backproject (backproject_line of every segment),
+// match_lines. Exit status 0, or 2 on bad usage or unreadable input.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <sstream>
 #include <string>
 #include <vector>
-#include <ctime>
 
 #include "slam/features/gray_image.hpp"
 #include "slam/features/lines.hpp"
@@ -84,8 +84,8 @@ void print(const std::string& name, const Stats& s, int width, int height) {
   std::printf("\n%s (%dx%d, %zu frames, %s ms)\n", name.c_str(), width, height,
               s.ms.count("orb") ? s.ms.at("orb").size() : 0u, g_wall ? "wall" : "thread CPU");
   std::printf("  %-12s %8s %8s %8s %8s\n", "stage", "median", "p90", "p99", "max");
-  const char* order[] = {"gray", "orb", "grid", "match_bf", "match_proj", "fld", "lines",
-                         "lbd", "backproject", "match_lines", "orb+lines"};
+  const char* order[] = {"gray",  "orb", "grid",        "match_bf",    "match_proj", "fld",
+                         "lines", "lbd", "backproject", "match_lines", "orb+lines"};
   for (const char* k : order) {
     if (!s.ms.count(k)) continue;
     const auto& v = s.ms.at(k);
@@ -135,7 +135,7 @@ int main(int argc, char** argv) {
     } else if (a.starts_with("--")) {
       std::fprintf(stderr,
                    "usage: features_bench DATASET... [--frames N] [--stride K] [--line-scale S] "
-                 "[--lbd-scale S] [--lbd-band W] [--max-lines M] [--repeat R] [--wall]\n");
+                   "[--lbd-scale S] [--lbd-band W] [--max-lines M] [--repeat R] [--wall]\n");
       return 2;
     } else {
       datasets.push_back(a);

@@ -42,8 +42,7 @@ std::optional<LineSegment3d> backproject_line(const LineSegment& segment, const 
                                               const api::CameraIntrinsics& intrinsics,
                                               const BackprojectOptions& options) {
   if (depth.empty()) throw std::invalid_argument("backproject_line: empty depth image");
-  if (depth.format != api::PixelFormat::kDepthU16 &&
-      depth.format != api::PixelFormat::kDepthF32) {
+  if (depth.format != api::PixelFormat::kDepthU16 && depth.format != api::PixelFormat::kDepthF32) {
     throw std::invalid_argument("backproject_line: not a depth image");
   }
   if (depth.width != intrinsics.width || depth.height != intrinsics.height) {
@@ -77,8 +76,8 @@ std::optional<LineSegment3d> backproject_line(const LineSegment& segment, const 
   const Eigen::Vector2d a = segment.start.cast<double>();
   const Eigen::Vector2d b = segment.end.cast<double>();
   const Eigen::Vector2d normal = Eigen::Vector2d(-(b - a).y(), (b - a).x()) / length;
-  const int n = std::clamp(static_cast<int>(std::floor(length)) + 1, 2,
-                           std::max(options.max_samples, 2));
+  const int n =
+      std::clamp(static_cast<int>(std::floor(length)) + 1, 2, std::max(options.max_samples, 2));
   std::vector<Eigen::Vector3d> points;
   points.reserve(n);
   for (int i = 0; i < n; ++i) {
@@ -88,9 +87,9 @@ std::optional<LineSegment3d> backproject_line(const LineSegment& segment, const 
     double z = 0.0;
     for (int o = -options.across_px; o <= options.across_px; ++o) {
       const Eigen::Vector2d q = p + static_cast<double>(o) * normal;
-      const double zq = depth_at(depth, static_cast<int>(std::lround(q.x())),
-                                 static_cast<int>(std::lround(q.y())), options.min_depth_m,
-                                 options.max_depth_m);
+      const double zq =
+          depth_at(depth, static_cast<int>(std::lround(q.x())),
+                   static_cast<int>(std::lround(q.y())), options.min_depth_m, options.max_depth_m);
       if (zq > 0.0 && (z == 0.0 || zq < z)) z = zq;
     }
     if (z > 0.0) points.push_back(ray(p) * z);
@@ -159,7 +158,7 @@ std::optional<LineSegment3d> backproject_line(const LineSegment& segment, const 
     const double c = direction.dot(rn);
     const double denom = 1.0 - c * c;
     if (denom < 1e-6) return std::nullopt;  // line (nearly) along the viewing ray
-    const Eigen::Vector3d w = centroid;  // ray origin is the camera centre
+    const Eigen::Vector3d w = centroid;     // ray origin is the camera centre
     const double s = (c * w.dot(rn) - w.dot(direction)) / denom;
     Eigen::Vector3d p = centroid + s * direction;
     if (p.z() < options.min_depth_m) return std::nullopt;

@@ -13,9 +13,13 @@ void to_gray(const api::Image& image, GrayImage* out) {
   if (image.empty()) throw std::invalid_argument("to_gray: empty image");
   int channels = 0;
   switch (image.format) {
-    case api::PixelFormat::kMono8: channels = 1; break;
+    case api::PixelFormat::kMono8:
+      channels = 1;
+      break;
     case api::PixelFormat::kRgb8:
-    case api::PixelFormat::kBgr8: channels = 3; break;
+    case api::PixelFormat::kBgr8:
+      channels = 3;
+      break;
     default:
       throw std::invalid_argument("to_gray: not a color or mono8 image (a depth format)");
   }

@@ -116,13 +116,10 @@ struct LineExtractor::Impl {
     if (o.max_lines < 0 || o.border_px < 0.0f) {
       throw std::invalid_argument("LineOptions: negative max_lines or border_px");
     }
-    const auto length_threshold =
-        static_cast<int>(std::floor(o.min_length_px * o.detection_scale));
-    fld = cv::ximgproc::createFastLineDetector(std::max(length_threshold, 2),
-                                               o.fld_distance_threshold_px,
-                                               o.fld_canny_threshold_low,
-                                               o.fld_canny_threshold_high, o.fld_canny_aperture,
-                                               o.fld_merge);
+    const auto length_threshold = static_cast<int>(std::floor(o.min_length_px * o.detection_scale));
+    fld = cv::ximgproc::createFastLineDetector(
+        std::max(length_threshold, 2), o.fld_distance_threshold_px, o.fld_canny_threshold_low,
+        o.fld_canny_threshold_high, o.fld_canny_aperture, o.fld_merge);
     if (o.lbd_band_width_px < 1) throw std::invalid_argument("LineOptions: lbd_band_width_px < 1");
     cv::line_descriptor::BinaryDescriptor::Params params;
     params.widthOfBand_ = o.lbd_band_width_px;
@@ -167,10 +164,9 @@ struct LineExtractor::Impl {
       out->push_back(seg);
     }
     if (options.max_lines > 0 && static_cast<int>(out->size()) > options.max_lines) {
-      std::nth_element(out->begin(), out->begin() + options.max_lines, out->end(),
-                       [](const LineSegment& a, const LineSegment& c) {
-                         return a.length_px() > c.length_px();
-                       });
+      std::nth_element(
+          out->begin(), out->begin() + options.max_lines, out->end(),
+          [](const LineSegment& a, const LineSegment& c) { return a.length_px() > c.length_px(); });
       out->resize(options.max_lines);
     }
   }
@@ -230,8 +226,7 @@ struct LineExtractor::Impl {
   }
 };
 
-LineExtractor::LineExtractor(const LineOptions& options)
-    : impl_(std::make_unique<Impl>(options)) {}
+LineExtractor::LineExtractor(const LineOptions& options) : impl_(std::make_unique<Impl>(options)) {}
 LineExtractor::~LineExtractor() = default;
 LineExtractor::LineExtractor(LineExtractor&&) noexcept = default;
 LineExtractor& LineExtractor::operator=(LineExtractor&&) noexcept = default;

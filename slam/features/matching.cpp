@@ -3,8 +3,8 @@
 #include <algorithm>
 #include <array>
 #include <bit>
-#include <cstring>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 
@@ -23,8 +23,8 @@ constexpr int kNoDistance = std::numeric_limits<int>::max();
     const Descriptor& t = train[indices != nullptr ? indices[i] : i];
     std::uint64_t b[4];
     std::memcpy(b, t.data(), 32);
-    out[i] = std::popcount(a[0] ^ b[0]) + std::popcount(a[1] ^ b[1]) +
-             std::popcount(a[2] ^ b[2]) + std::popcount(a[3] ^ b[3]);
+    out[i] = std::popcount(a[0] ^ b[0]) + std::popcount(a[1] ^ b[1]) + std::popcount(a[2] ^ b[2]) +
+             std::popcount(a[3] ^ b[3]);
   }
 }
 
@@ -159,8 +159,8 @@ std::vector<Match> match_features(const OrbFeatures& query, const OrbFeatures& t
                                   const MatchOptions& options) {
   std::vector<Match> matches = match_descriptors(query.descriptors, train.descriptors, options);
   if (options.check_orientation) {
-    matches = filter_by_orientation(matches, query.keypoints, train.keypoints,
-                                    options.rotation_bins);
+    matches =
+        filter_by_orientation(matches, query.keypoints, train.keypoints, options.rotation_bins);
   }
   return matches;
 }
@@ -197,14 +197,14 @@ void KeypointGrid::query(const Eigen::Vector2f& center, float radius_px, int min
   if (uv_.empty() || !(radius_px >= 0.0f) || !center.allFinite()) return;
   // Keypoints outside the image sit in the border cells, so the cell range is clamped rather
   // than cut: a query near the border still sees them.
-  const int cx0 = std::clamp(static_cast<int>(std::floor((center.x() - radius_px) * inv_cell_)),
-                             0, cols_ - 1);
-  const int cx1 = std::clamp(static_cast<int>(std::floor((center.x() + radius_px) * inv_cell_)),
-                             0, cols_ - 1);
-  const int cy0 = std::clamp(static_cast<int>(std::floor((center.y() - radius_px) * inv_cell_)),
-                             0, rows_ - 1);
-  const int cy1 = std::clamp(static_cast<int>(std::floor((center.y() + radius_px) * inv_cell_)),
-                             0, rows_ - 1);
+  const int cx0 =
+      std::clamp(static_cast<int>(std::floor((center.x() - radius_px) * inv_cell_)), 0, cols_ - 1);
+  const int cx1 =
+      std::clamp(static_cast<int>(std::floor((center.x() + radius_px) * inv_cell_)), 0, cols_ - 1);
+  const int cy0 =
+      std::clamp(static_cast<int>(std::floor((center.y() - radius_px) * inv_cell_)), 0, rows_ - 1);
+  const int cy1 =
+      std::clamp(static_cast<int>(std::floor((center.y() + radius_px) * inv_cell_)), 0, rows_ - 1);
   const float r2 = radius_px * radius_px;
   for (int cy = cy0; cy <= cy1; ++cy) {
     for (int cx = cx0; cx <= cx1; ++cx) {
@@ -219,8 +219,8 @@ void KeypointGrid::query(const Eigen::Vector2f& center, float radius_px, int min
   std::sort(out->begin(), out->end());
 }
 
-std::vector<int> KeypointGrid::query(const Eigen::Vector2f& center, float radius_px,
-                                     int min_octave, int max_octave) const {
+std::vector<int> KeypointGrid::query(const Eigen::Vector2f& center, float radius_px, int min_octave,
+                                     int max_octave) const {
   std::vector<int> out;
   query(center, radius_px, min_octave, max_octave, &out);
   return out;

@@ -42,8 +42,10 @@ void distribute_quadtree(const std::vector<cv::KeyPoint>& kps, float x0, float y
   auto split = [&kps](Node&& n, std::vector<Node>* dst) {
     const float xm = 0.5f * (n.x0 + n.x1);
     const float ym = 0.5f * (n.y0 + n.y1);
-    Node c[4] = {{n.x0, n.y0, xm, ym, {}}, {xm, n.y0, n.x1, ym, {}},
-                 {n.x0, ym, xm, n.y1, {}}, {xm, ym, n.x1, n.y1, {}}};
+    Node c[4] = {{n.x0, n.y0, xm, ym, {}},
+                 {xm, n.y0, n.x1, ym, {}},
+                 {n.x0, ym, xm, n.y1, {}},
+                 {xm, ym, n.x1, n.y1, {}}};
     for (const int k : n.items) {
       const int q = (kps[k].pt.x >= xm ? 1 : 0) + (kps[k].pt.y >= ym ? 2 : 0);
       c[q].items.push_back(k);
@@ -96,10 +98,9 @@ void distribute_quadtree(const std::vector<cv::KeyPoint>& kps, float x0, float y
     out->push_back(kps[best]);
   }
   if (static_cast<int>(out->size()) > wanted) {
-    std::nth_element(out->begin(), out->begin() + wanted, out->end(),
-                     [](const cv::KeyPoint& a, const cv::KeyPoint& b) {
-                       return a.response > b.response;
-                     });
+    std::nth_element(
+        out->begin(), out->begin() + wanted, out->end(),
+        [](const cv::KeyPoint& a, const cv::KeyPoint& b) { return a.response > b.response; });
     out->resize(wanted);
   }
 }
@@ -242,8 +243,8 @@ struct OrbExtractor::Impl {
       return k.response < options.fast_threshold && cell_strong[cell_of(k)] != 0;
     });
     distribute_quadtree(candidates, static_cast<float>(x0), static_cast<float>(y0),
-                        static_cast<float>(x1), static_cast<float>(y1),
-                        features_per_level[level], &kept);
+                        static_cast<float>(x1), static_cast<float>(y1), features_per_level[level],
+                        &kept);
   }
 
   void extract(const GrayImage& image, OrbFeatures* out) {

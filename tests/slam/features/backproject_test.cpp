@@ -64,7 +64,8 @@ TEST(BackprojectLine, LineOnATiltedPlaneWithinOneCentimetre) {
   };
   const Eigen::Vector3d A = on_plane(-0.6, -0.3);
   const Eigen::Vector3d B = on_plane(0.5, 0.35);
-  const api::Image depth = render_depth(k, [&](int u, int v) { return plane_depth(k, n, d, u, v); });
+  const api::Image depth =
+      render_depth(k, [&](int u, int v) { return plane_depth(k, n, d, u, v); });
   const LineSegment seg{project(k, A), project(k, B)};
   const auto line = backproject_line(seg, depth, k);
   ASSERT_TRUE(line.has_value());

@@ -46,11 +46,13 @@ TEST(ToGray, Mono8WithRowPaddingIsCopiedRowByRow) {
 
 TEST(ToGray, BadInputThrowsClearErrors) {
   EXPECT_THROW(to_gray(api::Image{}), std::invalid_argument);
-  EXPECT_THROW(to_gray(make_image(2, 2, api::PixelFormat::kDepthU16, 4, std::vector<std::uint8_t>(8))),
-               std::invalid_argument);
+  EXPECT_THROW(
+      to_gray(make_image(2, 2, api::PixelFormat::kDepthU16, 4, std::vector<std::uint8_t>(8))),
+      std::invalid_argument);
   // Buffer too small for the size.
-  EXPECT_THROW(to_gray(make_image(4, 4, api::PixelFormat::kRgb8, 12, std::vector<std::uint8_t>(20))),
-               std::invalid_argument);
+  EXPECT_THROW(
+      to_gray(make_image(4, 4, api::PixelFormat::kRgb8, 12, std::vector<std::uint8_t>(20))),
+      std::invalid_argument);
   // Step smaller than a row.
   EXPECT_THROW(to_gray(make_image(4, 1, api::PixelFormat::kRgb8, 6, std::vector<std::uint8_t>(12))),
                std::invalid_argument);

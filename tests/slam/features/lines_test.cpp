@@ -3,8 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <utility>
 #include <stdexcept>
+#include <utility>
 
 #include "test_images.hpp"
 
@@ -120,8 +120,7 @@ TEST(LineExtractor, BlackImageGivesNoLinesAndEmptyImageThrows) {
 cv::Mat boxes_image(int w, int h) {
   cv::Mat img = testing::textured_image(w, h, 21, 300);
   std::mt19937 rng(4);
-  std::uniform_int_distribution<int> ux(10, w - 140), uy(10, h - 120), us(40, 120),
-      ug(0, 255);
+  std::uniform_int_distribution<int> ux(10, w - 140), uy(10, h - 120), us(40, 120), ug(0, 255);
   for (int i = 0; i < 14; ++i) {
     const cv::Point p(ux(rng), uy(rng));
     cv::rectangle(img, p, p + cv::Point(us(rng), us(rng)), cv::Scalar(ug(rng)), cv::FILLED);
@@ -154,8 +153,8 @@ TEST_P(MatchLinesAtScale, RecoversAKnownShift) {
     const Eigen::Vector3f lb = sb.line_coefficients();
     const Eigen::Vector2f mid = sa.midpoint() - Eigen::Vector2f(8.0f, 5.0f);
     const bool on_line = std::abs(lb.x() * mid.x() + lb.y() * mid.y() + lb.z()) < 2.0f;
-    const bool same_dir = (sa.end - sa.start).normalized().dot((sb.end - sb.start).normalized()) >
-                          0.99f;
+    const bool same_dir =
+        (sa.end - sa.start).normalized().dot((sb.end - sb.start).normalized()) > 0.99f;
     good += (on_line && same_dir) ? 1 : 0;
   }
   EXPECT_GE(good, static_cast<int>(0.95 * matches.size()));

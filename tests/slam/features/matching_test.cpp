@@ -92,8 +92,8 @@ TEST(MatchFeatures, RecoversAKnownShift) {
   const auto matches = match_features(fa, fb);
   EXPECT_GE(matches.size(), 400u);
   const double ok = consistent_fraction(
-      fa, fb, matches, [](const Eigen::Vector2f& p) { return Eigen::Vector2f(p.x() - 13, p.y() - 7); },
-      2.0f);
+      fa, fb, matches,
+      [](const Eigen::Vector2f& p) { return Eigen::Vector2f(p.x() - 13, p.y() - 7); }, 2.0f);
   EXPECT_GE(ok, 0.95);
 }
 
@@ -108,11 +108,10 @@ TEST(MatchFeatures, RecoversAKnownRotationAndTheOrientationCheckKeepsIt) {
   const OrbFeatures fa = orb.extract(testing::to_gray_image(a));
   const OrbFeatures fb = orb.extract(testing::to_gray_image(b));
   auto map = [&rot](const Eigen::Vector2f& p) {
-    return Eigen::Vector2f(
-        static_cast<float>(rot.at<double>(0, 0) * p.x() + rot.at<double>(0, 1) * p.y() +
-                           rot.at<double>(0, 2)),
-        static_cast<float>(rot.at<double>(1, 0) * p.x() + rot.at<double>(1, 1) * p.y() +
-                           rot.at<double>(1, 2)));
+    return Eigen::Vector2f(static_cast<float>(rot.at<double>(0, 0) * p.x() +
+                                              rot.at<double>(0, 1) * p.y() + rot.at<double>(0, 2)),
+                           static_cast<float>(rot.at<double>(1, 0) * p.x() +
+                                              rot.at<double>(1, 1) * p.y() + rot.at<double>(1, 2)));
   };
   const auto matches = match_features(fa, fb);
   EXPECT_GE(matches.size(), 200u);

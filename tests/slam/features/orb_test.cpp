@@ -89,10 +89,9 @@ TEST(OrbExtractor, OrientationPointsToTheIntensityCentroid) {
     cv::GaussianBlur(img, img, cv::Size(5, 5), 1.0);
     const OrbFeatures f = orb.extract(testing::to_gray_image(img));
     ASSERT_GE(f.size(), 1u) << c.angle_deg;
-    const auto best = std::max_element(f.keypoints.begin(), f.keypoints.end(),
-                                       [](const Keypoint& a, const Keypoint& b) {
-                                         return a.response < b.response;
-                                       });
+    const auto best = std::max_element(
+        f.keypoints.begin(), f.keypoints.end(),
+        [](const Keypoint& a, const Keypoint& b) { return a.response < b.response; });
     EXPECT_NEAR(best->uv.x(), 100.0f, 2.0f);
     EXPECT_NEAR(best->uv.y(), 100.0f, 2.0f);
     EXPECT_NEAR(best->angle_deg, c.angle_deg, 5.0f);
@@ -118,6 +117,29 @@ TEST(OrbExtractor, BlackImageGivesNoKeypointsAndEmptyImageThrows) {
   tiny.height = 20;
   tiny.pixels.assign(400, 100);
   EXPECT_EQ(orb.extract(tiny).size(), 0u);
+}
+
+TEST(OrbExtractor, OneExtractorServesFramesOfDifferentSizes) {
+  // Odd sizes and a size change between calls: the pyramid buffers follow each frame.
+  OrbExtractor orb;
+  const OrbFeatures first =
+      orb.extract(testing::to_gray_image(testing::textured_image(641, 479, 2)));
+  const OrbFeatures small =
+      orb.extract(testing::to_gray_image(testing::textured_image(333, 251, 3)));
+  const OrbFeatures again =
+      orb.extract(testing::to_gray_image(testing::textured_image(641, 479, 2)));
+  EXPECT_GE(first.size(), 900u);
+  EXPECT_GT(small.size(), 200u);
+  for (const Keypoint& k : small.keypoints) {
+    ASSERT_LT(k.uv.x(), 333.0f);
+    ASSERT_LT(k.uv.y(), 251.0f);
+  }
+  // Deterministic: the same frame gives the same features.
+  ASSERT_EQ(again.size(), first.size());
+  for (std::size_t i = 0; i < first.size(); ++i) {
+    ASSERT_EQ(again.keypoints[i].uv, first.keypoints[i].uv);
+    ASSERT_EQ(again.descriptors[i], first.descriptors[i]);
+  }
 }
 
 TEST(OrbExtractor, InvalidOptionsThrow) {

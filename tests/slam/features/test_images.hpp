@@ -1,9 +1,9 @@
 #pragma once
 // Synthetic images for the feature tests (OpenCV draws them; the library sees GrayImage).
 
+#include <cstring>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
-#include <cstring>
 #include <random>
 
 #include "slam/features/gray_image.hpp"
@@ -34,8 +34,7 @@ inline cv::Mat textured_image(int width, int height, unsigned seed, int shapes =
   for (int i = 0; i < shapes; ++i) {
     const cv::Point p(ux(rng), uy(rng));
     if (i % 2 == 0) {
-      cv::rectangle(img, p, p + cv::Point(size(rng), size(rng)), cv::Scalar(gray(rng)),
-                    cv::FILLED);
+      cv::rectangle(img, p, p + cv::Point(size(rng), size(rng)), cv::Scalar(gray(rng)), cv::FILLED);
     } else {
       cv::circle(img, p, size(rng) / 2 + 1, cv::Scalar(gray(rng)), cv::FILLED, cv::LINE_AA);
     }

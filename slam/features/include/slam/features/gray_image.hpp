@@ -12,8 +12,8 @@ namespace slam::features {
 
 /// 8-bit grayscale image, row-major and contiguous (row stride == width).
 struct GrayImage {
-  int width = 0;   ///< (px)
-  int height = 0;  ///< (px)
+  int width = 0;                     ///< (px)
+  int height = 0;                    ///< (px)
   std::vector<std::uint8_t> pixels;  ///< width * height intensities, row-major
 
   bool empty() const { return width <= 0 || height <= 0 || pixels.empty(); }

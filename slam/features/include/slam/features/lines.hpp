@@ -59,10 +59,10 @@ struct LineOptions {
   int lbd_band_width_px = 7;
   /// FLD: a point farther than this from the hypothesised line ends the segment (px).
   float fld_distance_threshold_px = 1.41421356f;
-  double fld_canny_threshold_low = 50.0;   ///< FLD's Canny thresholds (default: 50, 50)
+  double fld_canny_threshold_low = 50.0;  ///< FLD's Canny thresholds (default: 50, 50)
   double fld_canny_threshold_high = 50.0;
-  int fld_canny_aperture = 3;              ///< (default: 3)
-  bool fld_merge = false;                  ///< FLD's merging of collinear segments
+  int fld_canny_aperture = 3;  ///< (default: 3)
+  bool fld_merge = false;      ///< FLD's merging of collinear segments
   /// Keep at most this many segments, the longest (0: all). (default: 0)
   int max_lines = 0;
   /// Segments are clipped to the image shrunk by this margin (px), e.g. so that LBD's band
@@ -117,18 +117,18 @@ std::vector<Match> match_lines(const LineFeatures& query, const LineFeatures& tr
 struct LineSegment3d {
   Eigen::Vector3d start_camera = Eigen::Vector3d::Zero();  ///< on the ray of the 2D start (m)
   Eigen::Vector3d end_camera = Eigen::Vector3d::Zero();    ///< on the ray of the 2D end (m)
-  int num_inliers = 0;   ///< depth samples consistent with the fitted line
-  int num_samples = 0;   ///< depth samples taken (with valid depth)
-  double rms_m = 0.0;    ///< RMS distance of the inliers to the fitted line (m)
+  int num_inliers = 0;  ///< depth samples consistent with the fitted line
+  int num_samples = 0;  ///< depth samples taken (with valid depth)
+  double rms_m = 0.0;   ///< RMS distance of the inliers to the fitted line (m)
 
   Eigen::Vector3d direction() const { return (end_camera - start_camera).normalized(); }
   double length_m() const { return (end_camera - start_camera).norm(); }
 };
 
 struct BackprojectOptions {
-  int max_samples = 40;          ///< depth samples along the segment, at most one per px (40)
-  double min_depth_m = 0.1;      ///< depths outside [min, max] count as missing (default: 0.1)
-  double max_depth_m = 8.0;      ///< (default: 8)
+  int max_samples = 40;      ///< depth samples along the segment, at most one per px (40)
+  double min_depth_m = 0.1;  ///< depths outside [min, max] count as missing (default: 0.1)
+  double max_depth_m = 8.0;  ///< (default: 8)
   /// A sample is an inlier within inlier_base_m + inlier_per_m2 * z^2 of the line (m), the
   /// shape of a structured-light depth error. (default: 0.01 + 0.005 z^2)
   double inlier_base_m = 0.01;

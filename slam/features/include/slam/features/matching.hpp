@@ -112,8 +112,8 @@ class KeypointGrid {
 /// A landmark to look for in a frame: where it should appear, what it looks like, at what scale.
 struct ProjectionQuery {
   Eigen::Vector2f uv = Eigen::Vector2f::Zero();  ///< predicted position (level-0 px)
-  Descriptor descriptor{};                        ///< the landmark's representative descriptor
-  int predicted_octave = 0;                       ///< e.g. ScalePyramid::predict_octave
+  Descriptor descriptor{};                       ///< the landmark's representative descriptor
+  int predicted_octave = 0;                      ///< e.g. ScalePyramid::predict_octave
   float radius_factor = 1.0f;  ///< widens the window (ORB-SLAM2: 1, or 1.5 for oblique views)
 };
 

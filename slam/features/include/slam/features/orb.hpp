@@ -44,11 +44,11 @@ struct OrbFeatures {
 /// scale_factors[l] (level-0 pixels), so its information matrix is inv_level_sigma2[l] * I.
 struct ScalePyramid {
   int num_levels = 8;
-  float scale_factor = 1.2f;                ///< scale between consecutive levels
-  std::vector<float> scale_factors;         ///< scale_factor^l (level-0 px per level-l px)
-  std::vector<float> inv_scale_factors;     ///< 1 / scale_factors[l]
-  std::vector<float> level_sigma2;          ///< scale_factors[l]^2 (px^2)
-  std::vector<float> inv_level_sigma2;      ///< 1 / level_sigma2[l] (1/px^2)
+  float scale_factor = 1.2f;             ///< scale between consecutive levels
+  std::vector<float> scale_factors;      ///< scale_factor^l (level-0 px per level-l px)
+  std::vector<float> inv_scale_factors;  ///< 1 / scale_factors[l]
+  std::vector<float> level_sigma2;       ///< scale_factors[l]^2 (px^2)
+  std::vector<float> inv_level_sigma2;   ///< 1 / level_sigma2[l] (1/px^2)
 
   /// Levels and factors for `num_levels` levels (>= 1) spaced by `scale_factor` (> 1).
   /// Throws std::invalid_argument otherwise.
