@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <stdexcept>
 
 #include "test_images.hpp"
 
@@ -30,6 +31,26 @@ TEST(Hamming, CountsDifferingBits) {
   ones.fill(0xFF);
   EXPECT_EQ(hamming_distance(ones, Descriptor{}), 256);
   EXPECT_EQ(hamming_distance(with_bits({1, 2, 3}), with_bits({2, 3, 4})), 2);
+}
+
+TEST(Hamming, BatchDistancesEqualThePairwiseOnes) {
+  std::mt19937 rng(5);
+  const Descriptor q = random_descriptor(&rng);
+  std::vector<Descriptor> train(257);
+  for (auto& d : train) d = random_descriptor(&rng);
+  train[3] = q;  // distance 0
+  std::vector<int> out(train.size(), -1);
+  hamming_distances(q, train, out.data());
+  for (std::size_t i = 0; i < train.size(); ++i) {
+    ASSERT_EQ(out[i], hamming_distance(q, train[i])) << i;
+  }
+  EXPECT_EQ(out[3], 0);
+  const std::vector<int> idx = {256, 3, 0, 3};
+  std::vector<int> sub(idx.size(), -1);
+  hamming_distances(q, train, idx, sub.data());
+  EXPECT_EQ(sub, (std::vector<int>{out[256], 0, out[0], 0}));
+  const std::vector<int> bad = {257};
+  EXPECT_THROW(hamming_distances(q, train, bad, sub.data()), std::out_of_range);
 }
 
 TEST(MatchDescriptors, ThresholdRatioAndOneMatchPerTrain) {
