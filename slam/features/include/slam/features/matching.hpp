@@ -119,8 +119,8 @@ struct ProjectionQuery {
 
 struct ProjectionMatchOptions {
   /// Search radius on level 0 (px); on the predicted octave l it is
-  /// radius_px * scale_factors[l] * radius_factor. (default: 15, ORB-SLAM2's tracking window
-  /// with its "th" of 1..3 folded in)
+  /// radius_px * scale_factors[l] * radius_factor. (default: 15, ORB-SLAM2's window when
+  /// tracking an RGB-D frame with the motion model; its local-map search uses 4..12)
   float radius_px = 15.0f;
   /// Candidates may be on predicted_octave - octave_window .. predicted_octave + octave_window.
   /// (default: 1, as ORB-SLAM2)
