@@ -125,16 +125,17 @@ TEST(ImsSystem, RejectsUnknownEncoderWeight) {
   EXPECT_THROW(vio::create_ims_system(o, sim_calibration(), {}), std::invalid_argument);
 }
 
-// The first 11 s of in_sp_slip (the robot starts at rest, drives the sparse room; the first
-// injected slip is at 9-10 s), recorded once for the tests below.
+// The first 9 s of in_ge_quad (textured room; the robot stands still for ~2 s, then drives a
+// straight 2.4 m leg), recorded once for the tests below. The sparse scenarios (in_sp_*) show
+// the camera a bare floor, which would leave the visual factors untested.
 class ImsSimulated : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    dir_ = fs::temp_directory_path() / "robotd_ims_test_in_sp_slip";
+    dir_ = fs::temp_directory_path() / "robotd_ims_test_in_ge_quad";
     if (!fs::exists(dir_ / "rgb.txt")) {
       fs::remove_all(dir_);
-      sim::Scenario s = sim::make_scenario("in_sp_slip", {});
-      s.duration_s = 11.0;
+      sim::Scenario s = sim::make_scenario("in_ge_quad", {});
+      s.duration_s = 9.0;
       sim::RecordOptions ro;
       ro.overwrite = true;
       sim::record_scenario(s, dir_, ro);
@@ -195,9 +196,19 @@ TEST_F(ImsSimulated, TracksTheSequenceWithinTheAteBound) {
   const double dist = distance_travelled_m();
   std::printf("ims slip: ATE RMSE %.4f m over %.2f m (%.2f %%), %zu of %zu frames tracked\n", rmse, dist,
               100.0 * rmse / dist, tracked, r.estimates.size());
-  for (const auto& e : r.estimates) ASSERT_TRUE(e.T_world_camera.matrix().allFinite());
+  double points = 0.0;
+  for (const auto& e : r.estimates) {
+    ASSERT_TRUE(e.T_world_camera.matrix().allFinite());
+    if (e.state == TrackingState::kTracking) points += e.features.point_matches;
+  }
+  // The robot stands still for ~2 s (kInitializing), then every frame is tracked, with points
+  // in the window (the visual factors are in use).
   EXPECT_GT(tracked, r.estimates.size() * 7 / 10);
-  EXPECT_LT(rmse, 0.05);
+  EXPECT_GT(points / static_cast<double>(tracked), 30.0);
+  // Measured 1.4 mm over 2.6 m (0.06 %; RelWithDebInfo, synchronous, seed 1). IMU + wheels
+  // alone drift ~1.4 cm over a comparable in_sp_slip stretch; the bound, 7x the measurement and
+  // 0.4 % of the distance, fails if the visual part stops helping or anything breaks.
+  EXPECT_LT(rmse, 0.01);
 }
 
 TEST_F(ImsSimulated, BadInputIsReportedAndNeverGivesNaN) {
@@ -235,7 +246,7 @@ TEST_F(ImsSimulated, BadInputIsReportedAndNeverGivesNaN) {
   std::size_t tracked = 0;
   const double rmse = ate_rmse(r, &tracked);
   std::printf("ims with bad input: ATE RMSE %.4f m\n", rmse);
-  EXPECT_LT(rmse, 0.15);
+  EXPECT_LT(rmse, 0.02);  // measured 1.6 mm
 }
 
 }  // namespace
