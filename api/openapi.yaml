@@ -121,9 +121,42 @@ components:
         status: {$ref: '#/components/schemas/GoalStatus'}
         reason:
           type: string
-          description: why it ended; while no navigator exists, an accepted goal says so here
+          description: why it was refused, aborted or canceled; empty otherwise
         accepted_at: {type: number}
         updated_at: {type: number}
+        distance_remaining_m: {type: number, nullable: true, description: 'along the planned path (m); null before the first plan'}
+        eta_s: {type: number, nullable: true, description: 'distance remaining / expected speed (s)'}
+    Map:
+      type: object
+      required: [version, grid, path, obstacles]
+      properties:
+        version: {type: integer, description: grows with every integrated depth frame}
+        grid:
+          type: object
+          required: [resolution_m, origin_x_m, origin_y_m, width, height, encoding, cells]
+          properties:
+            resolution_m: {type: number}
+            origin_x_m: {type: number, description: world x of the corner of cell (0, 0)}
+            origin_y_m: {type: number}
+            width: {type: integer, description: cells along x}
+            height: {type: integer, description: cells along y}
+            encoding: {type: string, enum: [base64-int8]}
+            cells: {type: string, description: 'width*height signed bytes, row-major from y = origin (index iy*width+ix): -1 unknown, 0 free .. 100 occupied; base64'}
+        path:
+          type: array
+          description: the global path being followed (world x, y in m)
+          items: {type: array, items: {type: number}, minItems: 2, maxItems: 2}
+        obstacles:
+          type: array
+          items:
+            type: object
+            properties:
+              x: {type: number}
+              y: {type: number}
+              vx: {type: number}
+              vy: {type: number}
+              radius_m: {type: number}
+              moving: {type: boolean}
     TrajectoryPoint:
       type: object
       required: [seq, t, x, y, z, yaw]
@@ -293,6 +326,14 @@ paths:
         '401': {$ref: '#/components/responses/Unauthorized'}
         '404': {$ref: '#/components/responses/NotFound'}
         '409': {$ref: '#/components/responses/Conflict'}
+  /map:
+    get:
+      summary: the navigator's occupancy grid, planned path and tracked obstacles (docs/api.md)
+      responses:
+        '200':
+          description: ok
+          content: {application/json: {schema: {$ref: '#/components/schemas/Map'}}}
+        '404': {$ref: '#/components/responses/NotFound'}
   /estop:
     post:
       summary: latch the e-stop (no token needed)

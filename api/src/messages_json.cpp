@@ -152,7 +152,9 @@ json to_json(const Goal& g) {
           {"status", to_string(g.status)},
           {"reason", g.reason},
           {"accepted_at", g.accepted_at.seconds()},
-          {"updated_at", g.updated_at.seconds()}};
+          {"updated_at", g.updated_at.seconds()},
+          {"distance_remaining_m", nullable(g.distance_remaining_m)},
+          {"eta_s", nullable(g.eta_s)}};
 }
 
 json to_json(const TrajectoryPoint& p) {
@@ -287,6 +289,8 @@ Goal goal_from_json(const json& j) {
   g.reason = r.string("reason", "");
   g.accepted_at = time_value(r, "accepted_at");
   g.updated_at = time_value(r, "updated_at");
+  g.distance_remaining_m = r.nullable_number("distance_remaining_m", g.distance_remaining_m);
+  g.eta_s = r.nullable_number("eta_s", g.eta_s);
   r.finish();
   return g;
 }

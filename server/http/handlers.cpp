@@ -208,12 +208,33 @@ std::optional<api::Goal> ApiHandlers::submit_goal(const api::GoalRequest& req, s
     err = "e-stop is latched: release it first";
     return std::nullopt;
   }
+  std::lock_guard submit_lock(submit_mutex_);
   std::vector<api::Goal> changed;
   api::Goal g;
+  std::uint64_t n = 0;
   {
     std::lock_guard lock(goals_mutex_);
-    const api::Time t = now();
-    const std::uint64_t n = next_goal_++;
+    n = next_goal_;
+  }
+  g.id = goal_id(n);
+  g.x = req.x;
+  g.y = req.y;
+  g.yaw = req.yaw;
+  g.status = api::GoalStatus::kAccepted;
+  g.reason = options_.start_goal ? "" : kNoNavigator;
+  g.accepted_at = now();
+  g.updated_at = g.accepted_at;
+  if (options_.start_goal) {
+    const std::string why = options_.start_goal(g);
+    if (!why.empty()) {
+      err = "the navigator refuses the goal: " + why;
+      return std::nullopt;
+    }
+  }
+  {
+    std::lock_guard lock(goals_mutex_);
+    const api::Time t = g.accepted_at;
+    next_goal_ = n + 1;
     if (active_goal_) {
       auto it = goals_.find(*active_goal_);
       if (it != goals_.end() && (it->second.status == api::GoalStatus::kAccepted ||
@@ -224,14 +245,6 @@ std::optional<api::Goal> ApiHandlers::submit_goal(const api::GoalRequest& req, s
         changed.push_back(it->second);
       }
     }
-    g.id = goal_id(n);
-    g.x = req.x;
-    g.y = req.y;
-    g.yaw = req.yaw;
-    g.status = api::GoalStatus::kAccepted;
-    g.reason = kNoNavigator;
-    g.accepted_at = t;
-    g.updated_at = t;
     goals_[n] = g;
     active_goal_ = n;
     while (goals_.size() > kMaxGoalsKept) goals_.erase(goals_.begin());
@@ -240,6 +253,32 @@ std::optional<api::Goal> ApiHandlers::submit_goal(const api::GoalRequest& req, s
   changed.push_back(g);
   for (const auto& c : changed) emit_goal(c);
   return g;
+}
+
+void ApiHandlers::update_goal(const std::string& id, api::GoalStatus status, const std::string& reason,
+                              double distance_remaining_m, double eta_s) {
+  const auto n = goal_number(id);
+  if (!n) return;
+  std::optional<api::Goal> changed;
+  {
+    std::lock_guard lock(goals_mutex_);
+    auto it = goals_.find(*n);
+    if (it == goals_.end()) return;
+    api::Goal& g = it->second;
+    if (g.status != api::GoalStatus::kAccepted && g.status != api::GoalStatus::kActive) return;
+    const bool event = g.status != status || g.reason != reason;
+    g.distance_remaining_m = distance_remaining_m;
+    g.eta_s = eta_s;
+    if (event) {
+      g.status = status;
+      g.reason = reason;
+      g.updated_at = now();
+      if (status != api::GoalStatus::kAccepted && status != api::GoalStatus::kActive && active_goal_ == *n)
+        active_goal_.reset();
+      changed = g;
+    }
+  }
+  if (changed) emit_goal(*changed);
 }
 
 std::string ApiHandlers::metrics_text() const {
@@ -483,6 +522,7 @@ Response ApiHandlers::route(const Request& req, std::string& label) {
       out = it->second;
     }
     if (changed) {
+      if (options_.cancel_goal) options_.cancel_goal(changed->id);
       arbiter_.clear_goal();
       emit_goal(*changed);
     }

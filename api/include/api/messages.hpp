@@ -127,6 +127,8 @@ struct Goal {
   std::string reason;  ///< why it ended (aborted/canceled); empty otherwise
   Time accepted_at;
   Time updated_at;
+  double distance_remaining_m = std::numeric_limits<double>::quiet_NaN();  ///< along the path; NaN -> null
+  double eta_s = std::numeric_limits<double>::quiet_NaN();                 ///< NaN -> null
 };
 
 /// One point of a trajectory series (estimated or ground truth).

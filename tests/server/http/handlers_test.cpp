@@ -188,6 +188,57 @@ TEST(ApiHandlers, GoalsLifecycleAndPreemption) {
   EXPECT_EQ(f.call("DELETE", "/api/v1/goals/" + g2.id, "", true).status, 409);
 }
 
+TEST(ApiHandlers, TheNavigatorTakesRefusesAndReportsGoals) {
+  std::vector<std::string> started, canceled;
+  auto o = Fixture::make_options();
+  o.start_goal = [&](const api::Goal& g) -> std::string {
+    started.push_back(g.id);
+    return g.x > 100.0 ? "goal is outside the map" : "";
+  };
+  o.cancel_goal = [&](const std::string& id) { canceled.push_back(id); };
+  Fixture f(o);
+  std::vector<api::Goal> events;
+  f.handlers.set_goal_listener([&](const api::Goal& g) { events.push_back(g); });
+
+  auto r = f.call("POST", "/api/v1/goals", R"({"x":2,"y":-1,"yaw":0})", true);
+  ASSERT_EQ(r.status, 202) << r.body;
+  const auto g1 = api::goal_from_json(json::parse(r.body));
+  EXPECT_EQ(g1.reason, "");  // a navigator runs: no "recorded only" note
+  ASSERT_EQ(started.size(), 1u);
+  EXPECT_EQ(started[0], g1.id);
+
+  // Refused: 409 with the navigator's reason, and the first goal goes on.
+  r = f.call("POST", "/api/v1/goals", R"({"x":500,"y":0,"yaw":0})", true);
+  EXPECT_EQ(r.status, 409);
+  EXPECT_NE(r.body.find("outside the map"), std::string::npos) << r.body;
+  EXPECT_EQ(api::goal_from_json(json::parse(f.call("GET", "/api/v1/goals/" + g1.id).body)).status,
+            api::GoalStatus::kAccepted);
+
+  // Progress updates the resource; a status change is an event.
+  const std::size_t before = events.size();
+  f.handlers.update_goal(g1.id, api::GoalStatus::kActive, "", 3.5, 7.0);
+  auto back = api::goal_from_json(json::parse(f.call("GET", "/api/v1/goals/" + g1.id).body));
+  EXPECT_EQ(back.status, api::GoalStatus::kActive);
+  EXPECT_DOUBLE_EQ(back.distance_remaining_m, 3.5);
+  EXPECT_DOUBLE_EQ(back.eta_s, 7.0);
+  EXPECT_EQ(events.size(), before + 1);
+  f.handlers.update_goal(g1.id, api::GoalStatus::kActive, "", 3.0, 6.0);
+  EXPECT_EQ(events.size(), before + 1);  // progress only
+  f.handlers.update_goal(g1.id, api::GoalStatus::kAborted, "blocked for 10 s", 3.0, 6.0);
+  back = api::goal_from_json(json::parse(f.call("GET", "/api/v1/goals/" + g1.id).body));
+  EXPECT_EQ(back.status, api::GoalStatus::kAborted);
+  EXPECT_EQ(back.reason, "blocked for 10 s");
+  f.handlers.update_goal(g1.id, api::GoalStatus::kSucceeded, "", 0.0, 0.0);  // ended: left alone
+  EXPECT_EQ(api::goal_from_json(json::parse(f.call("GET", "/api/v1/goals/" + g1.id).body)).status,
+            api::GoalStatus::kAborted);
+
+  // A client's cancel reaches the navigator.
+  const auto g3 = api::goal_from_json(json::parse(f.call("POST", "/api/v1/goals", R"({"x":1,"y":1,"yaw":0})", true).body));
+  ASSERT_EQ(f.call("DELETE", "/api/v1/goals/" + g3.id, "", true).status, 200);
+  ASSERT_EQ(canceled.size(), 1u);
+  EXPECT_EQ(canceled[0], g3.id);
+}
+
 TEST(ApiHandlers, EstopNeedsNoTokenAndBlocksTeleop) {
   Fixture f;
   ASSERT_EQ(f.call("POST", "/api/v1/estop").status, 200);

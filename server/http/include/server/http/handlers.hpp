@@ -63,6 +63,13 @@ struct HandlerOptions {
   /// More /metrics lines (Prometheus text) from the composition (daemon, DDS bridge, nav);
   /// called on the request's thread. Unset: none.
   std::function<std::string()> extra_metrics;
+  /// The navigator: called (on the request's thread, no handler lock held) with each new goal
+  /// before it is accepted; returns "" when the navigator takes it, else why it refuses (the
+  /// request then fails with 409 and that reason, and the previous goal goes on). Unset: goals
+  /// are only recorded.
+  std::function<std::string(const api::Goal&)> start_goal;
+  /// Called when a client cancels the active goal (DELETE /goals/{id}).
+  std::function<void(const std::string& goal_id)> cancel_goal;
   /// Points per /trajectory or /slip response at most (the reply says `more`). (default: 10000)
   std::size_t max_series_points = 10000;
 };
@@ -94,6 +101,12 @@ class ApiHandlers {
   /// Receives every goal change (accepted, preempted, canceled), on the caller's thread, with
   /// no handler lock held. One listener (the server); set before serving.
   void set_goal_listener(std::function<void(const api::Goal&)> listener);
+
+  /// The navigator's word on a goal: its status (active, succeeded, aborted, canceled), reason
+  /// and progress. A change of status (or of the reason) is a goal event; progress alone just
+  /// updates the resource. Unknown or already ended goals are left alone.
+  void update_goal(const std::string& goal_id, api::GoalStatus status, const std::string& reason,
+                   double distance_remaining_m, double eta_s);
 
   // ---- counters the server reports into /metrics ----
   void count_ws_client(int delta);         ///< +1 on open, -1 on close
@@ -134,6 +147,7 @@ class ApiHandlers {
   std::map<std::uint64_t, api::Goal> goals_;  // by number; at most 100 kept
   std::uint64_t next_goal_ = 1;
   std::optional<std::uint64_t> active_goal_;
+  std::mutex submit_mutex_;  // one goal submission at a time (start_goal runs outside goals_mutex_)
   std::function<void(const api::Goal&)> goal_listener_;
 
   mutable std::mutex metrics_mutex_;
