@@ -205,8 +205,9 @@ ClosedLoopResult run_closed_loop(const ClosedLoopOptions& options) {
   const double period = 1.0 / options.control_rate_hz;
   std::size_t next_goal = 0;
   bool goal_pending = false;
-  double offset_sum = 0.0;
-  int offset_n = 0;
+  double offset_sum = 0.0, initial_sum = 0.0;
+  int offset_n = 0, initial_n = 0;
+  std::vector<Vector2d> initial_plan;
   double t_first_goal = -1.0, t_end = -1.0;
   for (int k = 1;; ++k) {
     const double t_s = k * period;
@@ -285,7 +286,14 @@ ClosedLoopResult run_closed_loop(const ClosedLoopOptions& options) {
     if (r.drive) {
       cmd_v = r.v_mps;
       cmd_w = r.omega_radps;
-      const double off = polyline_distance(navigator->planned_path(), truth);
+      const std::vector<Vector2d> plan = navigator->planned_path();
+      if (initial_plan.empty()) initial_plan = plan;
+      const double first = polyline_distance(initial_plan, truth);
+      if (std::isfinite(first)) {
+        initial_sum += first;
+        ++initial_n;
+      }
+      const double off = polyline_distance(plan, truth);
       tr.path_offset_m = off;
       if (std::isfinite(off)) {
         offset_sum += off;
@@ -299,6 +307,7 @@ ClosedLoopResult run_closed_loop(const ClosedLoopOptions& options) {
     if (goal_pending && r.status.finished()) {
       res.goals.push_back({goals[next_goal], r.status.state, r.status.reason, t_s});
       goal_pending = false;
+      initial_plan.clear();
       ++next_goal;
       if (r.status.state != api::GoalStatus::kSucceeded || next_goal == goals.size()) {
         t_end = t_s;
@@ -312,6 +321,7 @@ ClosedLoopResult run_closed_loop(const ClosedLoopOptions& options) {
                             [](const GoalOutcome& g) { return g.state == api::GoalStatus::kSucceeded; });
   res.time_s = (t_end >= 0.0 ? t_end : limit) - std::max(0.0, t_first_goal);
   res.mean_path_offset_m = offset_n > 0 ? offset_sum / offset_n : 0.0;
+  res.mean_initial_plan_offset_m = initial_n > 0 ? initial_sum / initial_n : 0.0;
   res.pose_error_end_m = (estimated_body().translation() - world.T_world_body().translation()).head<2>().norm();
   return res;
 }

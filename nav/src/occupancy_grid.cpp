@@ -43,10 +43,13 @@ OccupancyGrid::OccupancyGrid(const GridOptions& options) : options_(options) {
   end_mark_.assign(n_cells, 0);
   hit_mark_.assign(n_cells, 0);
   last_free_s_.assign(n_cells, -std::numeric_limits<double>::infinity());
+  transient_.assign(n_cells, 0);
 }
 
 void OccupancyGrid::clear() {
   std::fill(cells_.begin(), cells_.end(), 0.0f);
+  std::fill(transient_.begin(), transient_.end(), 0);
+  transient_list_.clear();
   touched_min_x_ = touched_min_y_ = 0;
   touched_max_x_ = touched_max_y_ = -1;
   ++version_;
@@ -95,6 +98,7 @@ void OccupancyGrid::miss(const Cell& c) {
   seen_[i] = frame_;
   add(i, static_cast<float>(options_.log_odds_miss));
   if (cells_[i] <= options_.confident_free_log_odds) last_free_s_[i] = frame_time_s_;
+  if (cells_[i] < 0.0f) transient_[i] = 0;
 }
 
 // Amanatides & Woo grid traversal of the segment from -> to, marking every cell it crosses as
@@ -131,9 +135,25 @@ void OccupancyGrid::cast_free(const Eigen::Vector2d& from, const Eigen::Vector2d
 
 void OccupancyGrid::decay(double dt_s, const Eigen::Vector2d& eye_xy, const Eigen::Vector2d& view_dir,
                           double half_fov_rad, double near_m) {
+  if (dt_s <= 0.0) return;
+  if (options_.transient_tau_s > 0.0 && !transient_list_.empty()) {  // wherever they are
+    const float f = static_cast<float>(std::exp(-dt_s / options_.transient_tau_s));
+    std::size_t keep = 0;
+    for (const std::size_t i : transient_list_) {
+      if (!transient_[i]) continue;  // became free: dropped from the list
+      if (seen_[i] != frame_) cells_[i] *= f;
+      if (std::abs(cells_[i]) < 0.5f * static_cast<float>(options_.unknown_log_odds)) {
+        cells_[i] = 0.0f;
+        transient_[i] = 0;
+        continue;
+      }
+      transient_list_[keep++] = i;
+    }
+    transient_list_.resize(keep);
+  }
   const bool memory = options_.decay_memory_tau_s > 0.0;
   const bool in_view = options_.decay_in_view_tau_s > 0.0 && view_dir.squaredNorm() > 0.0;
-  if (dt_s <= 0.0 || (!memory && !in_view)) return;
+  if (!memory && !in_view) return;
   const float f_view = in_view ? static_cast<float>(std::exp(-dt_s / options_.decay_in_view_tau_s)) : 1.0f;
   const float f_mem = memory ? static_cast<float>(std::exp(-dt_s / options_.decay_memory_tau_s)) : 1.0f;
   const double cos_half = std::cos(half_fov_rad);
@@ -151,7 +171,7 @@ void OccupancyGrid::decay(double dt_s, const Eigen::Vector2d& eye_xy, const Eige
   for (int y = y0; y <= y1; ++y) {
     for (int x = x0; x <= x1; ++x) {
       const std::size_t i = index({x, y});
-      if (cells_[i] == 0.0f || seen_[i] == frame_) continue;
+      if (cells_[i] == 0.0f || seen_[i] == frame_ || transient_[i]) continue;
       bool in_wedge = false;
       if (in_view) {
         const Eigen::Vector2d v = centre_of({x, y}) - eye_xy;
@@ -249,6 +269,11 @@ GridUpdateStats OccupancyGrid::integrate_depth(api::Time t, const api::Image& de
             seen_[i] = frame_;
             if (cells_[i] < 0.0f) cells_[i] = 0.0f;
             add(i, static_cast<float>(options_.log_odds_hit));
+            if (options_.transient_tau_s > 0.0 && !transient_[i] &&
+                frame_time_s_ - last_free_s_[i] <= options_.transient_after_free_s) {
+              transient_[i] = 1;
+              transient_list_.push_back(i);
+            }
           }
         }
       }

@@ -95,6 +95,23 @@ TEST(OccupancyGrid, UnobservedCellsInViewDecayOutOfViewOnesAreKept) {
   EXPECT_FLOAT_EQ(grid.log_odds(behind), 3.5f);
 }
 
+TEST(OccupancyGrid, WhatWalkedOntoFreeFloorFadesOutOfViewStaticObstaclesStay) {
+  const Box a{{2.0, -0.3, 0.0}, {2.4, 0.3, 0.5}};   // stands there from the start
+  const Box b{{2.0, 0.6, 0.0}, {2.4, 1.0, 0.5}};    // appears on floor seen free
+  OccupancyGrid grid(small_grid());
+  integrate(grid, {a}, 10, 1.0);
+  integrate(grid, {a, b}, 5, 2.0);
+  const Cell ca = grid.cell_of({2.01, 0.0}), cb = grid.cell_of({2.01, 0.8});
+  ASSERT_TRUE(grid.occupied(ca));
+  ASSERT_TRUE(grid.occupied(cb));
+  EXPECT_FALSE(grid.transient(ca));
+  EXPECT_TRUE(grid.transient(cb));
+  // Looking the other way for 2 s: the appeared one fades, the standing one is remembered.
+  integrate(grid, {a, b}, 20, 2.5, testing::camera_pose(0, 0, M_PI));
+  EXPECT_FALSE(grid.occupied(cb));
+  EXPECT_TRUE(grid.occupied(ca));
+}
+
 TEST(OccupancyGrid, BadFramesAreRejectedAndChangeNothing) {
   OccupancyGrid grid(small_grid());
   const auto K = testing::small_camera();

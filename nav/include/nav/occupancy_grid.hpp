@@ -58,6 +58,11 @@ struct GridOptions {
   /// A cell is confidently free at or below this; the time it last was is kept per cell
   /// (last_free_time), the cue by which ObstacleTracker tells what moved onto free floor.
   double confident_free_log_odds = -1.0;
+  /// A hit on a cell that was confidently free within this time (s) marks it transient: what
+  /// walked onto free floor. Transient cells decay with transient_tau_s wherever they are, in
+  /// view or not, so a person's trail does not stay behind as a wall (default 2 s).
+  double transient_after_free_s = 2.0;
+  double transient_tau_s = 0.7;     ///< (s); 0 disables the transient class
   /// Time constant (s) with which cells in the view wedge that no ray touched decay to unknown
   /// (default 1.0 s). 0 disables.
   double decay_in_view_tau_s = 1.0;
@@ -127,6 +132,8 @@ class OccupancyGrid {
   bool contains(const Eigen::Vector2d& xy) const { return inside(cell_of(xy)); }
 
   /// Log-odds of a cell (0 outside the grid).
+  /// Whether the cell is transient (became occupied on floor that was free a moment ago).
+  bool transient(const Cell& c) const { return inside(c) && transient_[index(c)] != 0; }
   float log_odds(const Cell& c) const {
     return inside(c) ? cells_[index(c)] : 0.0f;
   }
@@ -163,6 +170,8 @@ class OccupancyGrid {
   std::vector<std::uint32_t> end_mark_; // frame number of the last ray end in the cell
   std::vector<std::uint32_t> hit_mark_; // frame number of the last hit in the cell
   std::vector<double> last_free_s_;     // last time the cell was confidently free (s)
+  std::vector<std::uint8_t> transient_; // 1: occupied after being free floor (see options)
+  std::vector<std::size_t> transient_list_;  // cells with transient_ set (may hold stale ones)
   double frame_time_s_ = 0.0;           // time of the frame being integrated
   std::uint32_t frame_ = 0;
   std::uint64_t version_ = 0;

@@ -80,6 +80,9 @@ struct ClosedLoopResult {
   double time_s = 0.0;              ///< first goal sent -> last goal finished (s)
   double mean_path_offset_m = 0.0;  ///< mean distance of the true position to the path followed
   double max_path_offset_m = 0.0;
+  /// Mean distance of the true position to the first path planned for the current goal (m):
+  /// how far avoidance and replanning took the robot from its initial plan.
+  double mean_initial_plan_offset_m = 0.0;
   std::vector<GoalOutcome> goals;
   std::vector<double> step_ms;      ///< wall time of each Navigator::step (planning + control)
   std::vector<double> depth_ms;     ///< wall time of each Navigator::update_depth
