@@ -9,6 +9,7 @@
 // more), and their totals, with the planning + control cycle times. See docs/nav.md.
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -113,7 +114,7 @@ int main(int argc, char** argv) {
   out["goals"] = goals;
   nlohmann::json per_run = nlohmann::json::array();
   int reached = 0, collided = 0;
-  double min_clearance = 1e9, time_sum = 0.0, offset_sum = 0.0, offset_max = 0.0;
+  double min_clearance = 1e9, time_sum = 0.0, offset_sum = 0.0, offset_max = 0.0, initial_sum = 0.0;
   std::vector<double> step_all, depth_all, cycle_all, step_cpu, depth_cpu, cycle_cpu;
   for (int i = 0; i < runs; ++i) {
     options.seed = static_cast<std::uint64_t>(seed) + static_cast<std::uint64_t>(i);
@@ -121,11 +122,11 @@ int main(int argc, char** argv) {
     if (!trace_path.empty() && i == 0) {  // the first run's ticks as CSV
       std::ofstream tf(trace_path);
       tf << "t_s,x_m,y_m,yaw_rad,v_mps,omega_radps,safe,moving_tracks,path_offset_m,dynamic_clearance_m,"
-            "planner_clearance_m,replanned,step_ms\n";
+            "planner_clearance_m,replanned,step_ms,step_cpu_ms\n";
       for (const auto& k : r.trace) {
         tf << k.t_s << ',' << k.x_m << ',' << k.y_m << ',' << k.yaw_rad << ',' << k.v_mps << ',' << k.omega_radps
            << ',' << k.safe << ',' << k.moving_tracks << ',' << k.path_offset_m << ',' << k.dynamic_clearance_m << ','
-           << k.planner_clearance_m << ',' << k.replanned << ',' << k.step_ms << '\n';
+           << k.planner_clearance_m << ',' << k.replanned << ',' << k.step_ms << ',' << k.step_cpu_ms << '\n';
       }
     }
     if (!dump_path.empty() && i == 0 && r.grid_dump.width > 0) {  // PGM: white free, black occupied, grey unknown
@@ -147,6 +148,7 @@ int main(int argc, char** argv) {
     time_sum += r.time_s;
     offset_sum += r.mean_path_offset_m;
     offset_max = std::max(offset_max, r.max_path_offset_m);
+    initial_sum += r.mean_initial_plan_offset_m;
     step_all.insert(step_all.end(), r.step_ms.begin(), r.step_ms.end());
     depth_all.insert(depth_all.end(), r.depth_ms.begin(), r.depth_ms.end());
     cycle_all.insert(cycle_all.end(), r.cycle_ms.begin(), r.cycle_ms.end());
@@ -169,6 +171,8 @@ int main(int argc, char** argv) {
                        {"time_s", r.time_s},
                        {"mean_path_offset_m", r.mean_path_offset_m},
                        {"max_path_offset_m", r.max_path_offset_m},
+                       {"mean_initial_plan_offset_m", r.mean_initial_plan_offset_m},
+                       {"min_dynamic_clearance_m", std::isfinite(r.min_dynamic_clearance_m) ? nlohmann::json(r.min_dynamic_clearance_m) : nlohmann::json()},
                        {"pose_error_end_m", r.pose_error_end_m},
                        {"frames", r.frames},
                        {"goals", gj},
@@ -192,6 +196,7 @@ int main(int argc, char** argv) {
                    {"mean_time_s", time_sum / runs},
                    {"mean_path_offset_m", offset_sum / runs},
                    {"max_path_offset_m", offset_max},
+                   {"mean_initial_plan_offset_m", initial_sum / runs},
                    {"step_ms", timing(step_all)},
                    {"depth_ms", timing(depth_all)},
                    {"cycle_ms", timing(cycle_all)},

@@ -271,6 +271,7 @@ ClosedLoopResult run_closed_loop(const ClosedLoopOptions& options) {
     tr.obstacle_points = tick_obstacle_points;
     tr.replanned = r.replanned;
     tr.step_ms = res.step_ms.back();
+    tr.step_cpu_ms = res.step_cpu_ms.back();
     if (options.grid_dump_time_s >= 0.0 && res.grid_dump.width == 0 && t_s >= options.grid_dump_time_s) {
       res.grid_dump = navigator->grid_snapshot();
     }

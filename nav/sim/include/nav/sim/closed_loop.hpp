@@ -65,6 +65,7 @@ struct TickTrace {
   int obstacle_points = 0;          ///< depth points in the obstacle band in this tick's frames
   bool replanned = false;           ///< the navigator replanned in this tick
   double step_ms = 0.0;             ///< wall time of this tick's step (ms)
+  double step_cpu_ms = 0.0;         ///< thread CPU time of this tick's step (ms)
 };
 
 struct ClosedLoopResult {
