@@ -1,7 +1,7 @@
 // Slip detector on recorded datasets: runs slam::odometry::SlipDetector over wheels.txt and
 // imu.txt, matches its events against slip.txt and prints the detection latencies and the false
 // alarms. Optionally writes the per-sample trace (t, encoder and gyro yaw rates, difference,
-// phi, slipping) for the plot of the paper's Fig. 8.
+// phi, slipping) for the plot of the paper's Fig. 8 (`slip_eval plot TRACE.csv --out F.svg`).
 //
 //   slip_bench DATASET... [--beta B] [--chi C] [--window W] [--agree A] [--hold H]
 //              [--trace FILE.csv] [--slip-out SLIP.txt]
@@ -54,7 +54,9 @@ Result run(const std::string& dir, const Args& args) {
     const std::string name = args.datasets.size() > 1 ? args.trace + "." + root.filename().string()
                                                       : args.trace;
     trace.open(name);
-    trace << "t,encoder_yaw_rate,gyro_yaw_rate,diff,phi,slipping,status\n";
+    // Column names as slam_run --estimates-out, so that slip_eval plot draws it.
+    trace << "t,encoder_yaw_rate_radps,gyro_yaw_rate_radps,yaw_rate_diff_radps,slip_factor,"
+             "slipping,status\n";
   }
   std::vector<api::Time> starts;  // detection times (the update that opened an event)
   slam::odometry::SlipDetector detector(o, [&](const slam::odometry::SlipUpdate& u) {
