@@ -563,7 +563,11 @@ WindowState Estimator::snapshot(const Frame& f) const {
   int n = 0;
   for (const auto& [id, feat] : features_) n += feat.in_problem() ? 1 : 0;
   s.features_in_window = n;
-  s.state = s.tracked >= 8 ? TrackingState::kTracking : TrackingState::kLost;
+  // Without tracks the window still has the IMU and, if usable, the wheels: that is tracking
+  // (the paper's point on sparse scenes). IMU alone is a prediction: kLost.
+  const bool wheels_used = options_.encoder_mode != 2 && f.encoder.valid &&
+                           (options_.encoder_mode == 1 || f.encoder.phi >= 0.5);
+  s.state = s.tracked >= 8 || wheels_used ? TrackingState::kTracking : TrackingState::kLost;
   return s;
 }
 
