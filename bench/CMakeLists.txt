@@ -3,6 +3,7 @@ robot_add_executable(sim_bench SOURCES sim_bench.cpp DEPS robot::sim)
 robot_add_executable(drive_bench SOURCES drive_bench.cpp DEPS robot::drive robot::drive_testing)
 robot_add_executable(ws_bench SOURCES ws_bench.cpp DEPS Boost::headers Threads::Threads)
 robot_add_executable(slip_bench SOURCES slip_bench.cpp DEPS robot::slam_odometry robot::slam_io)
+robot_add_executable(dds_bench SOURCES dds_bench.cpp DEPS robot::server_dds robot::server_dds_types robot::server_core)
 robot_add_executable(klt_bench SOURCES klt_bench.cpp DEPS robot::slam_klt robot::slam_io robot::slam_geometry opencv_core)
 robot_add_executable(planes_bench SOURCES planes_bench.cpp
   DEPS robot::slam_planes robot::slam_features robot::slam_io opencv_core opencv_imgproc opencv_imgcodecs)
