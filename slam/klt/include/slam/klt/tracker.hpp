@@ -33,10 +33,11 @@ struct TrackerOptions {
   /// refill before the strongest corners anywhere fill the rest. (default: 4 x 3)
   int grid_cols = 4;
   int grid_rows = 3;
-  /// The weakest corner kept, relative to the frame's strongest Harris response (as
-  /// cv::goodFeaturesToTrack's qualityLevel; the response grows with contrast^4, hence lower
-  /// than the 0.01 usual for Shi-Tomasi). (default: 0.001)
-  double harris_quality = 0.001;
+  /// The weakest corner kept, relative to the strongest Harris response outside the existing
+  /// tracks' neighbourhoods (as cv::goodFeaturesToTrack's qualityLevel). The response grows with
+  /// contrast^4, so this is far below the 0.01 usual for Shi-Tomasi: at 0.001 a first EuRoC frame
+  /// (a calibration board at 0.02) gave 52 corners where 135 were there. (default: 1e-4)
+  double harris_quality = 1e-4;
   /// Absolute floor on the Harris response (cv::cornerHarris of the 8-bit gray image, block
   /// harris_block_size, Sobel 3): camera noise of sigma 1.5 gray levels alone reaches ~1.5e-8,
   /// so corners below this are noise, which KLT cannot follow. (default: 5e-7, ~2.4x the noise
