@@ -14,6 +14,7 @@
 #include <string>
 
 #include "slam/geometry/camera.hpp"
+#include "harris.hpp"
 
 namespace slam::klt {
 
@@ -125,6 +126,36 @@ double sample_depth_m(const api::Image& depth, const Eigen::Vector2d& uv_px, dou
   return median;
 }
 
+namespace internal {
+
+void harris_response(const cv::Mat& gray, int block, double k, HarrisBuffers& b) {
+  // cornerEigenValsVecs: Sobel scaled by 1 / (2^(3-1) * block * 255) for 8-bit input, the
+  // products summed (not averaged) over the block, reflect-101 borders.
+  const double scale = 1.0 / (4.0 * block * 255.0);
+  cv::Sobel(gray, b.dx, CV_32F, 1, 0, 3, scale, 0, cv::BORDER_REFLECT_101);
+  cv::Sobel(gray, b.dy, CV_32F, 0, 1, 3, scale, 0, cv::BORDER_REFLECT_101);
+  cv::multiply(b.dx, b.dx, b.xx);
+  cv::multiply(b.dx, b.dy, b.xy);
+  cv::multiply(b.dy, b.dy, b.yy);
+  const cv::Size box(block, block);
+  cv::boxFilter(b.xx, b.sxx, CV_32F, box, cv::Point(-1, -1), false, cv::BORDER_REFLECT_101);
+  cv::boxFilter(b.xy, b.sxy, CV_32F, box, cv::Point(-1, -1), false, cv::BORDER_REFLECT_101);
+  cv::boxFilter(b.yy, b.syy, CV_32F, box, cv::Point(-1, -1), false, cv::BORDER_REFLECT_101);
+  b.response.create(gray.size(), CV_32F);
+  const float kf = static_cast<float>(k);
+  for (int y = 0; y < gray.rows; ++y) {
+    const float* a = b.sxx.ptr<float>(y);
+    const float* m = b.sxy.ptr<float>(y);
+    const float* c = b.syy.ptr<float>(y);
+    float* r = b.response.ptr<float>(y);
+    for (int x = 0; x < gray.cols; ++x) {
+      r[x] = a[x] * c[x] - m[x] * m[x] - kf * (a[x] + c[x]) * (a[x] + c[x]);
+    }
+  }
+}
+
+}  // namespace internal
+
 class Tracker::Impl {
  public:
   Impl(const api::CameraIntrinsics& intrinsics, const TrackerOptions& options)
@@ -159,7 +190,6 @@ class Tracker::Impl {
   void flow(const std::vector<cv::Mat>& previous, const std::vector<cv::Mat>& current,
             TrackerStats& stats);
   void detect(const cv::Mat& gray, TrackerStats& stats);
-  void harris(const cv::Mat& gray);
 
   TrackerOptions options_;
   geometry::PinholeCamera camera_;
@@ -170,7 +200,8 @@ class Tracker::Impl {
   std::array<std::vector<cv::Mat>, 2> pyramids_;  // with derivatives; [current_] is the newest
   int current_ = 0;
   bool have_previous_ = false;  // pyramids_[1 - current_] holds the previous frame
-  cv::Mat gray_, mask_, dx_, dy_, xx_, xy_, yy_, sxx_, sxy_, syy_, response_, dilated_;
+  cv::Mat gray_, mask_, dilated_;
+  internal::HarrisBuffers harris_;
 };
 
 void Tracker::Impl::flow(const std::vector<cv::Mat>& previous, const std::vector<cv::Mat>& pyramid,
@@ -243,33 +274,6 @@ void Tracker::Impl::flow(const std::vector<cv::Mat>& previous, const std::vector
   tracks_ = std::move(kept);
 }
 
-// The Harris response exactly as cv::cornerHarris(gray, R, block, 3, k) computes it (same
-// scaling and borders), into buffers that are kept between frames.
-void Tracker::Impl::harris(const cv::Mat& gray) {
-  const int block = options_.harris_block_size;
-  const double scale = 1.0 / (4.0 * block * 255.0);
-  cv::Sobel(gray, dx_, CV_32F, 1, 0, 3, scale, 0, cv::BORDER_REFLECT_101);
-  cv::Sobel(gray, dy_, CV_32F, 0, 1, 3, scale, 0, cv::BORDER_REFLECT_101);
-  cv::multiply(dx_, dx_, xx_);
-  cv::multiply(dx_, dy_, xy_);
-  cv::multiply(dy_, dy_, yy_);
-  const cv::Size box(block, block);
-  cv::boxFilter(xx_, sxx_, CV_32F, box, cv::Point(-1, -1), false, cv::BORDER_REFLECT_101);
-  cv::boxFilter(xy_, sxy_, CV_32F, box, cv::Point(-1, -1), false, cv::BORDER_REFLECT_101);
-  cv::boxFilter(yy_, syy_, CV_32F, box, cv::Point(-1, -1), false, cv::BORDER_REFLECT_101);
-  response_.create(gray.size(), CV_32F);
-  const float k = static_cast<float>(options_.harris_k);
-  for (int y = 0; y < gray.rows; ++y) {
-    const float* a = sxx_.ptr<float>(y);
-    const float* b = sxy_.ptr<float>(y);
-    const float* c = syy_.ptr<float>(y);
-    float* r = response_.ptr<float>(y);
-    for (int x = 0; x < gray.cols; ++x) {
-      r[x] = a[x] * c[x] - b[x] * b[x] - k * (a[x] + c[x]) * (a[x] + c[x]);
-    }
-  }
-}
-
 void Tracker::Impl::detect(const cv::Mat& gray, TrackerStats& stats) {
   const int need = options_.max_features - static_cast<int>(tracks_.size());
   if (need <= 0 ||
@@ -293,8 +297,8 @@ void Tracker::Impl::detect(const cv::Mat& gray, TrackerStats& stats) {
   // Harris corners as cv::goodFeaturesToTrack(useHarrisDetector) selects them (response above
   // quality * max, local 3x3 maxima, strongest first, min distance), with an absolute floor so
   // that camera noise on a textureless surface gives no corners.
-  harris(gray);
-  const cv::Mat& response = response_;
+  internal::harris_response(gray, options_.harris_block_size, options_.harris_k, harris_);
+  const cv::Mat& response = harris_.response;
   double max_response = 0.0;
   cv::minMaxLoc(response, nullptr, &max_response, nullptr, nullptr, mask);
   const float threshold = static_cast<float>(
