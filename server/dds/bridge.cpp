@@ -5,6 +5,8 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <deque>
 #include <mutex>
 #include <sstream>
 #include <thread>
@@ -34,6 +36,16 @@ struct Bridge::Impl {
 
   std::atomic<bool> stop{false};
   std::thread thread;
+  StateBus::Subscription subscription;
+
+  static constexpr std::size_t kMaxQueuedStates = 64;  // ~2 s at 30 Hz
+  std::mutex queue_mutex;  // the fields below
+  std::condition_variable queue_cv;
+  std::deque<Versioned<api::RobotState>> queue;
+  std::uint64_t queued_version = 0;
+  std::uint64_t slip_seen = 0;
+  bool slip_pending = false;
+  bool bus_closed = false;
   detail::StateStrings strings;  // the publisher thread's
 
   Impl(BridgeOptions o, StateBus& b, CommandArbiter& a, GoalSink g)
@@ -165,22 +177,53 @@ struct Bridge::Impl {
     write(state_writer, &state, &BridgeCounters::state_published);
   }
 
+  // Called by the StateBus after every change, on the writer's thread: queues each new state (so
+  // a publisher thread that was not scheduled in time still publishes every version) and flags new
+  // slip points. Short: one copy of the state, no DDS call.
+  void on_bus_change(const BusVersions& v) {
+    std::unique_lock lock(queue_mutex);
+    if (v.state != queued_version) {
+      lock.unlock();
+      Versioned<api::RobotState> st = bus.state();
+      lock.lock();
+      if (st.version > queued_version) {
+        queued_version = st.version;
+        queue.push_back(std::move(st));
+        if (queue.size() > kMaxQueuedStates) {
+          queue.pop_front();  // the publisher is > 2 s behind: drop the oldest, counted as skipped
+        }
+      }
+    }
+    if (v.slip != slip_seen) {
+      slip_seen = v.slip;
+      slip_pending = true;
+    }
+    if (v.closed) bus_closed = true;
+    queue_cv.notify_one();
+  }
+
   void run() {
     std::uint64_t state_version = 0;
     std::uint64_t slip_seq = bus.versions().slip;  // new slip points only
-    BusVersions seen{};
-    while (!stop.load()) {
-      const BusVersions v = bus.wait_for_change(seen, std::chrono::milliseconds(50));
-      if (stop.load() || v.closed) break;
-      seen = v;
-      if (v.state != state_version) {
-        const Versioned<api::RobotState> st = bus.state();
+    for (;;) {
+      std::deque<Versioned<api::RobotState>> states;
+      bool slip = false;
+      {
+        std::unique_lock lock(queue_mutex);
+        queue_cv.wait_for(lock, std::chrono::milliseconds(100),
+                          [this] { return stop.load() || bus_closed || !queue.empty() || slip_pending; });
+        if (stop.load() || (bus_closed && queue.empty())) return;
+        states.swap(queue);
+        slip = slip_pending;
+        slip_pending = false;
+      }
+      for (const auto& st : states) {
         if (state_version != 0 && st.version > state_version + 1)
           count(&BridgeCounters::state_versions_skipped, st.version - state_version - 1);
         state_version = st.version;
-        if (st.version != 0) publish_state(st);
+        publish_state(st);
       }
-      if (v.slip != slip_seq) {
+      while (slip) {
         const SeriesSlice<api::SlipPoint> slice = bus.slip_since(slip_seq, 256);
         for (const api::SlipPoint& p : slice.points) {
           detail::SlipStatusMsg m;
@@ -188,7 +231,7 @@ struct Bridge::Impl {
           write(slip_writer, &m, &BridgeCounters::slip_published);
         }
         slip_seq = slice.points.empty() ? slice.last_seq : slice.points.back().seq;
-        if (slice.more) seen.slip = 0;  // come back at once for the rest
+        slip = slice.more;
       }
     }
   }
@@ -224,12 +267,17 @@ Bridge::Bridge(BridgeOptions options, StateBus& bus, CommandArbiter& arbiter, Go
   m.state_writer = m.make_writer(Topic::kState);
   m.cmd_vel_reader = m.make_reader(Topic::kCmdVel, &Impl::cmd_vel_available);
   m.goal_reader = m.make_reader(Topic::kGoalPose, &Impl::goal_available);
+  m.slip_seen = bus.versions().slip;
   m.thread = std::thread([&m] { m.run(); });
+  m.subscription = bus.subscribe([&m](const BusVersions& v) { m.on_bus_change(v); });
+  m.on_bus_change(bus.versions());  // the state already on the bus, if any
 }
 
 Bridge::~Bridge() {
   Impl& m = *impl_;
+  m.subscription.reset();  // once it returns, the listener is not running and never runs again
   m.stop = true;
+  m.queue_cv.notify_one();
   if (m.thread.joinable()) m.thread.join();
   // Readers first: dds_delete returns once their listeners are done, so nothing calls into the
   // arbiter or the goal sink afterwards.

@@ -272,6 +272,20 @@ TEST_F(BridgeTest, LateJoinerGetsTheCurrentStateAtOnce) {
   EXPECT_TRUE(pose.take().empty());
 }
 
+TEST_F(BridgeTest, EveryStateVersionIsPublishedEvenInABurst) {
+  Rig rig("burst");
+  for (int i = 0; i < 200; ++i) {  // faster than any scheduling slot of the bridge's thread
+    rig.bus.publish_state(sample_state(i));
+    if (i % 20 == 0) std::this_thread::sleep_for(1ms);
+  }
+  ASSERT_TRUE(wait_until([&] { return rig.bridge->counters().state_published >= 200; }, 10000ms));
+  const auto c = rig.bridge->counters();
+  EXPECT_EQ(c.state_published, 200u);
+  EXPECT_EQ(c.pose_published, 200u);
+  EXPECT_EQ(c.state_versions_skipped, 0u);
+  EXPECT_EQ(c.write_errors, 0u);
+}
+
 TEST_F(BridgeTest, BadCycloneConfigurationIsADdsError) {
   server::StateBus bus;
   server::CommandArbiter arbiter({}, [](const server::ArbiterDecision&) {}, steady_now);
