@@ -69,6 +69,13 @@ TEST(Navigator, RejectsBadGoalsWithAReason) {
   EXPECT_NE(r.reason.find("inside an obstacle"), std::string::npos) << r.reason;
   EXPECT_EQ(nav->status().goal_id, 0u);  // nothing was accepted
 
+  // A camera frame without depth is rejected with a reason, not integrated.
+  api::ImageFrame no_depth;
+  no_depth.t = at(4);
+  const GridUpdateStats rej = nav->update_frame(no_depth, testing::small_camera(), testing::camera_pose(0, 0, 0));
+  EXPECT_TRUE(rej.rejected);
+  EXPECT_STRNE(rej.reason, "");
+
   const StepResult idle = nav->step(at(5));
   EXPECT_FALSE(idle.drive);
   EXPECT_EQ(idle.v_mps, 0.0);

@@ -117,7 +117,13 @@ class Navigator {
   virtual GridUpdateStats update_depth(api::Time t, const api::Image& depth,
                                        const api::CameraIntrinsics& intrinsics,
                                        const Eigen::Isometry3d& T_world_camera) = 0;
-  /// One planning and control cycle at time `now` (call at ~10 Hz).
+  /// The same for a camera frame (its depth image and stamp; a frame without depth is rejected).
+  GridUpdateStats update_frame(const api::ImageFrame& frame, const api::CameraIntrinsics& intrinsics,
+                               const Eigen::Isometry3d& T_world_camera) {
+    return update_depth(frame.t, frame.depth, intrinsics, T_world_camera);
+  }
+  /// One planning and control cycle at time `now` (call at 1 / LocalPlannerOptions::period_s,
+  /// 10 Hz by default).
   virtual StepResult step(api::Time now) = 0;
 
   virtual GoalStatus status() const = 0;
