@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <set>
+#include <time.h>
 
 #include "factors.hpp"
 
@@ -72,6 +73,12 @@ struct Estimator::Residual {
   const ceres::LossFunction* loss = nullptr;
   std::vector<double*> blocks;
 };
+
+double thread_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
+}
 
 Estimator::Estimator(const EstimatorOptions& options) : options_(options) {}
 Estimator::~Estimator() = default;
@@ -572,6 +579,8 @@ WindowState Estimator::snapshot(const Frame& f) const {
 }
 
 WindowState Estimator::process(const FramePacket& packet) {
+  const double cpu0 = thread_cpu_ms();
+  const auto wall0 = std::chrono::steady_clock::now();
   if (!huber_) {
     huber_ = std::make_unique<ceres::HuberLoss>(options_.huber_px / options_.pixel_sigma_px);
   }
@@ -586,10 +595,9 @@ WindowState Estimator::process(const FramePacket& packet) {
     add_frame(packet, false);
   }
   triangulate();
-  const double solve_ms = solve();
+  solve();
   remove_outliers();
   WindowState out = snapshot(*frames_.back());
-  out.solve_ms = solve_ms;
   repropagate_if_needed();
   if (frames_.size() >= 3 && !frames_[frames_.size() - 2]->keyframe) {
     drop_second_newest();
@@ -597,6 +605,8 @@ WindowState Estimator::process(const FramePacket& packet) {
     marginalize_oldest();
   }
   previous_features_ = packet.features;
+  out.solve_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - wall0).count();
+  out.solve_cpu_ms = thread_cpu_ms() - cpu0;
   last_ = out;
   return out;
 }

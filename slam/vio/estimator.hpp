@@ -91,9 +91,13 @@ struct WindowState {
   bool keyframe = false;
   int features_in_window = 0;  ///< points with a depth in the problem
   int tracked = 0;             ///< tracks of this frame
-  double solve_ms = 0.0;
+  double solve_ms = 0.0;      ///< wall time of the window step (ms)
+  double solve_cpu_ms = 0.0;  ///< CPU time of the window step on its thread (ms)
   std::uint32_t issues = kIssueNone;
 };
+
+/// CPU time consumed by the calling thread (ms).
+double thread_cpu_ms();
 
 class Estimator {
  public:

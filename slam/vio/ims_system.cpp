@@ -210,6 +210,7 @@ class ImsSystem final : public System {
 
   void process_frame(const api::ImageFrame& frame) {
     const auto t0 = std::chrono::steady_clock::now();
+    const double cpu0 = internal::thread_cpu_ms();
     std::uint32_t issues = pending_issues_;
     pending_issues_ = kIssueNone;
     if (last_frame_t_ && frame.t <= *last_frame_t_) {
@@ -219,6 +220,7 @@ class ImsSystem final : public System {
     // Front end: KLT.
     const klt::TrackedFrame tf = tracker_.track(frame);
     const double klt_ms = ms_since(t0);
+    const double klt_cpu_ms = internal::thread_cpu_ms() - cpu0;
     switch (tf.stats.status) {
       case klt::FrameStatus::kOk: break;
       case klt::FrameStatus::kTextureless: issues |= kIssueBlackImage; break;
@@ -255,10 +257,11 @@ class ImsSystem final : public System {
 
     // Back end: in step, or queued for the window thread.
     WindowState state;
-    double solve_ms = 0.0;
+    double solve_ms = 0.0, solve_cpu_ms = 0.0;
     if (options_.synchronous) {
       state = estimator_->process(packet);
       solve_ms = state.solve_ms;
+      solve_cpu_ms = state.solve_cpu_ms;
     } else {
       {
         std::unique_lock<std::mutex> lock(mutex_);
@@ -268,7 +271,8 @@ class ImsSystem final : public System {
       work_.notify_one();
       std::lock_guard<std::mutex> lock(mutex_);
       state = latest_;
-      solve_ms = latest_solve_ms_;
+      solve_ms = latest_.solve_ms;
+      solve_cpu_ms = latest_.solve_cpu_ms;
     }
     const auto t2 = std::chrono::steady_clock::now();
     // IMU-rate propagation from the window's latest state to this frame.
@@ -315,7 +319,9 @@ class ImsSystem final : public System {
     e.features.points = static_cast<int>(tf.tracks.size());
     e.features.point_matches = state.features_in_window;
     e.frame_ms = klt_ms + pre_ms + prop_ms;
-    e.stages = {{"klt", klt_ms}, {"preintegration", pre_ms + prop_ms}, {"solve", solve_ms}};
+    // Wall times, and the CPU times of the same work on its thread (the machine is shared).
+    e.stages = {{"klt", klt_ms},         {"preintegration", pre_ms + prop_ms}, {"solve", solve_ms},
+                {"klt_cpu", klt_cpu_ms}, {"solve_cpu", solve_cpu_ms}};
     if (e.state == TrackingState::kTracking || e.state == TrackingState::kLost) {
       detector_.set_gyro_bias(state.gyro_bias_radps);
     }
@@ -346,7 +352,6 @@ class ImsSystem final : public System {
       const WindowState s = estimator_->process(packet);
       std::lock_guard<std::mutex> lock(mutex_);
       latest_ = s;
-      latest_solve_ms_ = s.solve_ms;
     }
   }
 
@@ -388,7 +393,6 @@ class ImsSystem final : public System {
   std::condition_variable work_, space_;
   std::deque<FramePacket> queue_;
   WindowState latest_;
-  double latest_solve_ms_ = 0.0;
   bool stop_ = false;
   std::thread worker_;
 };
