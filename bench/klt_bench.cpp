@@ -5,7 +5,7 @@
 // projected into the current frame, against where the tracker put it (px).
 //
 //   klt_bench DATASET... [--frames N] [--skip N] [--no-depth] [--features N] [--cv-threads N]
-//                [--window PX] [--refill R]
+//                [--window PX] [--refill R] [--eigen-ratio R]
 //
 // --cv-threads N calls cv::setNumThreads(N) first (1: everything on the calling thread).
 #include <algorithm>
@@ -76,6 +76,7 @@ struct Args {
   int cv_threads = -1;  // -1: OpenCV's default
   int window = 0;        // 0: the tracker's default
   double refill = 0.0;   // 0: the tracker's default
+  double eigen_ratio = -1.0;  // < 0: the tracker's default
 };
 
 void run(const std::string& dir, const Args& args) {
@@ -85,6 +86,7 @@ void run(const std::string& dir, const Args& args) {
   o.max_features = args.features;
   if (args.window > 0) o.klt_window_px = args.window;
   if (args.refill > 0.0) o.refill_ratio = args.refill;
+  if (args.eigen_ratio >= 0.0) o.min_window_eigen_ratio = args.eigen_ratio;
   slam::klt::Tracker tracker(cal.camera, o);
   const slam::geometry::PinholeCamera camera(cal.camera);
   std::vector<api::StampedPose> gt;
@@ -139,9 +141,10 @@ void run(const std::string& dir, const Args& args) {
     for (const slam::klt::Track& t : out.tracks) last[t.id] = t;
     T_world_last = T_world_cur;
   }
-  std::printf("%s: %ld frames %dx%d, depth %s, max_features %d, window %d px, refill %.2f\n",
+  std::printf("%s: %ld frames %dx%d, depth %s, max_features %d, window %d px, refill %.2f, "
+              "eigen ratio %.2f\n",
               dir.c_str(), n, cal.camera.width, cal.camera.height, args.depth ? "on" : "off",
-              args.features, o.klt_window_px, o.refill_ratio);
+              args.features, o.klt_window_px, o.refill_ratio, o.min_window_eigen_ratio);
   std::printf("  track() ms: median %.2f  p90 %.2f  p99 %.2f  max %.2f  mean %.2f\n",
               percentile(total, 0.5), percentile(total, 0.9), percentile(total, 0.99),
               percentile(total, 1.0), [&] { double s = 0; for (double x : total) s += x; return total.empty() ? 0.0 : s / total.size(); }());
@@ -183,6 +186,7 @@ int main(int argc, char** argv) {
     else if (a == "--cv-threads") args.cv_threads = static_cast<int>(value());
     else if (a == "--window") args.window = static_cast<int>(value());
     else if (a == "--refill") args.refill = std::atof(argv[++i]);
+    else if (a == "--eigen-ratio") args.eigen_ratio = std::atof(argv[++i]);
     else if (!a.empty() && a[0] == '-') {
       std::cerr << "unknown option " << a << "\n";
       return 2;
@@ -191,7 +195,7 @@ int main(int argc, char** argv) {
     }
   }
   if (args.datasets.empty()) {
-    std::cerr << "usage: klt_bench DATASET... [--frames N] [--skip N] [--no-depth] [--features N] [--cv-threads N] [--window PX] [--refill R]\n";
+    std::cerr << "usage: klt_bench DATASET... [--frames N] [--skip N] [--no-depth] [--features N] [--cv-threads N] [--window PX] [--refill R] [--eigen-ratio R]\n";
     return 2;
   }
   if (args.cv_threads >= 0) cv::setNumThreads(args.cv_threads);

@@ -79,6 +79,10 @@ void validate(const TrackerOptions& o) {
   if (!(o.ransac_threshold_px > 0.0) || !(o.ransac_confidence > 0.0 && o.ransac_confidence < 1.0)) {
     fail("bad RANSAC threshold or confidence");
   }
+  if (!(o.min_window_eigen_ratio >= 0.0 && o.min_window_eigen_ratio < 1.0)) {
+    fail("min_window_eigen_ratio must be in [0, 1)");
+  }
+  if (o.occlusion_radius_px < 0 || !(o.occlusion_ratio > 0.0)) fail("bad occlusion limits");
   if (!(o.depth_edge_ratio > 0.0) || !(o.min_depth_m >= 0.0) || !(o.max_depth_m > o.min_depth_m)) {
     fail("bad depth limits");
   }
@@ -156,6 +160,42 @@ void harris_response(const cv::Mat& gray, int block, double k, HarrisBuffers& b)
 
 }  // namespace internal
 
+namespace {
+
+// Depth (m) of pixel (u, v) of a kDepthU16 / kDepthF32 image; NaN when invalid.
+double depth_at(const api::Image& depth, int u, int v, double min_m, double max_m) {
+  const std::uint8_t* row = depth.data->data() + static_cast<std::size_t>(v) * depth.step;
+  double d;
+  if (depth.format == api::PixelFormat::kDepthU16) {
+    std::uint16_t raw;
+    std::memcpy(&raw, row + 2 * u, sizeof raw);
+    if (raw == 0) return kNaN;
+    d = raw / depth.depth_scale;
+  } else {
+    float raw;
+    std::memcpy(&raw, row + 4 * u, sizeof raw);
+    d = raw;
+  }
+  return valid_depth(d, min_m, max_m) ? d : kNaN;
+}
+
+// True when the valid depths around (u, v) spread more than ratio * the nearest of them.
+bool occlusion_corner(const api::Image& depth, int u, int v, int r, double ratio, double min_m,
+                      double max_m) {
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (int y = std::max(0, v - r); y <= std::min(depth.height - 1, v + r); ++y) {
+    for (int x = std::max(0, u - r); x <= std::min(depth.width - 1, u + r); ++x) {
+      const double d = depth_at(depth, x, y, min_m, max_m);
+      if (std::isnan(d)) continue;
+      lo = std::min(lo, d);
+      hi = std::max(hi, d);
+    }
+  }
+  return hi > lo && hi - lo > ratio * lo;
+}
+
+}  // namespace
+
 class Tracker::Impl {
  public:
   Impl(const api::CameraIntrinsics& intrinsics, const TrackerOptions& options)
@@ -189,7 +229,28 @@ class Tracker::Impl {
   }
   void flow(const std::vector<cv::Mat>& previous, const std::vector<cv::Mat>& current,
             TrackerStats& stats);
-  void detect(const cv::Mat& gray, TrackerStats& stats);
+  void detect(const cv::Mat& gray, const api::Image* depth, TrackerStats& stats);
+  // True when the structure tensor over the flow window around (u, v) (from the Harris pass's
+  // gradients) has eigenvalues within min_window_eigen_ratio of each other.
+  bool corner_at_window_scale(int u, int v) const {
+    const int r = options_.klt_window_px / 2;
+    const cv::Mat& dx = harris_.dx;
+    const cv::Mat& dy = harris_.dy;
+    double a = 0.0, b = 0.0, c = 0.0;
+    for (int y = std::max(0, v - r); y <= std::min(dx.rows - 1, v + r); ++y) {
+      const float* gx = dx.ptr<float>(y);
+      const float* gy = dy.ptr<float>(y);
+      for (int x = std::max(0, u - r); x <= std::min(dx.cols - 1, u + r); ++x) {
+        a += static_cast<double>(gx[x]) * gx[x];
+        b += static_cast<double>(gx[x]) * gy[x];
+        c += static_cast<double>(gy[x]) * gy[x];
+      }
+    }
+    const double mean = 0.5 * (a + c);
+    const double root = std::sqrt(0.25 * (a - c) * (a - c) + b * b);
+    const double lmax = mean + root, lmin = mean - root;
+    return lmax > 0.0 && lmin >= options_.min_window_eigen_ratio * lmax;
+  }
 
   TrackerOptions options_;
   geometry::PinholeCamera camera_;
@@ -274,7 +335,7 @@ void Tracker::Impl::flow(const std::vector<cv::Mat>& previous, const std::vector
   tracks_ = std::move(kept);
 }
 
-void Tracker::Impl::detect(const cv::Mat& gray, TrackerStats& stats) {
+void Tracker::Impl::detect(const cv::Mat& gray, const api::Image* depth, TrackerStats& stats) {
   const int need = options_.max_features - static_cast<int>(tracks_.size());
   if (need <= 0 ||
       static_cast<double>(tracks_.size()) >= options_.refill_ratio * options_.max_features) {
@@ -367,6 +428,18 @@ void Tracker::Impl::detect(const cv::Mat& gray, TrackerStats& stats) {
       if (pass == 0 && count[cell] >= share) continue;
       taken[i] = true;
       if (!far_enough(corners[i])) continue;
+      if (options_.min_window_eigen_ratio > 0.0 &&
+          !corner_at_window_scale(static_cast<int>(corners[i].x), static_cast<int>(corners[i].y))) {
+        ++stats.rejected_edge;
+        continue;
+      }
+      if (depth && options_.occlusion_radius_px > 0 &&
+          occlusion_corner(*depth, static_cast<int>(corners[i].x), static_cast<int>(corners[i].y),
+                           options_.occlusion_radius_px, options_.occlusion_ratio,
+                           options_.min_depth_m, options_.max_depth_m)) {
+        ++stats.rejected_occlusion;
+        continue;
+      }
       accept(corners[i]);
       ++count[cell];
       ++added;
@@ -423,6 +496,14 @@ TrackedFrame Tracker::Impl::track(const api::ImageFrame& frame) {
   const bool textureless = !(stddev[0] >= options_.min_texture_stddev);
   stats.pyramid_ms = ms_since(t0);
 
+  const api::Image& depth = frame.depth;
+  const bool depth_ok = !depth.empty() && consistent(depth) &&
+                        (depth.format == api::PixelFormat::kDepthU16 ||
+                         depth.format == api::PixelFormat::kDepthF32) &&
+                        (depth.format != api::PixelFormat::kDepthU16 || depth.depth_scale > 0.0) &&
+                        depth.width == color.width && depth.height == color.height;
+  stats.depth_ignored = !depth.empty() && !depth_ok;
+
   if (textureless) {
     // Nothing to track in a black or uniform image: every track is lost, nothing is detected.
     stats.status = FrameStatus::kTextureless;
@@ -431,17 +512,11 @@ TrackedFrame Tracker::Impl::track(const api::ImageFrame& frame) {
   } else {
     if (!tracks_.empty() && have_previous_) flow(previous, pyramid, stats);
     else tracks_.clear();
-    detect(gray, stats);
+    detect(gray, depth_ok ? &depth : nullptr, stats);
   }
   have_previous_ = !textureless;
   current_ = 1 - current_;
 
-  const api::Image& depth = frame.depth;
-  const bool depth_ok = !depth.empty() && consistent(depth) &&
-                        (depth.format == api::PixelFormat::kDepthU16 ||
-                         depth.format == api::PixelFormat::kDepthF32) &&
-                        depth.width == color.width && depth.height == color.height;
-  stats.depth_ignored = !depth.empty() && !depth_ok;
   for (Track& t : tracks_) {
     t.depth_m = depth_ok ? sample_depth_m(depth, t.uv_px, options_.depth_edge_ratio,
                                           options_.min_depth_m, options_.max_depth_m)

@@ -404,7 +404,9 @@ TEST(KltTracker, DepthIsSampledPerTrackAndNaNOnDepthEdges) {
   // Left of column 320: 1.5 m; right: 4.0 m (a step); U16 and F32 must agree.
   const auto step = [](int u, int) { return u < 320 ? 1.5 : 4.0; };
   for (api::PixelFormat format : {api::PixelFormat::kDepthU16, api::PixelFormat::kDepthF32}) {
-    Tracker tracker(intrinsics());
+    TrackerOptions o;
+    o.occlusion_radius_px = 0;  // keep the corners next to the step: their sampling is tested
+    Tracker tracker(intrinsics(), o);
     const TrackedFrame f = tracker.track(frame(
         0.0, to_image(render(texture(10), 0, 0, 128), api::PixelFormat::kBgr8), depth_image(step, format)));
     ASSERT_GT(f.tracks.size(), 100u);
@@ -421,6 +423,56 @@ TEST(KltTracker, DepthIsSampledPerTrackAndNaNOnDepthEdges) {
     EXPECT_EQ(f.stats.with_depth, valid);
     EXPECT_FALSE(f.stats.depth_ignored);
   }
+}
+
+TEST(KltTracker, CornersOnADepthDiscontinuityAreNotTaken) {
+  // A vertical depth step at column 320 (1.5 m | 4 m) under a uniform texture: corners within
+  // occlusion_radius_px of it would be occlusion corners in a real scene.
+  const auto step = [](int u, int) { return u < 320 ? 1.5 : 4.0; };
+  const api::Image depth = depth_image(step, api::PixelFormat::kDepthU16);
+  auto near_step = [](const TrackedFrame& f) {
+    int n = 0;
+    for (const Track& t : f.tracks) n += std::abs(t.uv_px.x() - 319.5) <= 3.5 ? 1 : 0;
+    return n;
+  };
+  // Corners along the step: a column of strong blobs centred on it.
+  std::vector<Blob> blobs = texture(13);
+  for (int v = 20; v < kH - 20; v += 35) blobs.push_back({319.5, static_cast<double>(v), 2.0, 120.0});
+  const api::Image color = to_image(render(blobs, 0, 0, 128), api::PixelFormat::kBgr8);
+  TrackerOptions off;
+  off.occlusion_radius_px = 0;
+  Tracker without(intrinsics(), off);
+  const TrackedFrame a = without.track(frame(0.0, color, depth));
+  ASSERT_GT(near_step(a), 3);  // the check below can fail
+  EXPECT_EQ(a.stats.rejected_occlusion, 0);
+  Tracker with(intrinsics());
+  const TrackedFrame b = with.track(frame(0.0, color, depth));
+  EXPECT_EQ(near_step(b), 0);
+  EXPECT_GT(b.stats.rejected_occlusion, 3);
+  EXPECT_GT(b.tracks.size(), 130u);
+  // Without depth nothing can be told: the same corners are taken.
+  Tracker color_only(intrinsics());
+  EXPECT_EQ(near_step(color_only.track(frame(0.0, color))), near_step(a));
+}
+
+TEST(KltTracker, StairStepsOfAnAliasedEdgeAreNotCorners) {
+  // A hard sloped edge (no anti-aliasing): every row step is a tiny corner at the Harris block's
+  // 3 px, but over the flow window it is an edge along which KLT slides.
+  std::vector<float> img(static_cast<std::size_t>(kW * kH), 60.0f);
+  for (int y = 0; y < kH; ++y) {
+    for (int x = 0; x < kW; ++x) {
+      if (y > 0.12 * x + 180) img[static_cast<std::size_t>(y * kW + x)] = 200.0f;
+    }
+  }
+  TrackerOptions off;
+  off.min_window_eigen_ratio = 0.0;
+  Tracker without(intrinsics(), off);
+  const TrackedFrame a = without.track(frame(0.0, to_image(img, api::PixelFormat::kMono8)));
+  ASSERT_GT(a.tracks.size(), 5u);  // the stair steps are Harris corners: the check can fail
+  Tracker with(intrinsics());
+  const TrackedFrame b = with.track(frame(0.0, to_image(img, api::PixelFormat::kMono8)));
+  EXPECT_TRUE(b.tracks.empty()) << b.tracks.size() << " edge points taken";
+  EXPECT_GE(b.stats.rejected_edge, static_cast<int>(a.tracks.size()));
 }
 
 TEST(KltTracker, ColorAloneGivesTracksWithoutDepth) {

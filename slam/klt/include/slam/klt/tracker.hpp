@@ -45,6 +45,13 @@ struct TrackerOptions {
   double min_harris_response = 5e-7;
   double harris_k = 0.04;     ///< Harris detector free parameter (default: 0.04)
   int harris_block_size = 3;  ///< Harris neighbourhood (px) (default: 3)
+  /// A corner must also be one at the scale of the flow window: the smaller over the larger
+  /// eigenvalue of the gradient structure tensor over the klt_window_px window must reach this.
+  /// The stair steps of a sloped, aliased edge are Harris corners at 3 px but an edge over the
+  /// window, along which the flow slides (aperture problem: 12 px median off the true motion on
+  /// in_sp_quad). 0.05 removed those and cost od_cuboid 48 -> 30 tracks per frame, 0.1 cost
+  /// 48 -> 22, 0.02 kept the sliding ones. 0: off. (default: 0.05)
+  double min_window_eigen_ratio = 0.05;
   /// Images whose gray-level standard deviation is below this carry no texture: no corners are
   /// detected (a black or uniform frame) (gray levels). (default: 2)
   double min_texture_stddev = 2.0;
@@ -74,6 +81,12 @@ struct TrackerOptions {
   /// Depth sampling: a 3x3 neighbourhood whose valid depths spread more than
   /// depth_edge_ratio * median is a depth edge and gives no depth. (default: 0.05)
   double depth_edge_ratio = 0.05;
+  /// With depth, a new corner whose (2 r + 1)^2 neighbourhood holds valid depths that spread
+  /// more than occlusion_ratio * the nearest one is not taken: it is likely an occlusion corner
+  /// (a near edge over a far background), whose image motion is that of no 3D point. 0: off.
+  /// (default: r = 4 px, ratio 0.1)
+  int occlusion_radius_px = 4;
+  double occlusion_ratio = 0.1;
   double min_depth_m = 0.1;   ///< depths outside [min, max] are invalid (m) (default: 0.1)
   double max_depth_m = 10.0;  ///< (default: 10)
 };
@@ -111,6 +124,8 @@ struct TrackerStats {
   int rejected_ransac = 0;   ///< dropped as fundamental-matrix outliers
   bool ransac_ran = false;   ///< RANSAC was run (enough tracks and it found a model)
   int detected = 0;          ///< new corners added in this frame
+  int rejected_occlusion = 0;  ///< corners not taken as occlusion corners (depth only)
+  int rejected_edge = 0;       ///< corners not taken as edges at the window scale
   int with_depth = 0;        ///< tracks with a valid depth
   /// The frame's depth image was not used (another size than color, or an unsupported format);
   /// every depth is NaN.
