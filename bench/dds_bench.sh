@@ -38,5 +38,9 @@ if [[ "$what" == fleet || "$what" == all ]]; then
     grep -o 'http://[^ #]*' "$tmp/robotd$i.out" | head -1 | sed "s/^/# robotd fleet$i: /"
   done
   "$build/bench/dds_bench" sub --robots fleet1,fleet2,fleet3 --dds-domain "$domain" --seconds 60 --warmup-seconds 3
+  for i in 1 2 3; do  # the publishers' side: states published, versions skipped, write errors
+    url="$(grep -o 'http://[^ #]*' "$tmp/robotd$i.out" | head -1)"
+    curl -s "${url}api/v1/metrics" | grep -E '^robotd_dds_(published_total\{topic="state"|state_versions_skipped|write_errors)' | sed "s/^/# fleet$i /"
+  done
   echo "# after fleet: load average: $(cut -d' ' -f1-3 /proc/loadavg)"
 fi
