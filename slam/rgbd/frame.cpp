@@ -4,16 +4,13 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <ctime>
 
 namespace slam::rgbd::internal {
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
-
-double ms_since(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
+double ms_since(double t0_ms) { return thread_cpu_ms() - t0_ms; }
 
 // A texture-less image: the sampled intensities span less than a few grey levels.
 bool looks_black(const features::GrayImage& g) {
@@ -29,6 +26,12 @@ bool looks_black(const features::GrayImage& g) {
 }
 
 }  // namespace
+
+double thread_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
+}
 
 FrameBuilder::FrameBuilder(const OmffOptions& options, const api::Calibration& calibration)
     : options_(options),
@@ -62,7 +65,7 @@ Frame FrameBuilder::build(const api::ImageFrame& image, std::vector<StageTime>* 
   map::FrameFeatures& mf = *f.features;
   const auto& K = calibration_.camera;
 
-  auto t0 = Clock::now();
+  double t0 = thread_cpu_ms();
   features::to_gray(image.color, &gray_);
   const bool black = looks_black(gray_);
   stages->push_back({"gray", ms_since(t0)});
@@ -73,11 +76,10 @@ Frame FrameBuilder::build(const api::ImageFrame& image, std::vector<StageTime>* 
                 depth.data && depth.data->size() >= depth.step * static_cast<std::size_t>(depth.height);
   if (!depth.empty() && (depth.width != K.width || depth.height != K.height)) f.issues |= kIssueSizeMismatch;
 
-  t0 = Clock::now();
+  t0 = thread_cpu_ms();
   if (!black) orb_.extract(gray_, &f.orb);
   const features::ScalePyramid& pyr = orb_.pyramid();
   mf.points.reserve(f.orb.size());
-  int with_depth = 0;
   for (auto& kp : f.orb.keypoints) {
     map::KeyPointObs o;
     o.octave = kp.octave;
@@ -85,7 +87,6 @@ Frame FrameBuilder::build(const api::ImageFrame& image, std::vector<StageTime>* 
     if (f.has_depth) {
       o.depth_m = depth_at(depth, static_cast<int>(std::lround(kp.uv.x())), static_cast<int>(std::lround(kp.uv.y())));
     }
-    with_depth += o.depth_m > 0.0 ? 1 : 0;
     Eigen::Vector2d uv = kp.uv.cast<double>();
     if (camera_.has_distortion()) {
       const Eigen::Vector2d xd((uv.x() - K.cx) / K.fx, (uv.y() - K.cy) / K.fy);
@@ -102,7 +103,7 @@ Frame FrameBuilder::build(const api::ImageFrame& image, std::vector<StageTime>* 
 
   std::vector<planes::WeightedDirection> line_dirs;
   if (options_.use_lines) {
-    t0 = Clock::now();
+    t0 = thread_cpu_ms();
     if (!black) lines_.extract(gray_, &f.lines);
     mf.lines.reserve(f.lines.size());
     for (auto& seg : f.lines.segments) {
@@ -132,7 +133,7 @@ Frame FrameBuilder::build(const api::ImageFrame& image, std::vector<StageTime>* 
   }
 
   if (planes_ && f.has_depth) {
-    t0 = Clock::now();
+    t0 = thread_cpu_ms();
     planes::PlaneExtractionResult res = planes_->extract(depth);
     if (res.status == planes::PlaneExtractionStatus::kOk) f.planes = std::move(res.planes);
     const double min_var = options_.plane_min_sigma * options_.plane_min_sigma;
@@ -149,7 +150,7 @@ Frame FrameBuilder::build(const api::ImageFrame& image, std::vector<StageTime>* 
   }
 
   if (options_.use_manhattan && (!f.planes.empty() || line_dirs.size() >= 2)) {
-    t0 = Clock::now();
+    t0 = thread_cpu_ms();
     const auto normals = planes::plane_normal_directions(f.planes);
     f.manhattan = planes::estimate_manhattan_frame(line_dirs, normals, options_.manhattan);
     if (f.manhattan) mf.R_camera_manhattan = f.manhattan->R_camera_manhattan;
@@ -157,9 +158,7 @@ Frame FrameBuilder::build(const api::ImageFrame& image, std::vector<StageTime>* 
   }
 
   if (black) f.issues |= kIssueBlackImage;
-  if (!f.has_depth || with_depth == 0) {
-    if (depth.empty() || with_depth == 0) f.issues |= kIssueNoDepth;
-  }
+  if (!f.has_depth) f.issues |= kIssueNoDepth;
   return f;
 }
 

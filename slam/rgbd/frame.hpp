@@ -22,6 +22,10 @@
 
 namespace slam::rgbd::internal {
 
+/// CPU time of the calling thread (ms): the stage timings use it, so that they measure the
+/// tracking work on a machine shared with other processes.
+double thread_cpu_ms();
+
 struct Frame {
   api::Time t;
   /// Keypoints in undistorted pixels (the grid and match_by_projection work on these).

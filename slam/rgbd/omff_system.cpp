@@ -44,10 +44,9 @@ features::LineOptions OmffOptions::default_line_options() {
 namespace internal {
 namespace {
 
-using Clock = std::chrono::steady_clock;
 using Mat6 = Eigen::Matrix<double, 6, 6>;
 
-double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+double ms_since(double t0_ms) { return thread_cpu_ms() - t0_ms; }
 
 // The landmarks of the local map, copied out of the map under its lock.
 struct LocalPoint {
@@ -125,8 +124,10 @@ class OmffSystem final : public System {
                     std::vector<StageTime>* stages);
   std::optional<Eigen::Isometry3d> relocalize(const Frame& f);
   bool need_keyframe(const Frame& f, const TrackResult& r, const LocalMap& lm) const;
-  void create_keyframe(const Frame& f, const Eigen::Isometry3d& T_cw, const LocalMap& lm, const Matches& m,
-                       const PoseResult& pose);
+  /// Inserts the keyframe and its new landmarks; returns its id (handed to local mapping by the
+  /// caller once the frame's estimate is out, so that its time is not the frame's).
+  map::Id create_keyframe(const Frame& f, const Eigen::Isometry3d& T_cw, const LocalMap& lm, const Matches& m,
+                          const PoseResult& pose);
   void update_counters(const LocalMap& lm, const TrackResult& r);
 
   OmffOptions options_;
@@ -172,18 +173,20 @@ bool OmffSystem::initialize(const Frame& f) {
   for (const auto& p : mf.points) with_depth += (p.depth_m > 0.0 && p.depth_m <= options_.close_depth_m) ? 1 : 0;
   for (const auto& l : mf.lines) lines3d += l.has_3d ? 1 : 0;
   const int planes = static_cast<int>(mf.planes.size());
-  const bool enough = with_depth >= 100 || (planes >= 1 && with_depth + 10 * lines3d + 50 * planes >= 60);
+  // A plane alone will do: on a bare floor it is all there is (docs/omff.md).
+  const bool enough = with_depth >= 100 || (planes >= 1 && with_depth + 10 * lines3d + 50 * planes >= 50);
   if (!enough) return false;
   LocalMap empty;
   Matches none;
   none.point.assign(mf.points.size(), -1);
   none.line.assign(mf.lines.size(), -1);
   none.plane.assign(mf.planes.size(), -1);
-  create_keyframe(f, Eigen::Isometry3d::Identity(), empty, none, PoseResult{});
+  const map::Id kf = create_keyframe(f, Eigen::Isometry3d::Identity(), empty, none, PoseResult{});
   if (mf.R_camera_manhattan) {
     R_world_manhattan_ = *mf.R_camera_manhattan;  // world = this camera
     mapper_.set_world_manhattan(*R_world_manhattan_);
   }
+  mapper_.insert(kf);
   return true;
 }
 
@@ -393,7 +396,7 @@ int constrained_directions(const Mat6& info, double threshold) {
 TrackResult OmffSystem::track(const Frame& f, const Eigen::Isometry3d& T_guess, bool use_prior,
                               std::vector<StageTime>* stages) {
   TrackResult r;
-  auto t0 = Clock::now();
+  double t0 = thread_cpu_ms();
   LocalMap lm = gather_local_map();
   std::optional<PosePrior> prior;
   if (use_prior) {
@@ -407,16 +410,16 @@ TrackResult OmffSystem::track(const Frame& f, const Eigen::Isometry3d& T_guess, 
   std::optional<ManhattanMatch> manhattan;
   Matches m = match(f, lm, T_guess, options_.search_radius_px, &manhattan);
   double match_ms = ms_since(t0);
-  t0 = Clock::now();
+  t0 = thread_cpu_ms();
   PoseOptimizerOptions coarse = options_.pose;
   coarse.rounds = 2;
   PoseResult pr = optimize_pose(make_problem(f, lm, m, manhattan, prior), T_guess, coarse);
   double opt_ms = ms_since(t0);
   // Second pass from the refined pose with a narrow window.
-  t0 = Clock::now();
+  t0 = thread_cpu_ms();
   m = match(f, lm, pr.T_camera_world, options_.refine_radius_px, &manhattan);
   match_ms += ms_since(t0);
-  t0 = Clock::now();
+  t0 = thread_cpu_ms();
   r.pose = optimize_pose(make_problem(f, lm, m, manhattan, prior), pr.T_camera_world, options_.pose);
   opt_ms += ms_since(t0);
   stages->push_back({"match", match_ms});
@@ -541,8 +544,8 @@ bool OmffSystem::need_keyframe(const Frame& f, const TrackResult& r, const Local
   return false;
 }
 
-void OmffSystem::create_keyframe(const Frame& f, const Eigen::Isometry3d& T_cw, const LocalMap& lm,
-                                 const Matches& m, const PoseResult&) {
+map::Id OmffSystem::create_keyframe(const Frame& f, const Eigen::Isometry3d& T_cw, const LocalMap& lm,
+                                    const Matches& m, const PoseResult&) {
   const Eigen::Isometry3d T_wc = T_cw.inverse();
   const auto& mf = *f.features;
   const geometry::PinholeCamera ideal([&] {
@@ -609,7 +612,7 @@ void OmffSystem::create_keyframe(const Frame& f, const Eigen::Isometry3d& T_cw, 
   });
   reference_kf_ = id;
   last_keyframe_frame_ = frame_index_;
-  mapper_.insert(id);
+  return id;
 }
 
 void OmffSystem::update_counters(const LocalMap& lm, const TrackResult& r) {
@@ -706,9 +709,10 @@ void OmffSystem::push(const api::ImageFrame& image) {
     return;
   }
   const bool was_lost = state_ == TrackingState::kLost;
+  map::Id new_keyframe = map::kNoId;
   TrackResult r = track(f, T_pred, true, &e.stages);
   if (!r.tracked && was_lost) {
-    const auto t0 = Clock::now();
+    const double t0 = thread_cpu_ms();
     if (auto T = relocalize(f)) {
       TrackResult rr = track(f, *T, false, &e.stages);
       if (rr.tracked && rr.pose.point_inliers >= options_.relocalization_min_inliers) r = std::move(rr);
@@ -732,8 +736,8 @@ void OmffSystem::push(const api::ImageFrame& image) {
     state_ = TrackingState::kTracking;
     velocity_ = T_cw * T_cw_last_.inverse();
     if (need_keyframe(f, r, lm)) {
-      const auto t0 = Clock::now();
-      create_keyframe(f, T_cw, lm, r.matches, r.pose);
+      const double t0 = thread_cpu_ms();
+      new_keyframe = create_keyframe(f, T_cw, lm, r.matches, r.pose);
       e.keyframe = true;
       e.stages.push_back({"keyframe", ms_since(t0)});
     }
@@ -744,6 +748,7 @@ void OmffSystem::push(const api::ImageFrame& image) {
   T_cw_last_ = T_cw;
   e.state = state_;
   emit(e, T_cw);
+  if (new_keyframe != map::kNoId) mapper_.insert(new_keyframe);
 }
 
 }  // namespace

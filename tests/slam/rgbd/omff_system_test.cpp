@@ -38,14 +38,14 @@ fs::path record(const std::string& scenario) {
   return dir;
 }
 
-struct Run {
+struct Result {
   std::vector<Estimate> estimates;
   std::size_t frames = 0;
 };
 
 template <typename Mutate>
-Run run(const fs::path& dir, const std::string& features, Mutate mutate) {
-  Run r;
+Result run(const fs::path& dir, const std::string& features, Mutate mutate) {
+  Result r;
   io::DatasetPlayer player(dir);
   SystemOptions o;
   o.pipeline = "omff";
@@ -62,11 +62,11 @@ Run run(const fs::path& dir, const std::string& features, Mutate mutate) {
   sys->finish();
   return r;
 }
-Run run(const fs::path& dir, const std::string& features) {
+Result run(const fs::path& dir, const std::string& features) {
   return run(dir, features, [](int, api::ImageFrame&) {});
 }
 
-double ate_rmse(const fs::path& dir, const Run& r) {
+double ate_rmse(const fs::path& dir, const Result& r) {
   std::vector<api::StampedPose> est;
   for (const auto& e : r.estimates) {
     if (e.state != TrackingState::kTracking && e.state != TrackingState::kLost) continue;
@@ -81,7 +81,7 @@ double ate_rmse(const fs::path& dir, const Run& r) {
   return eval::evaluate_ate(io::read_tum_trajectory(dir / "groundtruth.txt"), est).error_m.rmse;
 }
 
-std::size_t tracked(const Run& r) {
+std::size_t tracked(const Result& r) {
   std::size_t n = 0;
   for (const auto& e : r.estimates) n += e.state == TrackingState::kTracking ? 1 : 0;
   return n;
@@ -96,7 +96,7 @@ TEST(OmffSystem, RejectsAnUnknownFeatureSet) {
 
 TEST(OmffSystem, TracksTheRegularRoomWithinTheAteBound) {
   const fs::path dir = record("in_ge_quad");
-  const Run r = run(dir, "all");
+  const Result r = run(dir, "all");
   ASSERT_EQ(r.estimates.size(), r.frames);
   const double rmse = ate_rmse(dir, r);
   std::printf("omff all on %.0f s of in_ge_quad: ATE RMSE %.4f m, %zu/%zu tracked\n", kSeconds, rmse, tracked(r),
@@ -123,7 +123,7 @@ TEST(OmffSystem, TracksTheRegularRoomWithinTheAteBound) {
 
 TEST(OmffSystem, TracksTheSparseRoomWithAllFeatures) {
   const fs::path dir = record("in_sp_quad");
-  const Run r = run(dir, "all");
+  const Result r = run(dir, "all");
   ASSERT_EQ(r.estimates.size(), r.frames);
   const double rmse = ate_rmse(dir, r);
   std::printf("omff all on %.0f s of in_sp_quad: ATE RMSE %.4f m, %zu/%zu tracked\n", kSeconds, rmse, tracked(r),
@@ -133,12 +133,16 @@ TEST(OmffSystem, TracksTheSparseRoomWithAllFeatures) {
   int with_planes = 0;
   for (const auto& e : r.estimates) with_planes += e.features.plane_matches > 0 ? 1 : 0;
   EXPECT_GT(with_planes, static_cast<int>(r.frames) / 2);
+  // The points-only ablation has nothing to hold on to there.
+  const Result points = run(dir, "points");
+  std::printf("omff points on %.0f s of in_sp_quad: %zu/%zu tracked\n", kSeconds, tracked(points), points.frames);
+  EXPECT_LT(tracked(points), points.frames / 2);
 }
 
 TEST(OmffSystem, BadFramesAreReportedAndTrackingContinues) {
   const fs::path dir = record("in_ge_quad");
   const int kBlack = 40, kNoDepth = 50, kBackwards = 60, kSmallDepth = 70;
-  const Run r = run(dir, "all", [&](int i, api::ImageFrame& f) {
+  const Result r = run(dir, "all", [&](int i, api::ImageFrame& f) {
     if (i == kBlack) {
       f.color.data = std::make_shared<std::vector<std::uint8_t>>(f.color.data->size(), 0);
     } else if (i == kNoDepth) {
