@@ -123,6 +123,7 @@ const model = {
   state: null,
   goal: null,          // last goal we know of: {id, x, y, yaw, status, reason}
   goalHttpStatus: 0,
+  map: null,           // the navigator's map: {version, grid, path, obstacles, image}
 };
 
 function setConnection(status, text = status) {
@@ -179,6 +180,7 @@ function renderGoal() {
   let text = `${g.id} ${g.status}`;
   if (Number.isFinite(g.x)) text += ` → (${fmt(g.x)}, ${fmt(g.y)})`;
   if (Number.isFinite(g.distance_remaining_m)) text += `, ${fmt(g.distance_remaining_m)} m left`;
+  if (Number.isFinite(g.eta_s)) text += ` (ETA ${fmt(g.eta_s)} s)`;
   if (g.reason) text += ` — ${g.reason}`;
   el.textContent = text;
 }
@@ -204,7 +206,7 @@ function connect() {
   sock.onopen = () => {
     backoffMs = 500;
     if (token.get()) sock.send(JSON.stringify({ type: 'auth', token: token.get() }));
-    sock.send(JSON.stringify({ type: 'subscribe', channels: ['state', 'trajectory', 'slip', 'events'] }));
+    sock.send(JSON.stringify({ type: 'subscribe', channels: ['state', 'trajectory', 'slip', 'events', 'map'] }));
     setConnection('connected', token.get() ? 'connected' : 'connected (read-only)');
     for (const s of Object.values(series)) s.reload();
   };
@@ -217,6 +219,7 @@ function connect() {
       case 'state': model.state = msg.data; renderState(); break;
       case 'trajectory': series[msg.kind]?.ingest(msg.points); break;
       case 'slip': series.slip.ingest(msg.points); break;
+      case 'map': setMap(msg.data); break;
       case 'goal':
         if (!model.goal || model.goal.id === msg.goal.id || msg.goal.status === 'accepted') {
           model.goal = { ...msg.goal };
@@ -270,6 +273,52 @@ function toScreen(x, y) {
 function toWorld(px, py) {
   return [view.cx + (px - map.clientWidth / 2) / view.scale,
     view.cy - (py - map.clientHeight / 2) / view.scale];
+}
+
+// The occupancy grid (api/openapi.yaml, Map): base64 signed bytes, -1 unknown, 0..100 occupied,
+// row iy from the map's origin upwards. Drawn once into an offscreen canvas, one pixel a cell.
+function setMap(m) {
+  if (!m?.grid || m.grid.encoding !== 'base64-int8') return;
+  const { width, height } = m.grid;
+  const bytes = Uint8Array.from(atob(m.grid.cells), (ch) => ch.charCodeAt(0));
+  if (width <= 0 || height <= 0 || bytes.length !== width * height) return;
+  const img = new ImageData(width, height);
+  for (let iy = 0; iy < height; iy++) {
+    for (let ix = 0; ix < width; ix++) {
+      const v = (bytes[iy * width + ix] << 24) >> 24; // int8
+      const o = ((height - 1 - iy) * width + ix) * 4;  // canvas rows go down, map rows up
+      if (v < 0) continue;                              // unknown: transparent
+      const occ = v / 100;
+      img.data[o] = 40 + 200 * occ; img.data[o + 1] = 52 - 20 * occ; img.data[o + 2] = 64 - 30 * occ;
+      img.data[o + 3] = 90 + 150 * occ;
+    }
+  }
+  const canvas = document.createElement('canvas');
+  canvas.width = width; canvas.height = height;
+  canvas.getContext('2d').putImageData(img, 0, 0);
+  model.map = { ...m, image: canvas };
+  $('mapinfo') && ($('mapinfo').textContent = `map v${m.version}, ${width}×${height} cells`);
+}
+
+function drawOccupancy(ctx) {
+  const m = model.map;
+  if (!m) return;
+  const g = m.grid;
+  const [sx, sy] = toScreen(g.origin_x_m, g.origin_y_m + g.height * g.resolution_m);
+  ctx.imageSmoothingEnabled = false;
+  ctx.drawImage(m.image, sx, sy, g.width * g.resolution_m * view.scale, g.height * g.resolution_m * view.scale);
+  if (m.path?.length > 1) {
+    ctx.strokeStyle = '#f0c05a'; ctx.lineWidth = 1.5; ctx.setLineDash([3, 3]);
+    ctx.beginPath();
+    m.path.forEach(([x, y], i) => { const [px, py] = toScreen(x, y); if (i) ctx.lineTo(px, py); else ctx.moveTo(px, py); });
+    ctx.stroke(); ctx.setLineDash([]);
+  }
+  for (const o of m.obstacles ?? []) {
+    const [px, py] = toScreen(o.x, o.y);
+    ctx.strokeStyle = o.moving ? '#ff6b6b' : '#a0a8b0';
+    ctx.beginPath(); ctx.arc(px, py, Math.max(3, o.radius_m * view.scale), 0, 2 * Math.PI); ctx.stroke();
+    if (o.moving) { ctx.beginPath(); ctx.moveTo(px, py); ctx.lineTo(px + o.vx * view.scale, py - o.vy * view.scale); ctx.stroke(); }
+  }
 }
 
 function drawGrid(ctx) {
@@ -361,6 +410,7 @@ function drawMap() {
   else if (s && !view.centered) { view.cx = s.pose.x; view.cy = s.pose.y; }
   if (s) view.centered = true;
 
+  drawOccupancy(ctx);
   drawGrid(ctx);
   drawPath(ctx, series.ground_truth.points, '#5fd38d', [6, 4]);
   drawPath(ctx, series.estimated.points, '#4fb3ff', []);
@@ -639,6 +689,8 @@ window.__dashboard = {
     goal: model.goal ? { ...model.goal } : null,
     goalHttpStatus: model.goalHttpStatus,
     estop: model.state?.estop ?? null,
+    mapVersion: model.map?.version ?? 0,
+    mapCells: model.map ? model.map.grid.width * model.map.grid.height : 0,
   }),
   view,
 };

@@ -43,7 +43,10 @@ const char* to_string(Pipeline pipeline) {
 
 const char* version() { return ROBOTD_VERSION; }
 
-Config::Config() { api.doc_root = ROBOTD_DEFAULT_DOC_ROOT; }
+Config::Config() {
+  api.doc_root = ROBOTD_DEFAULT_DOC_ROOT;
+  source.render = true;  // the default runs the navigator on the simulator, which needs depth frames
+}
 
 namespace {
 
@@ -245,14 +248,6 @@ Config parse_config(const std::string& json_text) {
     if (*p == "omff") c.pipeline = Pipeline::kOmff;
     if (*p == "ims") c.pipeline = Pipeline::kIms;
   }
-  if (c.pipeline != Pipeline::kOdometry && c.source.kind == SourceKind::kSim) {
-    // The visual pipelines need camera frames: rendering follows the pipeline unless turned off.
-    const bool render_given = j.contains("source") && j["source"].contains("render");
-    if (render_given && !c.source.render)
-      Reader::fail("source.render", std::string("is false, but pipeline \"") + to_string(c.pipeline) +
-                                        "\" needs camera frames (set it true or leave it out)");
-    c.source.render = true;
-  }
   if (auto r = root.child("drive")) read_drive(*r, c.drive);
   if (auto r = root.child("api")) {
     r->string("listen", c.api.listen);
@@ -272,6 +267,21 @@ Config parse_config(const std::string& json_text) {
       if (*l == "error") c.log_level = LogLevel::kError;
     }
     r->finish();
+  }
+  if (auto r = root.child("nav")) {
+    r->boolean("enabled", c.nav_enabled);
+    r->finish();
+  }
+  // The visual pipelines and the navigator need camera frames: rendering follows them unless
+  // given, and turning it off under them is an error.
+  const bool needs_frames = c.source.kind == SourceKind::kSim && (c.pipeline != Pipeline::kOdometry || c.nav_enabled);
+  const bool render_given = j.contains("source") && j["source"].contains("render");
+  if (!render_given) c.source.render = needs_frames;
+  if (render_given && !c.source.render && needs_frames) {
+    const std::string who = c.pipeline != Pipeline::kOdometry
+                                ? std::string("pipeline \"") + to_string(c.pipeline) + "\""
+                                : std::string("nav.enabled");
+    Reader::fail("source.render", "is false, but " + who + " needs camera frames (set it true or leave it out)");
   }
   if (auto r = root.child("output")) {
     std::string path;
@@ -446,6 +456,7 @@ std::vector<std::string> describe(const Config& c) {
   add("dds.config", c.dds.config.empty() ? "(none: CYCLONEDDS_URI or Cyclone's defaults)"
                     : c.dds.config.size() > 120 ? c.dds.config.substr(0, 120) + "..." : c.dds.config);
   add("logging.level", to_string(c.log_level));
+  add("nav.enabled", c.nav_enabled ? "true" : "false");
   add("output.trajectory_path", c.trajectory_path ? *c.trajectory_path : "(none)");
   return lines;
 }

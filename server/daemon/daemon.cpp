@@ -16,7 +16,9 @@
 #include "drive/can/socketcan_bus.hpp"
 #include "drive/can/udp_tunnel.hpp"
 #include "drive/can/virtual_bus.hpp"
+#include "api/messages_json.hpp"
 #include "drive/sim/cia402_node.hpp"
+#include "nav/navigator.hpp"
 #include "sim/live_world.hpp"
 #include "slam/io/dataset.hpp"
 #include "slam/io/trajectory.hpp"
@@ -67,6 +69,43 @@ api::TrajectoryPoint to_point(const api::StampedPose& s) {
   t.z = p.z;
   t.yaw = p.yaw;
   return t;
+}
+
+// RFC 4648 base64 of raw bytes (the map's cells).
+std::string base64(const std::uint8_t* data, std::size_t n) {
+  static const char* k = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  out.reserve((n + 2) / 3 * 4);
+  for (std::size_t i = 0; i < n; i += 3) {
+    const std::uint32_t b = (std::uint32_t{data[i]} << 16) | (i + 1 < n ? std::uint32_t{data[i + 1]} << 8 : 0u) |
+                            (i + 2 < n ? std::uint32_t{data[i + 2]} : 0u);
+    out += k[(b >> 18) & 63];
+    out += k[(b >> 12) & 63];
+    out += i + 1 < n ? k[(b >> 6) & 63] : '=';
+    out += i + 2 < n ? k[b & 63] : '=';
+  }
+  return out;
+}
+
+// The map payload (GET /map, WebSocket "map"; api/openapi.yaml's Map).
+std::string map_payload(const nav::GridSnapshot& g, const std::vector<Eigen::Vector2d>& path,
+                        const std::vector<nav::TrackedObstacle>& obstacles) {
+  std::ostringstream o;
+  o.precision(9);
+  o << R"({"version":)" << g.version << R"(,"grid":{"resolution_m":)" << g.resolution_m << R"(,"origin_x_m":)"
+    << g.origin_x_m << R"(,"origin_y_m":)" << g.origin_y_m << R"(,"width":)" << g.width << R"(,"height":)"
+    << g.height << R"(,"encoding":"base64-int8","cells":")"
+    << base64(reinterpret_cast<const std::uint8_t*>(g.cells.data()), g.cells.size()) << R"("},"path":[)";
+  for (std::size_t i = 0; i < path.size(); ++i) o << (i ? "," : "") << "[" << path[i].x() << "," << path[i].y() << "]";
+  o << R"(],"obstacles":[)";
+  for (std::size_t i = 0; i < obstacles.size(); ++i) {
+    const auto& ob = obstacles[i];
+    o << (i ? "," : "") << R"({"x":)" << ob.position_m.x() << R"(,"y":)" << ob.position_m.y() << R"(,"vx":)"
+      << ob.velocity_mps.x() << R"(,"vy":)" << ob.velocity_mps.y() << R"(,"radius_m":)" << ob.radius_m
+      << R"(,"moving":)" << (ob.moving ? "true" : "false") << "}";
+  }
+  o << "]}";
+  return o.str();
 }
 
 // Sleeps until `deadline` or until `stop` is set (checked every 20 ms at most).
@@ -129,6 +168,20 @@ struct Daemon::Impl {
   std::string last_release_error;
   std::unique_ptr<CommandArbiter> arbiter;
 
+  // Navigation (sim source): the nav thread feeds the navigator the latest pose and depth frame
+  // and hands its suggestion to the arbiter at 10 Hz.
+  std::unique_ptr<nav::Navigator> navigator;
+  std::mutex depth_mutex;
+  std::optional<api::ImageFrame> latest_depth;  // depth only (shared pixels, no copy)
+  std::mutex goal_mutex;
+  std::uint64_t nav_goal = 0;  // the navigator's id of the goal it pursues
+  std::string api_goal;        // ... and the API's
+  api::GoalStatus last_goal_state = api::GoalStatus::kAccepted;
+  std::string last_goal_reason;
+  GoalProgressListener goal_progress;
+  std::optional<api::GoalProgress> active_goal;  // for the state (under goal_mutex)
+  std::thread nav_thread;
+
   std::atomic<bool> stop_threads{false};
   std::atomic<bool> running{false};
   bool started = false;
@@ -169,7 +222,13 @@ struct Daemon::Impl {
 
   void push_wheels(const api::WheelSample& s) { slam->push(s); }
   void push_imu(const api::ImuSample& s) { slam->push(s); }
-  void push_frame(const api::ImageFrame& f) { slam->push(f); }
+  void push_frame(const api::ImageFrame& f) {
+    if (navigator && !f.depth.empty()) {
+      std::lock_guard<std::mutex> lock(depth_mutex);
+      latest_depth = api::ImageFrame{f.t, {}, f.depth};
+    }
+    slam->push(f);
+  }
 
   // Runs on the SLAM thread.
   void on_estimate(const slam::Estimate& e) {
@@ -258,6 +317,12 @@ struct Daemon::Impl {
     }
 
     if (c.source.kind == SourceKind::kSim) build_drive();
+    if (c.source.kind == SourceKind::kSim && c.nav_enabled) {
+      nav::NavigatorOptions no;
+      no.local.max_speed_mps = std::min(no.local.max_speed_mps, c.drive.max_linear_mps);
+      no.local.max_yaw_rate_radps = std::min(no.local.max_yaw_rate_radps, c.drive.max_angular_radps);
+      navigator = nav::create_navigator(no);
+    }
 
     ArbiterOptions ao;
     ao.max_linear_mps = c.drive.max_linear_mps;
@@ -369,6 +434,10 @@ struct Daemon::Impl {
     else st.mode = api::RobotMode::kIdle;
     st.map_name = config.source.kind == SourceKind::kSim ? config.source.scenario : config.source.dataset_path;
     if (truth) st.ground_truth = to_api_pose(*truth);
+    {
+      std::lock_guard<std::mutex> lock(const_cast<std::mutex&>(goal_mutex));
+      st.goal = active_goal;
+    }
     return st;
   }
 
@@ -408,6 +477,103 @@ struct Daemon::Impl {
       next += period;
       sleep_until_or_stop(next, stop_threads);
     }
+  }
+
+  // "" when the navigator takes the goal, else why not.
+  std::string start_goal(const api::Goal& g) {
+    if (!navigator) return "no navigator runs (" + std::string(player ? "dataset replay has no wheels" : "nav.enabled is false") + ")";
+    const nav::SetGoalResult r = navigator->set_goal({g.x, g.y, g.yaw});
+    if (!r.accepted) return r.reason;
+    std::lock_guard<std::mutex> lock(goal_mutex);
+    nav_goal = r.goal_id;
+    api_goal = g.id;
+    last_goal_state = api::GoalStatus::kAccepted;
+    last_goal_reason.clear();
+    active_goal = api::GoalProgress{g.id, api::GoalStatus::kAccepted};
+    return "";
+  }
+
+  void cancel_goal(const std::string& id) {
+    if (!navigator) return;
+    {
+      std::lock_guard<std::mutex> lock(goal_mutex);
+      if (id != api_goal) return;
+    }
+    navigator->cancel("canceled by client");
+  }
+
+  void nav_loop() {
+    constexpr auto period = 100ms;  // 10 Hz
+    auto next = std::chrono::steady_clock::now();
+    api::Time depth_used;
+    bool suggesting = false;
+    std::uint64_t published_grid = 0;
+    auto last_map = std::chrono::steady_clock::now() - 10s;
+    while (!stop_threads.load()) {
+      const api::Time now = drive::steady_now();
+      const auto est = estimate();
+      bool tracking_ok = false;
+      {
+        std::lock_guard<std::mutex> lock(odo_mutex);
+        tracking_ok = tracking == slam::TrackingState::kTracking;
+      }
+      if (est) navigator->update_pose(est->t, to_isometry(*est), tracking_ok);
+      std::optional<api::ImageFrame> depth;
+      {
+        std::lock_guard<std::mutex> lock(depth_mutex);
+        if (latest_depth && latest_depth->t > depth_used) depth = latest_depth;
+      }
+      if (depth && est && tracking_ok) {
+        depth_used = depth->t;
+        navigator->update_depth(depth->t, depth->depth, calibration.camera, to_isometry(*est) * calibration.T_body_camera);
+      }
+      // E-stop ends the goal: nothing resumes by itself on release.
+      if (arbiter->estopped() && !navigator->status().finished() && navigator->status().goal_id != 0)
+        navigator->cancel("e-stop");
+      const nav::StepResult r = navigator->step(now);
+      if (r.drive) {
+        arbiter->suggest_goal(r.v_mps, r.omega_radps);
+        suggesting = true;
+      } else if (suggesting) {
+        arbiter->clear_goal();
+        suggesting = false;
+      }
+      report_goal(r.status);
+      const auto wall = std::chrono::steady_clock::now();
+      if (wall - last_map >= 1s) {
+        nav::GridSnapshot g = navigator->grid_snapshot();
+        if (g.version != published_grid && g.width > 0) {
+          published_grid = g.version;
+          bus.publish_map(std::make_shared<const std::string>(
+              map_payload(g, navigator->planned_path(), navigator->tracked_obstacles())));
+        }
+        last_map = wall;
+      }
+      next += period;
+      sleep_until_or_stop(next, stop_threads);
+    }
+    arbiter->clear_goal();
+  }
+
+  void report_goal(const nav::GoalStatus& s) {
+    std::string id;
+    bool changed = false;
+    {
+      std::lock_guard<std::mutex> lock(goal_mutex);
+      if (s.goal_id == 0 || s.goal_id != nav_goal || api_goal.empty()) return;
+      id = api_goal;
+      changed = s.state != last_goal_state || s.reason != last_goal_reason;
+      last_goal_state = s.state;
+      last_goal_reason = s.reason;
+      if (s.finished()) {
+        active_goal.reset();
+        api_goal.clear();
+      } else {
+        active_goal = api::GoalProgress{id, s.state, s.distance_remaining_m, s.eta_s};
+      }
+    }
+    if (s.finished() && changed) log.info("goal " + id + ": " + std::string(api::to_string(s.state)) + (s.reason.empty() ? "" : ": " + s.reason));
+    if (goal_progress) goal_progress(id, s.state, s.reason, s.distance_remaining_m, s.eta_s);
   }
 
   void tick_loop() {
@@ -486,6 +652,7 @@ std::string Daemon::start() {
   m.tick_thread = std::thread([&m] { m.tick_loop(); });
   m.publish_thread = std::thread([&m] { m.publish_loop(); });
   if (m.player) m.replay_thread = std::thread([&m] { m.replay_loop(); });
+  if (m.navigator) m.nav_thread = std::thread([&m] { m.nav_loop(); });
   m.log.info(std::string("started: source ") + to_string(m.config.source.kind) +
              (m.driver ? std::string(", drive over ") + to_string(m.config.drive.transport) : ", no drive"));
   return "";
@@ -509,7 +676,7 @@ void Daemon::stop() {
   }
   // 2. Threads.
   m.stop_threads = true;
-  for (std::thread* t : {&m.tick_thread, &m.publish_thread, &m.replay_thread})
+  for (std::thread* t : {&m.nav_thread, &m.tick_thread, &m.publish_thread, &m.replay_thread})
     if (t->joinable()) t->join();
   if (m.host) m.host->stop();
   if (m.live) {
@@ -558,6 +725,10 @@ void Daemon::reset_slam() {
   m.slam->reset();
   m.log.info("estimator reset (anchored at the current estimated pose)");
 }
+
+std::string Daemon::start_goal(const api::Goal& goal) { return impl_->start_goal(goal); }
+void Daemon::cancel_goal(const std::string& goal_id) { impl_->cancel_goal(goal_id); }
+void Daemon::set_goal_progress_listener(GoalProgressListener listener) { impl_->goal_progress = std::move(listener); }
 
 std::optional<api::StampedPose> Daemon::ground_truth() const {
   if (!impl_->live) return std::nullopt;

@@ -103,8 +103,14 @@ int main(int argc, char** argv) {
     ho.slam_reset = daemon.slam_reset_callback();
     server::dds::BridgeSlot dds;  // started below, once the goal registry (handlers) exists
     ho.extra_metrics = [&daemon, &dds] { return daemon.metrics_text() + dds.metrics_text(); };
+    ho.start_goal = [&daemon](const api::Goal& g) { return daemon.start_goal(g); };
+    ho.cancel_goal = [&daemon](const std::string& id) { daemon.cancel_goal(id); };
     ho.clock = drive::steady_now;  // goal stamps on the daemon's one time base, as the state's
     server::http::ApiHandlers handlers(ho, daemon.state_bus(), daemon.arbiter());
+    daemon.set_goal_progress_listener([&handlers](const std::string& id, api::GoalStatus status,
+                                                   const std::string& reason, double distance_m, double eta_s) {
+      handlers.update_goal(id, status, reason, distance_m, eta_s);
+    });
     server::http::Server http(listen_options(config.api.listen, config.api.doc_root), handlers);
     std::thread http_thread([&http] { http.run(); });
     struct StopDds {  // the bridge goes before the handlers it hands goals to, on every path

@@ -135,6 +135,18 @@ describe('dashboard', () => {
     assert.ok(moved > 0.1, `ground truth moved ${moved.toFixed(3)} m`);
   });
 
+  it('the map shows the navigator\'s occupancy grid', async () => {
+    const s = await waitFor('a map on the page', async () => {
+      const st = await stats();
+      return st.mapVersion > 0 && st.mapCells > 0 ? st : null;
+    }, 15000);
+    const { status, json } = await api('GET', '/map');
+    assert.equal(status, 200);
+    assert.equal(json.grid.encoding, 'base64-int8');
+    assert.ok(json.version >= s.mapVersion, `GET /map version ${json.version} behind the page's ${s.mapVersion}`);
+    assert.match(await page.textContent('#mapinfo'), /^map v\d+/);
+  });
+
   it('clicking the map sends an accepted goal', async () => {
     const box = await page.locator('#map').boundingBox();
     // ~2 m to the right of the view centre (the view follows the robot)

@@ -30,7 +30,8 @@ TEST(DaemonConfigTest, DefaultsAreTheEmbeddedSimConfiguration) {
   EXPECT_EQ(c.source.scenario, "in_ge_quad");
   EXPECT_EQ(c.source.seed, 1u);
   EXPECT_DOUBLE_EQ(c.source.speed_factor, 1.0);
-  EXPECT_FALSE(c.source.render);
+  EXPECT_TRUE(c.source.render);  // the navigator needs depth frames
+  EXPECT_TRUE(c.nav_enabled);
   EXPECT_EQ(c.drive.transport, server::daemon::Transport::kSim);
   EXPECT_EQ(c.drive.left_node_id, 1);
   EXPECT_EQ(c.drive.right_node_id, 2);
@@ -73,7 +74,10 @@ TEST(DaemonConfigTest, WrongTypesAreRejected) {
 
 TEST(DaemonConfigTest, TheVisualPipelinesTurnRenderingOnAndRefuseItOff) {
   using server::daemon::Pipeline;
-  EXPECT_FALSE(server::daemon::parse_config("{}").source.render);  // odometry: no frames needed
+  EXPECT_TRUE(server::daemon::parse_config("{}").source.render);  // the navigator needs depth
+  EXPECT_FALSE(server::daemon::parse_config(R"({"nav": {"enabled": false}})").source.render);
+  EXPECT_NE(error_of(R"({"source": {"render": false}})").find("nav.enabled"), std::string::npos);
+  EXPECT_FALSE(server::daemon::parse_config(R"({"source": {"render": false}, "nav": {"enabled": false}})").source.render);
   const Config omff = server::daemon::parse_config(R"({"pipeline": "omff"})");
   EXPECT_EQ(omff.pipeline, Pipeline::kOmff);
   EXPECT_TRUE(omff.source.render);

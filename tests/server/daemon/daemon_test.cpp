@@ -5,10 +5,12 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
 #include <string>
 #include <thread>
 
@@ -126,6 +128,62 @@ TEST(DaemonTest, TeleopDrivesTheSimulatedRobotAndTheEstimateFollows) {
     if (!line.empty() && line[0] != '#') ++poses;
   EXPECT_GT(poses, 50);
   d.stop();  // idempotent
+}
+
+}  // namespace
+
+namespace {
+
+// The navigator in the composition: a goal 1 m ahead is reached on the simulated robot (the
+// estimate is the wheel odometry), progress and the end come back through the listener, the map
+// is published, and the e-stop ends a running goal.
+TEST(DaemonTest, AGoalIsDrivenToAndTheEstopEndsTheNext) {
+  Config c;
+  Daemon d(c, quiet_logger());
+  std::mutex m;
+  std::vector<std::pair<std::string, api::GoalStatus>> reports;
+  std::string last_reason;
+  d.set_goal_progress_listener([&](const std::string& id, api::GoalStatus s, const std::string& reason, double, double) {
+    std::lock_guard<std::mutex> lock(m);
+    if (reports.empty() || reports.back() != std::make_pair(id, s)) reports.emplace_back(id, s);
+    last_reason = reason;
+  });
+  ASSERT_EQ(d.start(), "");
+  std::this_thread::sleep_for(1500ms);  // first estimates and depth frames
+  const api::StampedPose start = *d.ground_truth();
+  const double yaw = 2.0 * std::atan2(start.q_xyzw[2], start.q_xyzw[3]);
+  api::Goal g;
+  g.id = "g-1";
+  g.x = start.p.x() + std::cos(yaw);
+  g.y = start.p.y() + std::sin(yaw);
+  g.yaw = yaw;
+  ASSERT_EQ(d.start_goal(g), "");
+  const auto reached = [&](const std::string& id, api::GoalStatus s) {
+    std::lock_guard<std::mutex> lock(m);
+    return std::find(reports.begin(), reports.end(), std::make_pair(id, s)) != reports.end();
+  };
+  for (int i = 0; i < 150 && !reached("g-1", api::GoalStatus::kSucceeded); ++i) std::this_thread::sleep_for(100ms);
+  ASSERT_TRUE(reached("g-1", api::GoalStatus::kSucceeded)) << last_reason;
+  EXPECT_TRUE(reached("g-1", api::GoalStatus::kActive));
+  EXPECT_LT(std::hypot(d.ground_truth()->p.x() - g.x, d.ground_truth()->p.y() - g.y), 0.3);
+  EXPECT_GT(d.state_bus().map().version, 0u);  // the grid went out for GET /map
+
+  // NaN is refused with a reason; a running goal ends with the e-stop and the robot stops.
+  api::Goal bad = g;
+  bad.id = "g-2";
+  bad.x = std::nan("");
+  EXPECT_NE(d.start_goal(bad), "");
+  api::Goal back = g;
+  back.id = "g-3";
+  back.x = start.p.x();
+  back.y = start.p.y();
+  ASSERT_EQ(d.start_goal(back), "");
+  for (int i = 0; i < 50 && !reached("g-3", api::GoalStatus::kActive); ++i) std::this_thread::sleep_for(100ms);
+  d.arbiter().estop();
+  for (int i = 0; i < 30 && !reached("g-3", api::GoalStatus::kCanceled); ++i) std::this_thread::sleep_for(100ms);
+  EXPECT_TRUE(reached("g-3", api::GoalStatus::kCanceled));
+  EXPECT_TRUE(wait_until_still(d, 5s));
+  d.stop();
 }
 
 }  // namespace

@@ -36,7 +36,8 @@ struct SourceConfig {
   std::uint64_t seed = 1;               ///< sim: random seed (default: 1)
   double speed_factor = 1.0;            ///< sim: sim seconds per wall second, > 0 (default: 1)
   /// sim: render camera frames. Rendering costs a core, so it is off for the odometry pipeline
-  /// and on (it must be) for the visual ones. (default: false; true with pipeline omff/ims)
+  /// and on (it must be) for the visual ones and the navigator. (default: true when either runs
+  /// on the simulator, which the embedded default does; false otherwise)
   bool render = false;
   std::string dataset_path;  ///< dataset: the recorded folder (required for kind "dataset")
   double replay_rate = 1.0;  ///< dataset: replay speed, x real time, > 0 (default: 1)
@@ -84,6 +85,9 @@ struct Config {
   DriveSection drive;
   ApiSection api;
   DdsSection dds;
+  /// nav.enabled: run the navigator (sim source only: a dataset has no wheels). It needs depth
+  /// frames, so in simulation it turns source.render on. (default: true)
+  bool nav_enabled = true;
   LogLevel log_level = LogLevel::kInfo;  ///< logging.level (default: "info")
   std::optional<std::string> trajectory_path;  ///< output.trajectory_path: TUM file on stop
 

@@ -44,6 +44,18 @@ class Daemon {
   /// Restarts the estimator, anchored at the current estimated pose (POST /slam/reset).
   void reset_slam();
   std::function<void()> slam_reset_callback() { return [this] { reset_slam(); }; }
+  /// A new goal for the navigator (HandlerOptions::start_goal): "" when it takes it, else why
+  /// not (no navigator, outside the map, inside an obstacle, not tracking...).
+  std::string start_goal(const api::Goal& goal);
+  /// The client canceled goal `goal_id` (HandlerOptions::cancel_goal).
+  void cancel_goal(const std::string& goal_id);
+  /// Receives the navigator's word on the goal it pursues (id as start_goal got it, status,
+  /// reason, distance remaining (m), ETA (s)), on the navigation thread, at 10 Hz while a goal
+  /// runs and once when it ends. Set before start().
+  using GoalProgressListener =
+      std::function<void(const std::string& goal_id, api::GoalStatus status, const std::string& reason,
+                         double distance_remaining_m, double eta_s)>;
+  void set_goal_progress_listener(GoalProgressListener listener);
   const Config& config() const;
 
   // ---- introspection (tests, /metrics) ----
