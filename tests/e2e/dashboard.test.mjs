@@ -130,8 +130,13 @@ describe('dashboard', () => {
     await page.keyboard.down('w');
     await sleep(1500);
     await page.keyboard.up('w');
-    const afterState = await getState();
-    const moved = dist(before, afterState.ground_truth);
+    // The simulated world may run behind the wall clock on a loaded machine (it renders the
+    // camera for the navigator): give the motion a few seconds to show in the ground truth.
+    let moved = 0;
+    await waitFor('ground truth moved', async () => {
+      moved = dist(before, (await getState()).ground_truth);
+      return moved > 0.1;
+    }, 6000).catch(() => {});
     assert.ok(moved > 0.1, `ground truth moved ${moved.toFixed(3)} m`);
   });
 
