@@ -154,8 +154,9 @@ describe('dashboard', () => {
 
   it('clicking the map sends an accepted goal', async () => {
     const box = await page.locator('#map').boundingBox();
-    // ~2 m to the right of the view centre (the view follows the robot)
-    await page.mouse.click(box.x + box.width / 2 + 120, box.y + box.height / 2 - 30);
+    // ~1.2 m straight ahead of the robot (the view follows it; it faces +x at the start): floor
+    // the camera has seen free, so the navigator takes the goal (it refuses goals in obstacles)
+    await page.mouse.click(box.x + box.width / 2 + 72, box.y + box.height / 2);
     const s = await waitFor('goal on the page', async () => {
       const st = await stats();
       // the WebSocket's goal event may show the goal before the POST's reply has come back
