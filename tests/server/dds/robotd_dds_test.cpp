@@ -215,6 +215,46 @@ TEST_F(RobotdDdsTest, PosesReachDdsEchoAndFollowTheRobotThatCmdVelFromAnotherPro
   EXPECT_LT(std::hypot(p["x"].get<double>() - gx, p["y"].get<double>() - gy), 0.15);
 }
 
+// The value of a Prometheus line `name` (exact, labels included) in a /metrics body; -1 if absent.
+double metric(const std::string& body, const std::string& name) {
+  std::istringstream in(body);
+  for (std::string line; std::getline(in, line);)
+    if (line.rfind(name + " ", 0) == 0) return std::stod(line.substr(name.size() + 1));
+  return -1.0;
+}
+
+TEST_F(RobotdDdsTest, GoalPoseGoesToTheGoalRegistryAndBadCommandsAreCountedInMetrics) {
+  const std::uint32_t domain = test_domain(6);
+  const std::string name = unique_name("rdgoal");
+  Robotd robotd(name, domain);
+  const int port = robotd.wait_port();
+  ASSERT_GT(port, 0) << robotd.child().err();
+  Pub goal(domain, name, Topic::kGoalPose);
+  Pub cmd(domain, name, Topic::kCmdVel);
+  ASSERT_TRUE(goal.wait_matched(10s));
+  ASSERT_TRUE(cmd.wait_matched(10s));
+  ASSERT_TRUE(goal.pose("odom", 1.0, 1.0, 0.0));  // wrong frame: refused
+  ASSERT_TRUE(goal.pose("map", 1.5, -0.5, 0.3));  // accepted: the registry's first goal, g-1
+  ASSERT_TRUE(cmd.twist(std::nan(""), 0.0));
+  ASSERT_TRUE(cmd.twist(50.0, 0.0));
+  std::string body;
+  ASSERT_TRUE(wait_until([&] {
+    body = http_get(port, "/api/v1/metrics").second;
+    return metric(body, "robotd_dds_goal_pose_total{result=\"accepted\"}") >= 1 &&
+           metric(body, "robotd_dds_cmd_vel_total{result=\"rejected_out_of_range\"}") >= 1;
+  }, 10000ms)) << body;
+  EXPECT_EQ(metric(body, "robotd_dds_goal_pose_total{result=\"rejected_frame\"}"), 1.0);
+  EXPECT_EQ(metric(body, "robotd_dds_cmd_vel_total{result=\"rejected_non_finite\"}"), 1.0);
+  EXPECT_EQ(metric(body, "robotd_arbiter_rejected_non_finite_total"), 1.0);  // the arbiter's, as REST
+  const auto [status, g] = http_get(port, "/api/v1/goals/g-1");
+  ASSERT_EQ(status, 200) << g;
+  const json j = json::parse(g);
+  EXPECT_DOUBLE_EQ(j["x"].get<double>(), 1.5);
+  EXPECT_DOUBLE_EQ(j["y"].get<double>(), -0.5);
+  EXPECT_NEAR(j["yaw"].get<double>(), 0.3, 1e-9);
+  EXPECT_EQ(http_get(port, "/api/v1/goals/g-2").first, 404);  // the wrong-frame goal never got there
+}
+
 TEST_F(RobotdDdsTest, BadDdsConfigurationIsReportedAndRestKeepsServing) {
   const std::string name = unique_name("rdbad");
   Robotd robotd(name, test_domain(4),
