@@ -10,9 +10,11 @@
 // --estimates-out writes one CSV line per slam::Estimate (every state, before initialization
 // too), for plots such as slip_eval's: the header line names the columns
 //   t,state,slip_factor,slipping,yaw_rate_diff_radps,frame_ms,points,lines,planes,
-//   point_matches,line_matches,plane_matches,manhattan,keyframe,relocalized,issues
+//   point_matches,line_matches,plane_matches,manhattan,keyframe,relocalized,issues,x_m,y_m,z_m
 // (t in s with 9 decimals; state as slam::to_string(TrackingState); booleans 0/1; issues the
-// FrameIssue names joined by '|', empty when none).
+// FrameIssue names joined by '|', empty when none; x_m y_m z_m the position of the pose the
+// trajectory file holds, T_world_camera or T_world_body, in every state, so that a stand-still
+// run that never initializes can still be checked for drift and NaN).
 //
 // The dataset folder may also be given as the first positional argument (the older form).
 // The visual pipelines (omff, ims) write the camera trajectory T_world_camera, comparable with
@@ -109,10 +111,10 @@ api::StampedPose to_stamped(api::Time t, const Eigen::Isometry3d& T) {
 
 constexpr const char* kEstimatesHeader =
     "t,state,slip_factor,slipping,yaw_rate_diff_radps,frame_ms,points,lines,planes,point_matches,"
-    "line_matches,plane_matches,manhattan,keyframe,relocalized,issues\n";
+    "line_matches,plane_matches,manhattan,keyframe,relocalized,issues,x_m,y_m,z_m\n";
 
 /// One line of the --estimates-out CSV (see the header comment).
-std::string estimate_csv_line(const slam::Estimate& e) {
+std::string estimate_csv_line(const slam::Estimate& e, bool camera_pose) {
   std::string issues = slam::issues_to_string(e.issues);
   for (char& c : issues) {
     if (c == ',') c = '|';
@@ -122,7 +124,10 @@ std::string estimate_csv_line(const slam::Estimate& e) {
                 e.slip_factor, e.slipping ? 1 : 0, e.yaw_rate_diff_radps, e.frame_ms, e.features.points,
                 e.features.lines, e.features.planes, e.features.point_matches, e.features.line_matches,
                 e.features.plane_matches, e.features.manhattan ? 1 : 0, e.keyframe ? 1 : 0, e.relocalized ? 1 : 0);
-  return e.t.to_string() + buf + issues + "\n";
+  const Eigen::Vector3d p = (camera_pose ? e.T_world_camera : e.T_world_body).translation();
+  char pos[96];
+  std::snprintf(pos, sizeof pos, ",%.6f,%.6f,%.6f", p.x(), p.y(), p.z());
+  return e.t.to_string() + buf + issues + pos + "\n";
 }
 
 int run(const Args& a) {
@@ -143,7 +148,7 @@ int run(const Args& a) {
       trajectory.push_back(to_stamped(e.t, camera_poses ? e.T_world_camera : e.T_world_body));
     }
     stats.add(e);
-    if (want_estimates) estimates_csv += estimate_csv_line(e);
+    if (want_estimates) estimates_csv += estimate_csv_line(e, camera_poses);
   });
   const auto t0 = std::chrono::steady_clock::now();
   std::size_t imu = 0, wheels = 0, frames = 0;

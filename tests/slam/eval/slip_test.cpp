@@ -341,7 +341,21 @@ TEST(SlipEvalCliTest, SlamRunEstimatesOutIsReadableByTheSlipPlotReader) {
   EXPECT_EQ(rows.back().t, api::Time::from_seconds(2.0));
   EXPECT_EQ(rows.back().state, "tracking");
   EXPECT_DOUBLE_EQ(rows.back().slip_factor, 1.0);  // the wheels pipeline has no slip detector
-  EXPECT_EQ(read_text(dir / "e.csv").substr(0, std::string(kCsvHeader).size()), kCsvHeader);
+  const std::string text = read_text(dir / "e.csv");
+  EXPECT_EQ(text.substr(0, text.find('\n') + 1),
+            "t,state,slip_factor,slipping,yaw_rate_diff_radps,frame_ms,points,lines,planes,point_matches,"
+            "line_matches,plane_matches,manhattan,keyframe,relocalized,issues,x_m,y_m,z_m\n");
+  // The last row's position: both wheels turned 5 and 6 rad on the default 0.0825 m wheels, so
+  // the body moved forward (x) and turned left (y > 0).
+  const std::string last = text.substr(text.rfind('\n', text.size() - 2) + 1);
+  double x = 0, y = 0, z = 0;
+  std::size_t comma = last.size();
+  for (int k = 0; k < 3; ++k) comma = last.rfind(',', comma - 1);
+  ASSERT_NE(comma, std::string::npos) << last;
+  ASSERT_EQ(std::sscanf(last.c_str() + comma + 1, "%lf,%lf,%lf", &x, &y, &z), 3) << last;
+  EXPECT_GT(x, 0.3);
+  EXPECT_GT(y, 0.0);
+  EXPECT_NEAR(z, 0.0, 1e-9);
 }
 
 }  // namespace
