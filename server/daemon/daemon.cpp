@@ -767,6 +767,17 @@ std::string Daemon::metrics_text() const {
   for (const double q : {0.5, 0.99, 1.0})
     o << "robotd_teleop_to_wheel_command_seconds{quantile=\"" << q << "\"} " << quantile(q) << "\n";
   o << "robotd_teleop_to_wheel_command_seconds_count " << count << "\n";
+  const SlamRunnerCounters sc = m.slam->counters();
+  const auto counter = [&o](const char* name, const char* help, std::uint64_t v) {
+    o << "# HELP robotd_slam_" << name << "_total " << help << "\n# TYPE robotd_slam_" << name
+      << "_total counter\nrobotd_slam_" << name << "_total " << v << "\n";
+  };
+  counter("samples_in", "Sensor samples handed to the SLAM thread.", sc.samples_in);
+  counter("frames_dropped", "Camera frames dropped because the tracker was behind.", sc.frames_dropped);
+  counter("samples_dropped", "IMU/wheel samples dropped on a full queue.", sc.samples_dropped);
+  counter("late_samples", "Samples older than one already processed, dropped.", sc.late_samples);
+  counter("estimates", "Estimates out of the pipeline.", sc.estimates);
+  counter("resets", "Pipeline resets (POST /slam/reset).", sc.resets);
   return o.str();
 }
 

@@ -67,7 +67,8 @@ class Daemon {
   /// to the simulated wheels (left, right).
   std::array<double, 2> sim_wheel_speeds_radps() const;
   /// The daemon's own /metrics lines (Prometheus text): teleop-in to wheel-command-out latency
-  /// (arbiter decision to the drive's RPDO frames written, over the last 4096 teleop commands).
+  /// (arbiter decision to the drive's RPDO frames written, over the last 4096 teleop commands)
+  /// and the SLAM thread's counters (frames dropped when behind, late samples, estimates).
   std::string metrics_text() const;
 
  private:
