@@ -46,6 +46,7 @@ struct Bridge::Impl {
   std::uint64_t slip_seen = 0;
   bool slip_pending = false;
   bool bus_closed = false;
+  std::uint64_t start_version = 0;  // the bus's state version when the bridge started
   detail::StateStrings strings;  // the publisher thread's
 
   Impl(BridgeOptions o, StateBus& b, CommandArbiter& a, GoalSink g)
@@ -203,7 +204,8 @@ struct Bridge::Impl {
   }
 
   void run() {
-    std::uint64_t state_version = 0;
+    // The version before the first one this bridge must publish (the bus's current one at start).
+    std::uint64_t state_version = start_version > 0 ? start_version - 1 : 0;
     std::uint64_t slip_seq = bus.versions().slip;  // new slip points only
     for (;;) {
       std::deque<Versioned<api::RobotState>> states;
@@ -218,7 +220,7 @@ struct Bridge::Impl {
         slip_pending = false;
       }
       for (const auto& st : states) {
-        if (state_version != 0 && st.version > state_version + 1)
+        if (st.version > state_version + 1)
           count(&BridgeCounters::state_versions_skipped, st.version - state_version - 1);
         state_version = st.version;
         publish_state(st);
@@ -268,6 +270,7 @@ Bridge::Bridge(BridgeOptions options, StateBus& bus, CommandArbiter& arbiter, Go
   m.cmd_vel_reader = m.make_reader(Topic::kCmdVel, &Impl::cmd_vel_available);
   m.goal_reader = m.make_reader(Topic::kGoalPose, &Impl::goal_available);
   m.slip_seen = bus.versions().slip;
+  m.start_version = bus.versions().state;
   m.thread = std::thread([&m] { m.run(); });
   m.subscription = bus.subscribe([&m](const BusVersions& v) { m.on_bus_change(v); });
   m.on_bus_change(bus.versions());  // the state already on the bus, if any

@@ -272,17 +272,26 @@ TEST_F(BridgeTest, LateJoinerGetsTheCurrentStateAtOnce) {
   EXPECT_TRUE(pose.take().empty());
 }
 
-TEST_F(BridgeTest, EveryStateVersionIsPublishedEvenInABurst) {
+TEST_F(BridgeTest, EveryStateVersionIsPublishedOrCountedEvenInABurst) {
   Rig rig("burst");
-  for (int i = 0; i < 200; ++i) {  // faster than any scheduling slot of the bridge's thread
-    rig.bus.publish_state(sample_state(i));
-    if (i % 20 == 0) std::this_thread::sleep_for(1ms);
-  }
-  ASSERT_TRUE(wait_until([&] { return rig.bridge->counters().state_published >= 200; }, 10000ms));
-  const auto c = rig.bridge->counters();
-  EXPECT_EQ(c.state_published, 200u);
-  EXPECT_EQ(c.pose_published, 200u);
+  // 50 versions in a tight loop (microseconds): fewer than the bridge queues (64), so every one
+  // is published however late its thread runs.
+  for (int i = 0; i < 50; ++i) rig.bus.publish_state(sample_state(i));
+  ASSERT_TRUE(wait_until([&] { return rig.bridge->counters().state_published >= 50; }, 10000ms));
+  auto c = rig.bridge->counters();
+  EXPECT_EQ(c.state_published, 50u);
+  EXPECT_EQ(c.pose_published, 50u);
   EXPECT_EQ(c.state_versions_skipped, 0u);
+  // 500 more: some may be dropped from the bounded queue when the thread lags, but every version is
+  // either published or counted as skipped.
+  for (int i = 0; i < 500; ++i) rig.bus.publish_state(sample_state(i));
+  ASSERT_TRUE(wait_until([&] {
+    const auto k = rig.bridge->counters();
+    return k.state_published + k.state_versions_skipped >= 550;
+  }, 10000ms));
+  c = rig.bridge->counters();
+  EXPECT_EQ(c.state_published + c.state_versions_skipped, 550u);
+  EXPECT_GE(c.state_published, 50u + 64u);  // at least a full queue of the second burst
   EXPECT_EQ(c.write_errors, 0u);
 }
 
