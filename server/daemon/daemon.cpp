@@ -153,8 +153,9 @@ struct Daemon::Impl {
   bool slipping = false;
   std::vector<api::StampedPose> estimated;      // 10 Hz, T_world_body, for output.trajectory_path
   // Simulation: sim time -> the daemon's steady clock (the drive's encoder samples are stamped on
-  // it): the smallest arrival-minus-stamp seen, i.e. the sim-to-steady offset up to the
-  // callback's delay. INT64_MAX: no sample yet.
+  // it, at arrival): the smallest arrival-minus-stamp seen, i.e. the sim-to-steady offset up to
+  // the callback's delay, allowed to creep up by 0.1 ms a sample so that a world running behind
+  // the wall clock (a loaded machine) stays on the wheels' time base. INT64_MAX: no sample yet.
   std::atomic<std::int64_t> sim_to_steady_ns{INT64_MAX};
 
   // Arbiter (after the driver: its sink uses it).
@@ -247,11 +248,14 @@ struct Daemon::Impl {
 
   // Sim time -> steady clock (see sim_to_steady_ns); `arrival` is the steady clock now.
   api::Time sim_to_steady(api::Time t_sim) {
+    constexpr std::int64_t kCreepNs = 100'000;
     const std::int64_t offset = drive::steady_now().ns() - t_sim.ns();
     std::int64_t best = sim_to_steady_ns.load();
-    while (offset < best && !sim_to_steady_ns.compare_exchange_weak(best, offset)) {
-    }
-    return api::Time::from_ns(t_sim.ns() + std::min(offset, best));
+    std::int64_t next = 0;
+    do {
+      next = best == INT64_MAX ? offset : std::min(offset, best + kCreepNs);
+    } while (!sim_to_steady_ns.compare_exchange_weak(best, next));
+    return api::Time::from_ns(t_sim.ns() + next);
   }
 
   std::optional<api::StampedPose> estimate() const {

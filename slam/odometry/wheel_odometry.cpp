@@ -79,6 +79,16 @@ const api::StampedPose& WheelOdometry::push(const api::WheelSample& wheels) {
       gyro_.back().t >= wheels.t;
   const double dyaw = have_gyro ? gyro_yaw_increment(last_wheels_->t, wheels.t)
                                 : tw.omega_radps * dt;
+  if (!have_gyro) {
+    // Unused gyro samples must not pile up (a gyro stream that lags the wheels, or no wheels
+    // motion to consume it): keep the last one at or before this wheel sample, and at most
+    // kMaxPendingGyro in all.
+    constexpr std::size_t kMaxPendingGyro = 2000;
+    std::size_t drop = 0;
+    while (drop + 1 < gyro_.size() && gyro_[drop + 1].t <= wheels.t) ++drop;
+    if (gyro_.size() - drop > kMaxPendingGyro) drop = gyro_.size() - kMaxPendingGyro;
+    gyro_.erase(gyro_.begin(), gyro_.begin() + static_cast<std::ptrdiff_t>(drop));
+  }
   // Advance along the arc with the mean heading of the interval.
   const double heading = yaw_ + 0.5 * dyaw;
   x_ += tw.v_mps * dt * std::cos(heading);

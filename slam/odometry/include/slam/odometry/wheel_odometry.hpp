@@ -49,6 +49,8 @@ class WheelOdometry {
   const std::vector<api::StampedPose>& trajectory() const { return trajectory_; }
   /// Current gyro z-bias estimate in the body frame (rad/s).
   double gyro_bias_radps() const;
+  /// Gyro samples buffered for the next wheel interval (bounded: at most 2000).
+  std::size_t pending_gyro_samples() const { return gyro_.size(); }
 
  private:
   double gyro_yaw_increment(api::Time from, api::Time to);
