@@ -440,7 +440,10 @@ TrackResult OmffSystem::track(const Frame& f, const Eigen::Isometry3d& T_guess, 
   }
   r.manhattan_used = manhattan.has_value() && r.pose.manhattan_inlier;
   r.constrained_directions = constrained_directions(r.pose.visual_information, options_.min_constraint_information);
-  const bool structure = r.pose.line_inliers + r.pose.plane_inliers > 0;
+  // The structure path is for frames where points starve; in a textured frame, failing points
+  // mean a failed pose (a floor plane alone would accept any position on the floor).
+  const bool structure = r.pose.line_inliers + r.pose.plane_inliers > 0 &&
+                         static_cast<int>(f.orb.size()) < options_.structure_tracking_max_keypoints;
   r.tracked = r.pose.point_inliers >= options_.min_point_inliers ||
               (structure && r.constrained_directions >= options_.min_constrained_directions);
   r.matches = std::move(m);
@@ -710,12 +713,16 @@ void OmffSystem::push(const api::ImageFrame& image) {
   }
   const bool was_lost = state_ == TrackingState::kLost;
   map::Id new_keyframe = map::kNoId;
+  bool from_relocalization = false;
   TrackResult r = track(f, T_pred, true, &e.stages);
   if (!r.tracked && was_lost) {
     const double t0 = thread_cpu_ms();
     if (auto T = relocalize(f)) {
       TrackResult rr = track(f, *T, false, &e.stages);
-      if (rr.tracked && rr.pose.point_inliers >= options_.relocalization_min_inliers) r = std::move(rr);
+      if (rr.tracked && rr.pose.point_inliers >= options_.relocalization_min_inliers) {
+        r = std::move(rr);
+        from_relocalization = true;
+      }
     }
     e.stages.push_back({"relocalization", ms_since(t0)});
   }
@@ -734,7 +741,8 @@ void OmffSystem::push(const api::ImageFrame& image) {
     }
     if (was_lost) e.relocalized = true;
     state_ = TrackingState::kTracking;
-    velocity_ = T_cw * T_cw_last_.inverse();
+    // After a relocalization the last pose was a stale prediction: start again from rest.
+    velocity_ = from_relocalization ? Eigen::Isometry3d::Identity() : T_cw * T_cw_last_.inverse();
     if (need_keyframe(f, r, lm)) {
       const double t0 = thread_cpu_ms();
       new_keyframe = create_keyframe(f, T_cw, lm, r.matches, r.pose);

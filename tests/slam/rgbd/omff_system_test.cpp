@@ -176,5 +176,48 @@ TEST(OmffSystem, BadFramesAreReportedAndTrackingContinues) {
   EXPECT_LT(rmse, ATE_BOUND_REGULAR_M);
 }
 
+// Teleporting the camera back to its first view (frame 0 pushed again after 4 s of driving) loses
+// the constant-velocity prediction; relocalization against the keyframes must find the first
+// keyframe's pose, which is the world frame.
+TEST(OmffSystem, RelocalizesAfterTheCameraIsMovedBack) {
+  const fs::path dir = record("in_ge_quad");
+  io::DatasetPlayer player(dir);
+  std::vector<api::ImageFrame> frames;
+  while (auto sample = player.next()) {
+    if (auto* f = std::get_if<api::ImageFrame>(&*sample)) frames.push_back(*f);
+  }
+  ASSERT_GE(frames.size(), 125u);
+  std::vector<Estimate> estimates;
+  SystemOptions o;
+  o.pipeline = "omff";
+  o.synchronous = true;
+  auto sys = create_system(o, player.calibration(), [&](const Estimate& e) { estimates.push_back(e); });
+  for (int i = 0; i < 120; ++i) sys->push(frames[static_cast<std::size_t>(i)]);
+  for (int k = 1; k <= 5; ++k) {
+    api::ImageFrame again = frames[0];
+    again.t = frames[119].t + 0.033 * k;
+    sys->push(again);
+  }
+  sys->finish();
+  ASSERT_EQ(estimates.size(), 125u);
+  const double moved = (estimates[119].T_world_camera.translation()).norm();
+  std::printf("camera moved %.2f m before the jump back\n", moved);
+  ASSERT_GT(moved, 0.3);  // far enough for the prediction to fail
+  int relocalized_at = -1;
+  for (int i = 120; i < 125; ++i) {
+    if (estimates[static_cast<std::size_t>(i)].relocalized) {
+      relocalized_at = i;
+      break;
+    }
+  }
+  ASSERT_GE(relocalized_at, 120) << "never relocalized";
+  for (int i = relocalized_at; i < 125; ++i) {
+    const Estimate& e = estimates[static_cast<std::size_t>(i)];
+    EXPECT_EQ(e.state, TrackingState::kTracking) << i;
+    EXPECT_LT(e.T_world_camera.translation().norm(), 0.01) << i;
+    EXPECT_LT(Eigen::AngleAxisd(e.T_world_camera.linear()).angle(), 0.01) << i;
+  }
+}
+
 }  // namespace
 }  // namespace slam

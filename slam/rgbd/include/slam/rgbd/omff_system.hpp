@@ -86,6 +86,9 @@ struct OmffOptions {
   /// ... in at least this many of the six directions; the others follow the constant-velocity
   /// prior (a bare floor: 3, its distance and the two tilts). (default: 3)
   int min_constrained_directions = 3;
+  /// ... and only in frames with fewer keypoints than this: where points exist but fail, the
+  /// frame is lost. (default: 300)
+  int structure_tracking_max_keypoints = 300;
   PoseOptimizerOptions pose;  ///< rounds and chi-square thresholds of pose optimization
 
   // --- keyframes and local mapping -----------------------------------------------------------
