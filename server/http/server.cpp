@@ -455,7 +455,17 @@ struct Server::Impl {
       auto s = bus.slip_since(seen_slip, 2000);
       if (!s.points.empty()) {
         json pts = json::array();
-        for (const auto& p : s.points) pts.push_back(api::to_json(p));
+        for (const auto& p : s.points) {
+          pts.push_back(api::to_json(p));
+          // A change of the engine's slip flag is an event: start or end of a detected slip.
+          if (p.slipping != slipping) {
+            slipping = p.slipping;
+            ctx.broadcaster.send(std::make_shared<const std::string>(
+                                     json{{"type", "slip_event"}, {"state", slipping ? "start" : "end"},
+                                          {"t", p.t.seconds()}, {"factor", p.factor}}.dump()),
+                                 "events", false);
+          }
+        }
         seen_slip = s.points.back().seq;
         ctx.broadcaster.send(std::make_shared<const std::string>(
                                  json{{"type", "slip"}, {"points", pts}, {"last_seq", seen_slip},
@@ -481,6 +491,7 @@ struct Server::Impl {
   StateBus::Subscription subscription;
   BusVersions last;
   std::uint64_t seen_est = 0, seen_gt = 0, seen_slip = 0;
+  bool slipping = false;  // the slip flag of the last slip point fanned out
   std::atomic<bool> stopped{false};
 };
 

@@ -221,6 +221,27 @@ TEST(ServerLoopback, MapSubscriberGetsTheCurrentMapThenEachNewOne) {
   EXPECT_EQ(second["data"]["grid"]["width"], 2);
 }
 
+TEST(ServerLoopback, SlipStartAndEndAreEvents) {
+  Loopback lb;
+  WsClient ws(lb.port());
+  ws.send({{"type", "subscribe"}, {"channels", {"events"}}});
+  ws.read_type("subscribed");
+  api::SlipPoint p;
+  p.factor = 1.0;
+  lb.bus.append_slip(p);  // no change of the flag: no event
+  p.factor = 0.1;
+  p.slipping = true;
+  p.t = api::Time::from_ns(2'000'000'000);
+  lb.bus.append_slip(p);
+  json start = ws.read_type("slip_event");
+  EXPECT_EQ(start["state"], "start");
+  EXPECT_DOUBLE_EQ(start["t"].get<double>(), 2.0);
+  p.slipping = false;
+  p.factor = 0.9;
+  lb.bus.append_slip(p);
+  EXPECT_EQ(ws.read_type("slip_event")["state"], "end");
+}
+
 TEST(ServerLoopback, GoalOverWebSocketIsAnEvent) {
   Loopback lb;
   WsClient ws(lb.port());
