@@ -220,6 +220,7 @@ function connect() {
       case 'trajectory': series[msg.kind]?.ingest(msg.points); break;
       case 'slip': series.slip.ingest(msg.points); break;
       case 'map': setMap(msg.data); break;
+      case 'slip_event': say(`slip ${msg.state} (φ ${fmt(msg.factor)})`); break;
       case 'goal':
         if (!model.goal || model.goal.id === msg.goal.id || msg.goal.status === 'accepted') {
           model.goal = { ...msg.goal };
