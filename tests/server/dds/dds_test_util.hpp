@@ -50,12 +50,14 @@ bool wait_until(Pred&& pred, std::chrono::milliseconds timeout) {
 /// One reader on rt/<robot>/<leaf> with the subscriber QoS of docs/dds.md.
 class Sub {
  public:
-  Sub(std::uint32_t domain, const std::string& robot, detail::Topic topic)
+  /// keep_all: the reader never drops a sample its process has not taken yet (counting tests).
+  Sub(std::uint32_t domain, const std::string& robot, detail::Topic topic, bool keep_all = false)
       : topic_(topic), p_(detail::create_participant(domain, "")) {
     name_ = server::dds::ros_topic_name(robot, detail::topic_info(topic).leaf);
     t_ = detail::Entity(dds_create_topic(p_.participant.get(), detail::topic_info(topic).descriptor, name_.c_str(),
                                          nullptr, nullptr));
     const detail::Qos q = detail::subscriber_qos(topic);
+    if (keep_all) dds_qset_history(q.get(), DDS_HISTORY_KEEP_ALL, 0);
     r_ = detail::Entity(dds_create_reader(p_.participant.get(), t_.get(), q.get(), nullptr));
   }
   bool ok() const { return static_cast<bool>(r_); }

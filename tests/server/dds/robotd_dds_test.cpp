@@ -43,6 +43,8 @@ class Child {
   Child(std::vector<std::string> argv, const std::string& tag) {
     out_ = ::testing::TempDir() + "/" + tag + ".out";
     err_ = ::testing::TempDir() + "/" + tag + ".err";
+    std::ofstream(out_, std::ios::trunc);  // before the fork: never read a previous run's output
+    std::ofstream(err_, std::ios::trunc);
     pid_ = ::fork();
     if (pid_ == 0) {
       const int o = ::open(out_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
@@ -235,17 +237,23 @@ TEST_F(RobotdDdsTest, GoalPoseGoesToTheGoalRegistryAndBadCommandsAreCountedInMet
   ASSERT_TRUE(cmd.wait_matched(10s));
   ASSERT_TRUE(goal.pose("odom", 1.0, 1.0, 0.0));  // wrong frame: refused
   ASSERT_TRUE(goal.pose("map", 1.5, -0.5, 0.3));  // accepted: the registry's first goal, g-1
-  ASSERT_TRUE(cmd.twist(std::nan(""), 0.0));
-  ASSERT_TRUE(cmd.twist(50.0, 0.0));
+  // cmd_vel is best effort: a sample sent before robotd's reader has matched this writer is lost,
+  // so send the bad pair until robotd has counted both.
   std::string body;
   ASSERT_TRUE(wait_until([&] {
+    cmd.twist(std::nan(""), 0.0);
+    cmd.twist(50.0, 0.0);
+    std::this_thread::sleep_for(100ms);
     body = http_get(port, "/api/v1/metrics").second;
     return metric(body, "robotd_dds_goal_pose_total{result=\"accepted\"}") >= 1 &&
-           metric(body, "robotd_dds_cmd_vel_total{result=\"rejected_out_of_range\"}") >= 1;
-  }, 10000ms)) << body;
+           metric(body, "robotd_dds_cmd_vel_total{result=\"rejected_out_of_range\"}") >= 1 &&
+           metric(body, "robotd_dds_cmd_vel_total{result=\"rejected_non_finite\"}") >= 1;
+  }, 15000ms)) << body;
   EXPECT_EQ(metric(body, "robotd_dds_goal_pose_total{result=\"rejected_frame\"}"), 1.0);
-  EXPECT_EQ(metric(body, "robotd_dds_cmd_vel_total{result=\"rejected_non_finite\"}"), 1.0);
-  EXPECT_EQ(metric(body, "robotd_arbiter_rejected_non_finite_total"), 1.0);  // the arbiter's, as REST
+  EXPECT_EQ(metric(body, "robotd_dds_cmd_vel_total{result=\"accepted\"}"), 0.0);
+  // The arbiter counted each non-finite one too, as for REST and WebSocket input.
+  EXPECT_EQ(metric(body, "robotd_arbiter_rejected_non_finite_total"),
+            metric(body, "robotd_dds_cmd_vel_total{result=\"rejected_non_finite\"}"));
   const auto [status, g] = http_get(port, "/api/v1/goals/g-1");
   ASSERT_EQ(status, 200) << g;
   const json j = json::parse(g);
@@ -281,7 +289,7 @@ TEST_F(RobotdDdsTest, ThreeRobotsOnOneDomainAreAllSeenWithoutGaps) {
   std::vector<std::unique_ptr<Sub>> subs;
   for (std::size_t i = 0; i < 3; ++i) {
     ASSERT_GT(robots[i]->wait_port(), 0) << robots[i]->child().err();
-    subs.push_back(std::make_unique<Sub>(domain, names[i], Topic::kState));
+    subs.push_back(std::make_unique<Sub>(domain, names[i], Topic::kState, /*keep_all=*/true));
   }
   for (auto& s : subs) ASSERT_TRUE(s->wait_matched(10s));
   std::this_thread::sleep_for(500ms);
@@ -296,9 +304,15 @@ TEST_F(RobotdDdsTest, ThreeRobotsOnOneDomainAreAllSeenWithoutGaps) {
   for (std::size_t i = 0; i < 3; ++i) {
     ASSERT_GE(got[i].size(), 60u) << names[i];  // ~120 at 30 Hz
     std::uint64_t gaps = 0;
-    for (std::size_t k = 1; k < got[i].size(); ++k)
-      if (got[i][k]["seq"].get<std::uint64_t>() != got[i][k - 1]["seq"].get<std::uint64_t>() + 1) ++gaps;
-    EXPECT_EQ(gaps, 0u) << names[i];
+    std::string where;
+    for (std::size_t k = 1; k < got[i].size(); ++k) {
+      const auto a = got[i][k - 1]["seq"].get<std::uint64_t>(), b = got[i][k]["seq"].get<std::uint64_t>();
+      if (b != a + 1) {
+        ++gaps;
+        where += " " + std::to_string(a) + "->" + std::to_string(b);
+      }
+    }
+    EXPECT_EQ(gaps, 0u) << names[i] << ":" << where << "\n" << robots[i]->child().err();
     EXPECT_EQ(got[i].back()["name"], names[i]);
   }
 }
