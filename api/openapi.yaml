@@ -175,6 +175,7 @@ components:
         t: {type: number}
         factor: {type: number}
         slipping: {type: boolean}
+        yaw_rate_diff_radps: {type: number, nullable: true, description: 'encoder minus gyro yaw rate (rad/s); null when the pipeline does not compare them'}
     SeriesEnvelope:
       type: object
       required: [first_seq, last_seq, truncated, more, points]

@@ -162,7 +162,11 @@ json to_json(const TrajectoryPoint& p) {
 }
 
 json to_json(const SlipPoint& p) {
-  return {{"seq", p.seq}, {"t", p.t.seconds()}, {"factor", p.factor}, {"slipping", p.slipping}};
+  return {{"seq", p.seq},
+          {"t", p.t.seconds()},
+          {"factor", p.factor},
+          {"slipping", p.slipping},
+          {"yaw_rate_diff_radps", nullable(p.yaw_rate_diff_radps)}};
 }
 
 json to_json(const ApiError& e) {
@@ -318,6 +322,7 @@ SlipPoint slip_point_from_json(const json& j) {
   p.factor = r.required_number("factor");
   r.require("slipping");
   p.slipping = r.boolean("slipping", false);
+  p.yaw_rate_diff_radps = r.nullable_number("yaw_rate_diff_radps", p.yaw_rate_diff_radps);
   r.finish();
   return p;
 }

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <mutex>
 #include <sstream>
 #include <stdexcept>
@@ -151,6 +152,7 @@ struct Daemon::Impl {
   bool relocalized_recently = false;
   double slip_factor = 1.0;
   bool slipping = false;
+  double yaw_rate_diff_radps = std::numeric_limits<double>::quiet_NaN();
   std::vector<api::StampedPose> estimated;      // 10 Hz, T_world_body, for output.trajectory_path
   // Simulation: sim time -> the daemon's steady clock (the drive's encoder samples are stamped on
   // it, at arrival): the smallest arrival-minus-stamp seen, i.e. the sim-to-steady offset up to
@@ -238,6 +240,8 @@ struct Daemon::Impl {
     if (e.relocalized) relocalized_recently = true;
     slip_factor = e.slip_factor;
     slipping = e.slipping;
+    yaw_rate_diff_radps = config.pipeline == Pipeline::kIms ? e.yaw_rate_diff_radps
+                                                            : std::numeric_limits<double>::quiet_NaN();
     if (e.state != slam::TrackingState::kTracking && e.state != slam::TrackingState::kLost) return;
     if (!anchored) {
       T_world_odom = anchor * e.T_world_body.inverse();
@@ -460,6 +464,7 @@ struct Daemon::Impl {
             std::lock_guard<std::mutex> lock(odo_mutex);
             sp.factor = slip_factor;
             sp.slipping = slipping;
+            sp.yaw_rate_diff_radps = yaw_rate_diff_radps;
             relocalized_recently = false;  // "relocalized" shows for one 10 Hz period at least
           }
           sp.t = est ? est->t : drive::steady_now();

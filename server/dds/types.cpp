@@ -240,7 +240,7 @@ void fill_slip(const api::SlipPoint& p, std::int64_t unix_ns, StateStrings& s, S
   out.header.frame_id = s.base_frame.data();
   out.factor = p.factor;
   out.slipping = p.slipping;
-  out.yaw_rate_difference_radps = std::numeric_limits<double>::quiet_NaN();  // not in SlipPoint yet
+  out.yaw_rate_difference_radps = p.yaw_rate_diff_radps;  // NaN when the pipeline does not compare them
 }
 
 CmdVelCheck check_cmd_vel(const TwistMsg& t) {

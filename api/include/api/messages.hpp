@@ -147,6 +147,9 @@ struct SlipPoint {
   Time t;
   double factor = 0.0;
   bool slipping = false;
+  /// Encoder minus gyro yaw rate (rad/s), what phi_k is computed from; NaN (-> null) when the
+  /// pipeline does not compare them.
+  double yaw_rate_diff_radps = std::numeric_limits<double>::quiet_NaN();
 };
 
 /// Stable error codes of the error body; each maps to one HTTP status (http_status()).
