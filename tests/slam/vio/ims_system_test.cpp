@@ -131,7 +131,7 @@ TEST(ImsSystem, RejectsUnknownEncoderWeight) {
 // within a frame): no initialization, no invented motion, no NaN.
 TEST(ImsSystem, EurocStandStillIsNotMistakenForMotion) {
   const fs::path dir = fs::path(ROBOT_SHARED_DATA_DIR) / "euroc_V1_01_easy_micro";
-  if (!fs::exists(dir)) GTEST_SKIP() << dir << " is not there";
+  ASSERT_TRUE(fs::exists(dir)) << dir << " is not there (the shared EuRoC sample the other tests read too)";
   io::DatasetPlayer player(dir);
   vio::ImsOptions o;
   o.encoder_weight = "off";
