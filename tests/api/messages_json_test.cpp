@@ -230,12 +230,17 @@ TEST(SeriesJsonTest, TrajectoryAndSlipPointsRoundTrip) {
 
   const api::SlipPoint s{7, api::Time::from_ns(2'500'000'000), 0.4, true};
   const json js = api::to_json(s);
-  EXPECT_EQ(keys(js), (std::set<std::string>{"seq", "t", "factor", "slipping"}));
+  EXPECT_EQ(keys(js), (std::set<std::string>{"seq", "t", "factor", "slipping", "yaw_rate_diff_radps"}));
+  EXPECT_TRUE(js["yaw_rate_diff_radps"].is_null());  // NaN: the pipeline does not compare them
   const auto bs = api::slip_point_from_json(json::parse(js.dump()));
   EXPECT_EQ(bs.seq, 7u);
   EXPECT_EQ(bs.t, s.t);
   EXPECT_DOUBLE_EQ(bs.factor, 0.4);
   EXPECT_TRUE(bs.slipping);
+  EXPECT_TRUE(std::isnan(bs.yaw_rate_diff_radps));
+  api::SlipPoint d = s;
+  d.yaw_rate_diff_radps = -0.25;
+  EXPECT_DOUBLE_EQ(api::slip_point_from_json(json::parse(api::to_json(d).dump())).yaw_rate_diff_radps, -0.25);
 
   expect_rejected(api::trajectory_point_from_json, R"({"seq": -1, "t": 0, "x": 0, "y": 0, "z": 0, "yaw": 0})",
                   "trajectory_point.seq: expected an integer >= 0");

@@ -216,7 +216,10 @@ TEST(ServerLoopback, MapSubscriberGetsTheCurrentMapThenEachNewOne) {
   EXPECT_EQ(first["version"], 1);
   EXPECT_EQ(first["data"]["grid"]["width"], 1);
   lb.bus.publish_map(std::make_shared<const std::string>(R"({"grid":{"width":2}})"));
+  // The fan-out may also have sent version 1 (published as the client subscribed): versions
+  // only grow, and version 2 follows.
   json second = ws.read_type("map");
+  if (second["version"] == 1) second = ws.read_type("map");
   EXPECT_EQ(second["version"], 2);
   EXPECT_EQ(second["data"]["grid"]["width"], 2);
 }
