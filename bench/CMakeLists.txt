@@ -12,6 +12,6 @@ robot_add_executable(features_bench SOURCES features_bench.cpp DEPS robot::slam_
 find_package(OpenCV 4.6 QUIET COMPONENTS core imgproc rgbd)
 if(OpenCV_FOUND)
   robot_add_executable(rgbd_baseline SOURCES rgbd_baseline.cpp
-    DEPS robot::slam_io robot::slam_core nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_rgbd)
+    DEPS robot::slam_io robot::slam_core robot::slam_geometry nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_rgbd)
 endif()
 robot_add_executable(nav_bench SOURCES nav_bench.cpp DEPS robot::nav_sim nlohmann_json::nlohmann_json)

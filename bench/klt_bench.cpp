@@ -21,6 +21,7 @@
 #include <opencv2/core/utility.hpp>
 
 #include "slam/geometry/camera.hpp"
+#include "slam/geometry/stamped_pose.hpp"
 #include "slam/io/dataset.hpp"
 #include "slam/io/trajectory.hpp"
 #include "slam/klt/tracker.hpp"
@@ -40,14 +41,7 @@ double percentile(std::vector<double> v, double p) {
   return v[i];
 }
 
-Eigen::Isometry3d to_isometry(const api::StampedPose& p) {
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear() = Eigen::Quaterniond(p.q_xyzw[3], p.q_xyzw[0], p.q_xyzw[1], p.q_xyzw[2])
-                   .normalized()
-                   .toRotationMatrix();
-  T.translation() = p.p;
-  return T;
-}
+using slam::geometry::to_isometry;
 
 // Ground-truth pose at t, interpolated between the neighbouring poses (nullopt outside).
 std::optional<Eigen::Isometry3d> pose_at(const std::vector<api::StampedPose>& gt, api::Time t) {

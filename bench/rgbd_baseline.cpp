@@ -38,6 +38,7 @@
 #include <vector>
 
 #include "slam/core/run_stats.hpp"
+#include "slam/geometry/stamped_pose.hpp"
 #include "slam/io/dataset.hpp"
 #include "slam/io/trajectory.hpp"
 
@@ -131,15 +132,6 @@ double thread_cpu_ms() {
   timespec ts{};
   clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
   return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
-}
-
-api::StampedPose to_stamped(api::Time t, const Eigen::Isometry3d& T) {
-  api::StampedPose p;
-  p.t = t;
-  p.p = T.translation();
-  const Eigen::Quaterniond q(T.linear());
-  p.q_xyzw = Eigen::Vector4d(q.x(), q.y(), q.z(), q.w());
-  return p;
 }
 
 /// Wraps an api::Image's pixels without copying (the image must outlive the Mat).
@@ -291,7 +283,7 @@ int run(const Args& a) {
     e.T_world_body = T_world_camera * calib.T_body_camera.inverse();
     stats.add(e);
     if (advance) {
-      trajectory.push_back(to_stamped(frame->t, T_world_camera));
+      trajectory.push_back(slam::geometry::to_stamped_pose(frame->t, T_world_camera));
       previous = current;  // null after a bad frame: the next one is then predicted too
       previous_t = frame->t;
     }

@@ -21,6 +21,7 @@
 #include "drive/sim/cia402_node.hpp"
 #include "nav/navigator.hpp"
 #include "sim/live_world.hpp"
+#include "slam/geometry/stamped_pose.hpp"
 #include "slam/io/dataset.hpp"
 #include "slam/io/trajectory.hpp"
 #include "slam/odometry/wheel_odometry.hpp"
@@ -32,21 +33,8 @@ namespace {
 
 using namespace std::chrono_literals;
 
-Eigen::Isometry3d to_isometry(const api::StampedPose& p) {
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear() = Eigen::Quaterniond(p.q_xyzw[3], p.q_xyzw[0], p.q_xyzw[1], p.q_xyzw[2]).normalized().toRotationMatrix();
-  T.translation() = p.p;
-  return T;
-}
-
-api::StampedPose to_stamped(api::Time t, const Eigen::Isometry3d& T) {
-  api::StampedPose p;
-  p.t = t;
-  p.p = T.translation();
-  const Eigen::Quaterniond q(T.linear());
-  p.q_xyzw = Eigen::Vector4d(q.x(), q.y(), q.z(), q.w());
-  return p;
-}
+using slam::geometry::to_isometry;
+constexpr auto to_stamped = slam::geometry::to_stamped_pose;
 
 api::Pose to_api_pose(const api::StampedPose& s) {
   api::Pose p;

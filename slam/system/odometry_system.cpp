@@ -4,6 +4,8 @@
 #include <chrono>
 #include <optional>
 
+#include "slam/geometry/stamped_pose.hpp"
+
 namespace slam::internal {
 namespace {
 
@@ -24,10 +26,7 @@ class OdometrySystem final : public System {
     Estimate e;
     e.t = pose.t;
     e.state = TrackingState::kTracking;
-    e.T_world_body.setIdentity();
-    e.T_world_body.translation() = pose.p;
-    e.T_world_body.linear() =
-        Eigen::Quaterniond(pose.q_xyzw[3], pose.q_xyzw[0], pose.q_xyzw[1], pose.q_xyzw[2]).toRotationMatrix();
+    e.T_world_body = geometry::to_isometry(pose);
     e.T_world_camera = e.T_world_body * T_body_camera_;
     if (last_) {
       const double dt = api::seconds_between(pose.t, last_->t);

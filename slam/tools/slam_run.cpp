@@ -31,6 +31,7 @@
 #include <vector>
 
 #include "slam/core/run_stats.hpp"
+#include "slam/geometry/stamped_pose.hpp"
 #include "slam/io/dataset.hpp"
 #include "slam/io/sensor_files.hpp"
 #include "slam/io/trajectory.hpp"
@@ -100,15 +101,6 @@ void write_text(const std::filesystem::path& path, const std::string& text) {
   std::filesystem::rename(tmp, path);
 }
 
-api::StampedPose to_stamped(api::Time t, const Eigen::Isometry3d& T) {
-  api::StampedPose p;
-  p.t = t;
-  p.p = T.translation();
-  const Eigen::Quaterniond q(T.linear());
-  p.q_xyzw = Eigen::Vector4d(q.x(), q.y(), q.z(), q.w());
-  return p;
-}
-
 constexpr const char* kEstimatesHeader =
     "t,state,slip_factor,slipping,yaw_rate_diff_radps,frame_ms,points,lines,planes,point_matches,"
     "line_matches,plane_matches,manhattan,keyframe,relocalized,issues,x_m,y_m,z_m\n";
@@ -145,7 +137,7 @@ int run(const Args& a) {
   auto system = slam::create_system(a.system, player.calibration(), [&](const slam::Estimate& e) {
     // Poses before initialization are not estimates of anything: they stay out of the file.
     if (e.state == slam::TrackingState::kTracking || e.state == slam::TrackingState::kLost) {
-      trajectory.push_back(to_stamped(e.t, camera_poses ? e.T_world_camera : e.T_world_body));
+      trajectory.push_back(slam::geometry::to_stamped_pose(e.t, camera_poses ? e.T_world_camera : e.T_world_body));
     }
     stats.add(e);
     if (want_estimates) estimates_csv += estimate_csv_line(e, camera_poses);
