@@ -39,8 +39,10 @@ void RunStats::add(const Estimate& e) {
   sum_point_matches_ += e.features.point_matches;
   sum_line_matches_ += e.features.line_matches;
   sum_plane_matches_ += e.features.plane_matches;
-  for (std::uint32_t bit = 1; bit != 0 && bit <= kIssueOptimizerFailed; bit <<= 1) {
-    if (e.issues & bit) ++issues_[issues_to_string(bit)];
+  for (std::uint32_t bit = 1; bit != 0; bit <<= 1) {
+    if (!(e.issues & bit)) continue;
+    const std::string name = issues_to_string(bit);
+    if (!name.empty()) ++issues_[name];
   }
 }
 

@@ -18,7 +18,7 @@ std::string issues_to_string(std::uint32_t issues) {
       {kIssueBadTimestamp, "bad_timestamp"}, {kIssueSizeMismatch, "size_mismatch"},
       {kIssueFewFeatures, "few_features"},   {kIssueImuGap, "imu_gap"},
       {kIssueEncoderJump, "encoder_jump"},   {kIssueInitFailed, "init_failed"},
-      {kIssueOptimizerFailed, "optimizer_failed"},
+      {kIssueOptimizerFailed, "optimizer_failed"}, {kIssueWheelAided, "wheel_aided"},
   };
   std::string out;
   for (const auto& [bit, name] : kNames) {

@@ -13,8 +13,10 @@
 
 #include "frame.hpp"
 #include "local_mapper.hpp"
+#include "slam/odometry/wheel_odometry.hpp"
 #include "slam/planes/manhattan.hpp"
 #include "slam/rgbd/pose_optimizer.hpp"
+#include "wheel_prior.hpp"
 
 namespace slam::rgbd {
 
@@ -101,14 +103,24 @@ class OmffSystem final : public System {
         map_(std::make_shared<map::Map>(
             map::PyramidInfo{static_cast<double>(options.orb.scale_factor), options.orb.num_levels})),
         mapper_(options, map_, K_),
-        on_estimate_(std::move(on_estimate)) {
+        on_estimate_(std::move(on_estimate)),
+        odometry_([&] {
+          auto o = odometry::WheelOdometryOptions::from_calibration(calibration);
+          o.keep_trajectory = false;
+          return o;
+        }()),
+        odometry_track_(2.0, options.wheel_max_extrapolation_s) {
     T_camera_body_ = calibration.T_body_camera.inverse();
   }
   ~OmffSystem() override { mapper_.finish(); }
 
   void push(const api::ImageFrame& frame) override;
-  void push(const api::ImuSample&) override {}
-  void push(const api::WheelSample&) override {}
+  void push(const api::ImuSample& imu) override {
+    if (options_.use_wheel_prior) odometry_.push(imu);
+  }
+  void push(const api::WheelSample& wheels) override {
+    if (options_.use_wheel_prior) odometry_track_.push(odometry_.push(wheels));
+  }
   void finish() override { mapper_.finish(); }
   std::string name() const override { return "omff"; }
 
@@ -120,8 +132,12 @@ class OmffSystem final : public System {
                 std::optional<ManhattanMatch>* manhattan);
   PoseProblem make_problem(const Frame& f, const LocalMap& lm, const Matches& m,
                            const std::optional<ManhattanMatch>& manhattan, const std::optional<PosePrior>& prior);
-  TrackResult track(const Frame& f, const Eigen::Isometry3d& T_cw_guess, bool use_prior,
-                    std::vector<StageTime>* stages);
+  /// The pose prior of the frame: the wheel odometry's motion since the last frame when the
+  /// wheels cover both frames, else the constant-velocity model. Sets *T_pred to the prediction.
+  PosePrior predict(const std::optional<Eigen::Isometry3d>& odometry_now, Eigen::Isometry3d* T_pred,
+                    bool* from_wheels) const;
+  TrackResult track(const Frame& f, const Eigen::Isometry3d& T_cw_guess, const std::optional<PosePrior>& prior,
+                    bool wheel_prior, std::vector<StageTime>* stages);
   std::optional<Eigen::Isometry3d> relocalize(const Frame& f);
   bool need_keyframe(const Frame& f, const TrackResult& r, const LocalMap& lm) const;
   /// Inserts the keyframe and its new landmarks; returns its id (handed to local mapping by the
@@ -138,6 +154,10 @@ class OmffSystem final : public System {
   LocalMapper mapper_;
   EstimateCallback on_estimate_;
   Eigen::Isometry3d T_camera_body_;
+  odometry::WheelOdometry odometry_;
+  OdometryTrack odometry_track_;
+  /// The odometry's pose at the frame of T_cw_last_ (none: the wheels did not cover it).
+  std::optional<Eigen::Isometry3d> odometry_last_;
 
   TrackingState state_ = TrackingState::kNotInitialized;
   std::optional<api::Time> last_t_;
@@ -385,28 +405,43 @@ PoseProblem OmffSystem::make_problem(const Frame& f, const LocalMap& lm, const M
   return p;
 }
 
-int constrained_directions(const Mat6& info, double threshold) {
-  // Scale-free enough: translation in m, rotation in rad, both thresholds on the same number.
-  Eigen::SelfAdjointEigenSolver<Mat6> es(info);
+int constrained_directions(const Mat6& info_block, const Eigen::Vector3d& t_cw, double threshold) {
+  // In the camera's own perturbation coordinates: the pose block's rotation turns about the
+  // world origin, which would mix ever more translation into it as the camera drives away.
+  // Scale-free enough there: translation in m, rotation in rad, one threshold for both.
+  Eigen::SelfAdjointEigenSolver<Mat6> es(camera_frame_information(info_block, t_cw));
   int n = 0;
   for (int i = 0; i < 6; ++i) n += es.eigenvalues()(i) >= threshold ? 1 : 0;
   return n;
 }
 
-TrackResult OmffSystem::track(const Frame& f, const Eigen::Isometry3d& T_guess, bool use_prior,
-                              std::vector<StageTime>* stages) {
+PosePrior OmffSystem::predict(const std::optional<Eigen::Isometry3d>& odometry_now, Eigen::Isometry3d* T_pred,
+                              bool* from_wheels) const {
+  PosePrior prior;
+  *from_wheels = options_.use_wheel_prior && odometry_now && odometry_last_;
+  if (*from_wheels) {
+    // T_world_body_k = T_world_body_k-1 * delta, delta from the odometry.
+    const Eigen::Isometry3d delta = odometry_last_->inverse() * *odometry_now;
+    const Eigen::Isometry3d& T_body_camera = calibration_.T_body_camera;
+    const Eigen::Isometry3d T_wc = T_cw_last_.inverse() * T_camera_body_ * delta * T_body_camera;
+    *T_pred = T_wc.inverse();
+    prior.information = camera_prior_information(body_motion_information(delta, options_.wheel_noise), T_body_camera,
+                                                 T_pred->translation());
+  } else {
+    *T_pred = velocity_ * T_cw_last_;
+    prior.information.setZero();
+    prior.information.diagonal() << Eigen::Vector3d::Constant(1.0 / (options_.prior_sigma_m * options_.prior_sigma_m)),
+        Eigen::Vector3d::Constant(1.0 / (options_.prior_sigma_rad * options_.prior_sigma_rad));
+  }
+  prior.T_camera_world = *T_pred;
+  return prior;
+}
+
+TrackResult OmffSystem::track(const Frame& f, const Eigen::Isometry3d& T_guess, const std::optional<PosePrior>& prior,
+                              bool wheel_prior, std::vector<StageTime>* stages) {
   TrackResult r;
   double t0 = thread_cpu_ms();
   LocalMap lm = gather_local_map();
-  std::optional<PosePrior> prior;
-  if (use_prior) {
-    PosePrior pp;
-    pp.T_camera_world = T_guess;
-    pp.information.setZero();
-    pp.information.diagonal() << Eigen::Vector3d::Constant(1.0 / (options_.prior_sigma_m * options_.prior_sigma_m)),
-        Eigen::Vector3d::Constant(1.0 / (options_.prior_sigma_rad * options_.prior_sigma_rad));
-    prior = pp;
-  }
   std::optional<ManhattanMatch> manhattan;
   Matches m = match(f, lm, T_guess, options_.search_radius_px, &manhattan);
   double match_ms = ms_since(t0);
@@ -439,13 +474,17 @@ TrackResult OmffSystem::track(const Frame& f, const Eigen::Isometry3d& T_guess, 
     if (v >= 0 && !r.pose.plane_inlier[k++]) v = -1;
   }
   r.manhattan_used = manhattan.has_value() && r.pose.manhattan_inlier;
-  r.constrained_directions = constrained_directions(r.pose.visual_information, options_.min_constraint_information);
-  // The structure path is for frames where points starve; in a textured frame, failing points
-  // mean a failed pose (a floor plane alone would accept any position on the floor).
-  const bool structure = r.pose.line_inliers + r.pose.plane_inliers > 0 &&
-                         static_cast<int>(f.orb.size()) < options_.structure_tracking_max_keypoints;
+  r.constrained_directions = constrained_directions(r.pose.visual_information, r.pose.T_camera_world.translation(),
+                                                    options_.min_constraint_information);
+  // The pose is known when the camera fixes it, or fixes enough of it for the wheels to carry
+  // the rest; the constant-velocity model is a guess, never a measurement (a floor plane alone
+  // would accept any position on the floor).
+  // The structure path is for frames where points starve: in a textured frame, failing points
+  // mean a failed pose (a wrong prediction can still line up the walls).
+  const bool structure = static_cast<int>(f.orb.size()) < options_.structure_tracking_max_keypoints;
   r.tracked = r.pose.point_inliers >= options_.min_point_inliers ||
-              (structure && r.constrained_directions >= options_.min_constrained_directions);
+              (structure && (r.constrained_directions >= 6 ||
+                             (wheel_prior && r.constrained_directions >= options_.min_constrained_directions)));
   r.matches = std::move(m);
   r.local = std::move(lm);
   return r;
@@ -693,6 +732,7 @@ void OmffSystem::push(const api::ImageFrame& image) {
     if (initialize(f)) {
       state_ = TrackingState::kTracking;
       T_cw_last_ = Eigen::Isometry3d::Identity();
+      odometry_last_ = options_.use_wheel_prior ? odometry_track_.at(image.t) : std::nullopt;
       e.keyframe = true;
     } else {
       e.issues |= kIssueInitFailed;
@@ -702,7 +742,12 @@ void OmffSystem::push(const api::ImageFrame& image) {
     return;
   }
 
-  const Eigen::Isometry3d T_pred = velocity_ * T_cw_last_;
+  const std::optional<Eigen::Isometry3d> odometry_now =
+      options_.use_wheel_prior ? odometry_track_.at(image.t) : std::nullopt;
+  Eigen::Isometry3d T_pred;
+  bool wheel_prior = false;
+  const PosePrior prior = predict(odometry_now, &T_pred, &wheel_prior);
+  odometry_last_ = odometry_now;
   if (f.issues & kIssueBlackImage) {
     // Nothing to see: the pose is the prediction and the map is left alone.
     state_ = TrackingState::kLost;
@@ -714,11 +759,11 @@ void OmffSystem::push(const api::ImageFrame& image) {
   const bool was_lost = state_ == TrackingState::kLost;
   map::Id new_keyframe = map::kNoId;
   bool from_relocalization = false;
-  TrackResult r = track(f, T_pred, true, &e.stages);
+  TrackResult r = track(f, T_pred, prior, wheel_prior, &e.stages);
   if (!r.tracked && was_lost) {
     const double t0 = thread_cpu_ms();
     if (auto T = relocalize(f)) {
-      TrackResult rr = track(f, *T, false, &e.stages);
+      TrackResult rr = track(f, *T, std::nullopt, false, &e.stages);
       if (rr.tracked && rr.pose.point_inliers >= options_.relocalization_min_inliers) {
         r = std::move(rr);
         from_relocalization = true;
@@ -730,6 +775,9 @@ void OmffSystem::push(const api::ImageFrame& image) {
   e.features.line_matches = r.pose.line_inliers;
   e.features.plane_matches = r.pose.plane_inliers;
   if (r.pose.point_inliers < options_.min_point_inliers) e.issues |= kIssueFewFeatures;
+  if (r.tracked && r.constrained_directions < 6 && r.pose.point_inliers < options_.min_point_inliers) {
+    e.issues |= kIssueWheelAided;
+  }
 
   Eigen::Isometry3d T_cw = r.pose.T_camera_world;
   if (r.tracked) {

@@ -25,6 +25,7 @@ std::unique_ptr<System> create_system(const SystemOptions& options, const api::C
   if (options.pipeline == "omff") {
     rgbd::OmffOptions o = rgbd::OmffOptions::from_feature_set(options.features);
     o.synchronous = options.synchronous;
+    o.use_wheel_prior = options.wheel_prior;
     return rgbd::create_omff_system(o, calibration, std::move(on_estimate));
   }
   throw std::invalid_argument("unknown pipeline '" + options.pipeline + "' (odometry, wheels, ims, omff)");

@@ -5,7 +5,10 @@
 //   slam_run --dataset DIR [--pipeline omff|ims|odometry|wheels] [--out TRAJ.txt]
 //            [--stats STATS.json] [--features points|points,lines|points,lines,planes|all]
 //            [--slip-out SLIP.txt] [--encoder-weight slip|fixed|off] [--synchronous]
-//            [--estimates-out ESTIMATES.csv]
+//            [--estimates-out ESTIMATES.csv] [--wheel-prior on|off]
+//
+// --wheel-prior off runs OMFF from the camera alone (the wheel and IMU samples are not handed
+// to it): the ablation that shows what the wheels carry on a bare floor.
 //
 // --estimates-out writes one CSV line per slam::Estimate (every state, before initialization
 // too), for plots such as slip_eval's: the header line names the columns
@@ -43,7 +46,7 @@ constexpr const char* kUsage =
     "usage: slam_run --dataset DIR [--pipeline omff|ims|odometry|wheels] [--out TRAJ.txt]\n"
     "                [--stats STATS.json] [--features points|points,lines|points,lines,planes|all]\n"
     "                [--slip-out SLIP.txt] [--encoder-weight slip|fixed|off] [--synchronous]\n"
-    "                [--estimates-out ESTIMATES.csv]\n";
+    "                [--estimates-out ESTIMATES.csv] [--wheel-prior on|off]\n";
 
 struct UsageError : std::runtime_error {
   using std::runtime_error::runtime_error;
@@ -81,6 +84,11 @@ Args parse(int argc, char** argv) {
     else if (arg == "--encoder-weight") a.system.encoder_weight = value();
     else if (arg == "--synchronous") a.system.synchronous = true;
     else if (arg == "--estimates-out") a.estimates_out = value();
+    else if (arg == "--wheel-prior") {
+      const std::string v = value();
+      if (v != "on" && v != "off") throw UsageError("--wheel-prior takes on or off, not '" + v + "'");
+      a.system.wheel_prior = v == "on";
+    }
     else if (arg == "--help" || arg == "-h") throw UsageError("help");
     else if (!arg.empty() && arg[0] == '-') throw UsageError("unknown option '" + arg + "'");
     else set_dataset(arg);
@@ -157,6 +165,7 @@ int run(const Args& a) {
     write_text(a.stats, stats.to_json({{"pipeline", system->name()},
                                        {"feature_set", a.system.features},
                                        {"encoder_weight", a.system.encoder_weight},
+                                       {"wheel_prior", a.system.wheel_prior ? "on" : "off"},
                                        {"dataset", a.dataset.string()},
                                        {"trajectory_frame", camera_poses ? "T_world_camera" : "T_world_body"}}));
   }

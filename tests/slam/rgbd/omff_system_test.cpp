@@ -43,8 +43,11 @@ struct Result {
   std::size_t frames = 0;
 };
 
+// Which samples reach the engine: the camera alone, or with the wheels and the IMU.
+enum class Input { kCameraOnly, kAll };
+
 template <typename Mutate>
-Result run(const fs::path& dir, const std::string& features, Mutate mutate) {
+Result run(const fs::path& dir, const std::string& features, Input input, Mutate mutate) {
   Result r;
   io::DatasetPlayer player(dir);
   SystemOptions o;
@@ -54,7 +57,10 @@ Result run(const fs::path& dir, const std::string& features, Mutate mutate) {
   auto sys = create_system(o, player.calibration(), [&](const Estimate& e) { r.estimates.push_back(e); });
   while (auto sample = player.next()) {
     auto* frame = std::get_if<api::ImageFrame>(&*sample);
-    if (!frame) continue;  // omff looks at the camera only
+    if (!frame) {
+      if (input == Input::kAll) std::visit([&](const auto& s) { sys->push(s); }, *sample);
+      continue;
+    }
     mutate(static_cast<int>(r.frames), *frame);
     ++r.frames;
     sys->push(*frame);
@@ -62,8 +68,8 @@ Result run(const fs::path& dir, const std::string& features, Mutate mutate) {
   sys->finish();
   return r;
 }
-Result run(const fs::path& dir, const std::string& features) {
-  return run(dir, features, [](int, api::ImageFrame&) {});
+Result run(const fs::path& dir, const std::string& features, Input input = Input::kCameraOnly) {
+  return run(dir, features, input, [](int, api::ImageFrame&) {});
 }
 
 double ate_rmse(const fs::path& dir, const Result& r) {
@@ -121,28 +127,45 @@ TEST(OmffSystem, TracksTheRegularRoomWithinTheAteBound) {
   EXPECT_GT(last.features.point_matches, 50);
 }
 
-TEST(OmffSystem, TracksTheSparseRoomWithAllFeatures) {
+// The camera sees a bare floor: its plane fixes three directions, the wheel odometry the others.
+TEST(OmffSystem, TracksTheSparseRoomWithAllFeaturesAndTheWheels) {
   const fs::path dir = record("in_sp_quad");
-  const Result r = run(dir, "all");
+  const Result r = run(dir, "all", Input::kAll);
   ASSERT_EQ(r.estimates.size(), r.frames);
   const double rmse = ate_rmse(dir, r);
-  std::printf("omff all on %.0f s of in_sp_quad: ATE RMSE %.4f m, %zu/%zu tracked\n", kSeconds, rmse, tracked(r),
-              r.frames);
+  std::printf("omff all + wheels on %.0f s of in_sp_quad: ATE RMSE %.4f m, %zu/%zu tracked\n", kSeconds, rmse,
+              tracked(r), r.frames);
   EXPECT_EQ(tracked(r), r.frames);
   EXPECT_LT(rmse, ATE_BOUND_SPARSE_M);
-  int with_planes = 0;
-  for (const auto& e : r.estimates) with_planes += e.features.plane_matches > 0 ? 1 : 0;
+  int with_planes = 0, wheel_aided = 0;
+  for (const auto& e : r.estimates) {
+    with_planes += e.features.plane_matches > 0 ? 1 : 0;
+    wheel_aided += (e.issues & kIssueWheelAided) ? 1 : 0;
+  }
   EXPECT_GT(with_planes, static_cast<int>(r.frames) / 2);
-  // The points-only ablation has nothing to hold on to there.
-  const Result points = run(dir, "points");
-  std::printf("omff points on %.0f s of in_sp_quad: %zu/%zu tracked\n", kSeconds, tracked(points), points.frames);
+  EXPECT_GT(wheel_aided, static_cast<int>(r.frames) / 2);  // and says so
+  // The points-only ablation has nothing to hold on to there, wheels or not.
+  const Result points = run(dir, "points", Input::kAll);
+  std::printf("omff points + wheels on %.0f s of in_sp_quad: %zu/%zu tracked\n", kSeconds, tracked(points),
+              points.frames);
   EXPECT_LT(tracked(points), points.frames / 2);
+}
+
+// Without wheels the floor leaves the position along it free: those frames are lost, not
+// "tracked" on the constant-velocity guess.
+TEST(OmffSystem, DoesNotCallTheBareFloorTrackedFromTheCameraAlone) {
+  const fs::path dir = record("in_sp_quad");
+  const Result r = run(dir, "all", Input::kCameraOnly);
+  ASSERT_EQ(r.estimates.size(), r.frames);
+  std::printf("omff all, camera only, on %.0f s of in_sp_quad: %zu/%zu tracked\n", kSeconds, tracked(r), r.frames);
+  EXPECT_LT(tracked(r), r.frames / 2);
+  for (const auto& e : r.estimates) ASSERT_TRUE(e.T_world_camera.matrix().allFinite());
 }
 
 TEST(OmffSystem, BadFramesAreReportedAndTrackingContinues) {
   const fs::path dir = record("in_ge_quad");
   const int kBlack = 40, kNoDepth = 50, kBackwards = 60, kSmallDepth = 70;
-  const Result r = run(dir, "all", [&](int i, api::ImageFrame& f) {
+  const Result r = run(dir, "all", Input::kCameraOnly, [&](int i, api::ImageFrame& f) {
     if (i == kBlack) {
       f.color.data = std::make_shared<std::vector<std::uint8_t>>(f.color.data->size(), 0);
     } else if (i == kNoDepth) {

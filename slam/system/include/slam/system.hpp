@@ -22,6 +22,9 @@ struct SystemOptions {
   /// IMS only: weight of the encoder factor: "slip" (phi_k, the paper), "fixed" (phi_k = 1),
   /// "off" (visual-inertial only). (default: "slip")
   std::string encoder_weight = "slip";
+  /// OMFF only: predict with the wheel odometry and let it carry the directions the camera leaves
+  /// free; false: the camera alone (wheel and IMU samples are ignored). (default: true)
+  bool wheel_prior = true;
   /// Run the background stages (local mapping, sliding window) in step with the frames instead
   /// of on their own threads, so that runs are repeatable (tests). (default: false)
   bool synchronous = false;

@@ -42,6 +42,9 @@ enum FrameIssue : std::uint32_t {
   kIssueEncoderJump = 1u << 6,      ///< wheel angles jumped or wrapped: the sample was ignored
   kIssueInitFailed = 1u << 7,       ///< an initialization attempt failed (it is retried)
   kIssueOptimizerFailed = 1u << 8,  ///< the solver did not converge; the prediction was kept
+  /// Tracked, but the camera fixed fewer than six directions of the pose: the wheel odometry
+  /// carried the others (OMFF on a bare floor)
+  kIssueWheelAided = 1u << 9,
 };
 /// Human-readable, comma-separated names of the set bits ("no_depth,few_features").
 std::string issues_to_string(std::uint32_t issues);

@@ -23,6 +23,16 @@
 
 namespace slam::rgbd {
 
+/// Sigmas of the wheel odometry's body motion over one frame interval: a floor plus a part that
+/// grows with the distance driven and the angle turned (docs/omff.md, "Wheel prior").
+struct WheelMotionNoise {
+  double forward_m = 0.002, forward_per_m = 0.05;  ///< along the wheels (m, m per m driven)
+  double lateral_m = 0.002, lateral_per_m = 0.02;  ///< sideways: a wheeled robot does not slide
+  double vertical_m = 0.005;                       ///< the odometry is planar (m)
+  double tilt_rad = 0.005;                         ///< roll and pitch: not measured (rad)
+  double yaw_rad = 0.002, yaw_per_rad = 0.02;      ///< the gyro's (or the wheels') heading
+};
+
 struct OmffOptions {
   // --- feature set -------------------------------------------------------------------------
   bool use_lines = true;      ///< FLD + LBD line features (default: true)
@@ -62,6 +72,15 @@ struct OmffOptions {
   /// 0.05)
   double prior_sigma_m = 0.05;
   double prior_sigma_rad = 0.05;
+  /// Predict with the wheel odometry (yaw from the gyro when IMU samples come) instead of the
+  /// constant-velocity model whenever wheel samples cover the frame interval, and hold the pose
+  /// to it with wheel_noise: the directions the camera leaves free (a bare floor) then follow
+  /// the wheels. (default: true; the engine runs camera-only when no wheel samples come)
+  bool use_wheel_prior = true;
+  WheelMotionNoise wheel_noise;
+  /// A frame further than this past the newest wheel sample gets no wheel prior (s). (default:
+  /// 0.1)
+  double wheel_max_extrapolation_s = 0.1;
 
   // --- tracking ------------------------------------------------------------------------------
   /// Keyframes whose landmarks form the local map: the reference keyframe's best covisible
@@ -79,12 +98,13 @@ struct OmffOptions {
   double plane_max_offset_m = 0.10;
   /// Enough point inliers to call a frame tracked on points alone. (default: 30)
   int min_point_inliers = 30;
-  /// Without enough points: tracked when the inlier lines, planes and Manhattan frame constrain
-  /// every direction: the smallest eigenvalue of their information (translation m^-2, rotation
-  /// rad^-2) must reach this. (default: 1e3, i.e. about 3 cm / 2 deg per direction)
+  /// A direction of the pose counts as constrained by the camera when the information of the
+  /// inlier points, lines, planes and Manhattan frame along it (translation m^-2, rotation
+  /// rad^-2) reaches this. (default: 1e3, i.e. about 3 cm / 2 deg)
   double min_constraint_information = 1e3;
-  /// ... in at least this many of the six directions; the others follow the constant-velocity
-  /// prior (a bare floor: 3, its distance and the two tilts). (default: 3)
+  /// Without enough points, a frame is tracked when the camera constrains all six directions,
+  /// or, with the wheel prior, at least this many (a bare floor: 3, its distance and the two
+  /// tilts; the wheels carry the rest). The constant-velocity model never counts. (default: 3)
   int min_constrained_directions = 3;
   /// ... and only in frames with fewer keypoints than this: where points exist but fail, the
   /// frame is lost. (default: 300)
