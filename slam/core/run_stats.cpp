@@ -53,7 +53,8 @@ nlohmann::json to_json(const Percentiles& p) {
 }
 }  // namespace
 
-std::string RunStats::to_json(const std::map<std::string, std::string>& extra_strings) const {
+std::string RunStats::to_json(const std::map<std::string, std::string>& extra_strings,
+                              const std::map<std::string, double>& counters) const {
   nlohmann::json j;
   for (const auto& [k, v] : extra_strings) j[k] = v;
   const double n = frames_ > 0 ? static_cast<double>(frames_) : 1.0;
@@ -76,6 +77,9 @@ std::string RunStats::to_json(const std::map<std::string, std::string>& extra_st
   nlohmann::json issues = nlohmann::json::object();
   for (const auto& [name, count] : issues_) issues[name] = count;
   j["issues"] = issues;
+  nlohmann::json pc = nlohmann::json::object();
+  for (const auto& [name, value] : counters) pc[name] = value;
+  j["pipeline_counters"] = pc;
   return j.dump(2) + "\n";
 }
 

@@ -2,11 +2,13 @@
 
 #include <ceres/ceres.h>
 
+#include <algorithm>
 #include <cmath>
 #include <set>
 #include <unordered_map>
 
 #include "slam/planes/manhattan.hpp"
+#include "triangulation.hpp"
 
 namespace slam::rgbd::internal {
 
@@ -80,8 +82,89 @@ void LocalMapper::process(map::Id kf) {
     return true;
   });
   if (!exists) return;
+  if (options_.triangulate_points) triangulate_new_points(kf);
   local_bundle_adjustment(kf);
   map_->write([&](map::MapData& m) { m.cull_keyframes(kf, options_.culling); });
+}
+
+int LocalMapper::triangulate_new_points(map::Id kf_id) {
+  // Copy the candidates of the keyframe and of its neighbours (its best covisible keyframes, and
+  // the keyframes just before it, which a fresh keyframe on sparse texture may share nothing with
+  // yet) under the lock; match and triangulate without it.
+  TriangulationView view;
+  std::vector<TriangulationView> neighbours;
+  map_->read([&](const map::MapData& m) {
+    const map::KeyFrame* kf = m.keyframe(kf_id);
+    if (!kf) return;
+    view = triangulation_view(*kf);
+    std::vector<map::Id> ids = m.best_covisible(kf_id, static_cast<std::size_t>(options_.triangulation_keyframes));
+    auto it = m.keyframes().find(kf_id);
+    for (int n = 0; n < 2 && it != m.keyframes().begin(); ++n) {
+      --it;
+      if (std::find(ids.begin(), ids.end(), it->first) == ids.end()) ids.push_back(it->first);
+    }
+    for (map::Id id : ids) {
+      if (const map::KeyFrame* k = m.keyframe(id)) neighbours.push_back(triangulation_view(*k));
+    }
+  });
+  if (view.keypoints.empty()) return 0;
+  TriangulationOptions to;
+  to.point_sigma_px = options_.point_sigma_px;
+  to.scale_factor = options_.orb.scale_factor;
+  struct New {
+    map::Id other;
+    TriangulatedPoint point;
+  };
+  std::vector<New> found;
+  std::vector<bool> taken(view.keypoints.size(), false);
+  for (const TriangulationView& nb : neighbours) {
+    // Candidates of this keyframe already triangulated with an earlier neighbour are not offered
+    // again.
+    TriangulationView rest;
+    rest.keyframe = view.keyframe;
+    rest.T_camera_world = view.T_camera_world;
+    for (std::size_t i = 0; i < view.keypoints.size(); ++i) {
+      if (taken[i]) continue;
+      rest.index.push_back(view.index[i]);
+      rest.keypoints.push_back(view.keypoints[i]);
+      rest.descriptors.push_back(view.descriptors[i]);
+    }
+    for (const TriangulatedPoint& p : triangulate(rest, nb, K_, to)) {
+      found.push_back({nb.keyframe, p});
+      for (std::size_t i = 0; i < view.index.size(); ++i) {
+        if (view.index[i] == p.index_a) taken[i] = true;
+      }
+    }
+  }
+  if (found.empty()) return 0;
+  int created = 0;
+  map_->write([&](map::MapData& m) {
+    map::KeyFrame* kf = m.keyframe(kf_id);
+    if (!kf || !kf->features) return;
+    std::set<map::Id> touched_keyframes;
+    for (const New& n : found) {
+      map::KeyFrame* other = m.keyframe(n.other);
+      const auto ia = static_cast<std::size_t>(n.point.index_a), ib = static_cast<std::size_t>(n.point.index_b);
+      // Tracking or another pass may have given either keypoint a point meanwhile.
+      if (!other || ia >= kf->point_ids.size() || ib >= other->point_ids.size() || kf->point_ids[ia] != map::kNoId ||
+          other->point_ids[ib] != map::kNoId) {
+        continue;
+      }
+      map::MapPoint p;
+      p.position_world_m = n.point.p_world_m;
+      p.descriptor = kf->features->point_descriptors[ia];
+      const map::Id pid = m.add_point(std::move(p));
+      m.add_point_observation(kf_id, pid, n.point.index_a);
+      m.add_point_observation(n.other, pid, n.point.index_b);
+      m.update_point(pid);
+      touched_keyframes.insert(n.other);
+      ++created;
+    }
+    m.update_covisibility(kf_id);
+    for (map::Id id : touched_keyframes) m.update_covisibility(id);
+  });
+  triangulated_ += created;
+  return created;
 }
 
 namespace {

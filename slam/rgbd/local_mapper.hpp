@@ -41,6 +41,11 @@ class LocalMapper {
   /// Local bundle adjustment around `keyframe`; returns the number of outlier observations
   /// removed.
   int local_bundle_adjustment(map::Id keyframe);
+  /// New map points for the keypoints of `keyframe` without one, triangulated with its
+  /// neighbours (triangulation.hpp); returns how many were created.
+  int triangulate_new_points(map::Id keyframe);
+  /// Map points created by triangulation so far.
+  long triangulated() const { return triangulated_.load(); }
 
  private:
   void run();
@@ -54,6 +59,7 @@ class LocalMapper {
   bool busy_ = false;
   bool stop_ = false;
   std::optional<Eigen::Matrix3d> R_world_manhattan_;  // under mutex_
+  std::atomic<long> triangulated_{0};
   std::thread thread_;
 };
 

@@ -123,6 +123,17 @@ class OmffSystem final : public System {
   }
   void finish() override { mapper_.finish(); }
   std::string name() const override { return "omff"; }
+  std::map<std::string, double> counters() const override {
+    std::map<std::string, double> c;
+    map_->read([&](const map::MapData& m) {
+      c["map_keyframes"] = static_cast<double>(m.keyframes().size());
+      c["map_points"] = static_cast<double>(m.points().size());
+      c["map_lines"] = static_cast<double>(m.lines().size());
+      c["map_planes"] = static_cast<double>(m.planes().size());
+    });
+    c["map_points_triangulated"] = static_cast<double>(mapper_.triangulated());
+    return c;
+  }
 
  private:
   void emit(Estimate e, const Eigen::Isometry3d& T_cw);

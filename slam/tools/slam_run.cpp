@@ -167,7 +167,8 @@ int run(const Args& a) {
                                        {"encoder_weight", a.system.encoder_weight},
                                        {"wheel_prior", a.system.wheel_prior ? "on" : "off"},
                                        {"dataset", a.dataset.string()},
-                                       {"trajectory_frame", camera_poses ? "T_world_camera" : "T_world_body"}}));
+                                       {"trajectory_frame", camera_poses ? "T_world_camera" : "T_world_body"}},
+                                      system->counters()));
   }
   if (want_estimates) write_text(a.estimates_out, estimates_csv);
   if (!a.slip_out.empty()) {

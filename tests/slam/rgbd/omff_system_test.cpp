@@ -14,6 +14,7 @@
 #include "slam/eval/ate.hpp"
 #include "slam/io/dataset.hpp"
 #include "slam/io/trajectory.hpp"
+#include "slam/rgbd/omff_system.hpp"
 #include "slam/system.hpp"
 
 namespace slam {
@@ -197,6 +198,39 @@ TEST(OmffSystem, BadFramesAreReportedAndTrackingContinues) {
   const double rmse = ate_rmse(dir, r);
   std::printf("omff all on in_ge_quad with bad frames: ATE RMSE %.4f m\n", rmse);
   EXPECT_LT(rmse, ATE_BOUND_REGULAR_M);
+}
+
+// With map points from depth only up to 1.5 m, the farther keypoints get theirs by
+// triangulation between keyframes (the paper's Fig. 2); tracking stays within the bound.
+TEST(OmffSystem, TriangulatesKeypointsBeyondTheCloseDepth) {
+  const fs::path dir = record("in_ge_quad");
+  const auto run_with = [&](bool triangulate, double* rmse, std::map<std::string, double>* counters) {
+    io::DatasetPlayer player(dir);
+    rgbd::OmffOptions o;
+    o.synchronous = true;
+    o.close_depth_m = 1.5;
+    o.triangulate_points = triangulate;
+    Result r;
+    auto sys = rgbd::create_omff_system(o, player.calibration(), [&](const Estimate& e) { r.estimates.push_back(e); });
+    while (auto sample = player.next()) {
+      std::visit([&](const auto& s) { sys->push(s); }, *sample);
+      r.frames += std::holds_alternative<api::ImageFrame>(*sample) ? 1 : 0;
+    }
+    sys->finish();
+    *rmse = ate_rmse(dir, r);
+    *counters = sys->counters();
+    return tracked(r) == r.frames;
+  };
+  double with = 0.0, without = 0.0;
+  std::map<std::string, double> c_with, c_without;
+  EXPECT_TRUE(run_with(true, &with, &c_with));
+  EXPECT_TRUE(run_with(false, &without, &c_without));
+  std::printf("close depth 1.5 m: ATE %.4f m with triangulation (%.0f points triangulated, %.0f map points), "
+              "%.4f m without (%.0f map points)\n",
+              with, c_with["map_points_triangulated"], c_with["map_points"], without, c_without["map_points"]);
+  EXPECT_GT(c_with["map_points_triangulated"], 30.0);  // 76 measured: ~3 s of motion, a few keyframes
+  EXPECT_EQ(c_without["map_points_triangulated"], 0.0);
+  EXPECT_LT(with, ATE_BOUND_REGULAR_M);
 }
 
 // Teleporting the camera back to its first view (frame 0 pushed again after 4 s of driving) loses

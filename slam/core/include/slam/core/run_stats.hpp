@@ -31,7 +31,9 @@ class RunStats {
   /// keyframes, frame_time_ms {median, p90, p99, mean, max}, stage_time_ms {stage: {...}},
   /// features {points, lines, planes, ...: mean per frame}; extra_strings are added as top-level
   /// keys (they must not be one of those above), issues {name: count}).
-  std::string to_json(const std::map<std::string, std::string>& extra_strings = {}) const;
+  /// `counters` (System::counters()) go under "pipeline_counters".
+  std::string to_json(const std::map<std::string, std::string>& extra_strings = {},
+                      const std::map<std::string, double>& counters = {}) const;
 
  private:
   std::size_t frames_ = 0, tracked_ = 0, relocalizations_ = 0, keyframes_ = 0;

@@ -13,6 +13,7 @@
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -106,6 +107,9 @@ class System {
   virtual void finish() = 0;
   /// Slip intervals detected so far (pipelines without slip detection: none).
   virtual std::vector<SlipEvent> slip_events() const { return {}; }
+  /// The pipeline's own counters by name (OMFF: the map's keyframes and landmarks, points made by
+  /// triangulation); none by default. Any thread; a snapshot.
+  virtual std::map<std::string, double> counters() const { return {}; }
   /// The pipeline's name as slam_run's --pipeline takes it.
   virtual std::string name() const = 0;
 };

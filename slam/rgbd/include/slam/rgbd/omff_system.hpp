@@ -116,6 +116,11 @@ struct OmffOptions {
   double keyframe_ref_ratio = 0.75;        ///< tracked < ratio * reference keyframe's (0.75)
   int local_ba_keyframes = 8;              ///< optimized keyframes (default: 8)
   int local_ba_iterations = 8;             ///< LM iterations (default: 8)
+  /// New map points by triangulation between keyframes for keypoints without depth (or beyond
+  /// close_depth_m), against the keyframe's best covisible ones and the two before it (the
+  /// paper's Fig. 2). (default: true, 10)
+  bool triangulate_points = true;
+  int triangulation_keyframes = 10;
   map::CullingOptions culling;
   /// Relocalization: candidate keyframes (the newest ones) and inliers needed. (default: 30, 30)
   int relocalization_keyframes = 30;
