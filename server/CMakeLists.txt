@@ -7,4 +7,5 @@ robot_add_library(server_core ALIAS server_core
 target_include_directories(server_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/core/include)
 add_subdirectory(http)
 add_subdirectory(dds)
+add_subdirectory(live)
 add_subdirectory(daemon)

@@ -8,7 +8,7 @@ set(ROBOT_DDS_IDL_DIR ${PROJECT_SOURCE_DIR}/api/dds)
 idlc_generate(TARGET server_dds_idl
   FILES ${ROBOT_DDS_IDL_DIR}/builtin_interfaces.idl ${ROBOT_DDS_IDL_DIR}/std_msgs.idl
         ${ROBOT_DDS_IDL_DIR}/geometry_msgs.idl ${ROBOT_DDS_IDL_DIR}/nav_msgs.idl
-        ${ROBOT_DDS_IDL_DIR}/robotd_msgs.idl
+        ${ROBOT_DDS_IDL_DIR}/robotd_msgs.idl ${ROBOT_DDS_IDL_DIR}/sensor_msgs.idl
   INCLUDES ${ROBOT_DDS_IDL_DIR}
   DEFAULT_EXTENSIBILITY final)
 

@@ -141,27 +141,13 @@ struct Bridge::Impl {
     count(refused.empty() ? &BridgeCounters::goal_pose_accepted : &BridgeCounters::goal_pose_rejected_by_sink);
   }
 
-  template <class Msg, class Handle>
-  static void take_all(dds_entity_t reader, Handle&& handle) {
-    constexpr std::size_t kBatch = 16;
-    for (;;) {
-      void* samples[kBatch] = {};  // null: Cyclone lends its buffers
-      dds_sample_info_t infos[kBatch];
-      const dds_return_t n = dds_take(reader, samples, infos, kBatch, kBatch);
-      if (n <= 0) return;
-      for (dds_return_t i = 0; i < n; ++i)
-        if (infos[i].valid_data) handle(*static_cast<const Msg*>(samples[i]));
-      dds_return_loan(reader, samples, n);
-    }
-  }
-
   static void cmd_vel_available(dds_entity_t reader, void* arg) {
     auto* self = static_cast<Impl*>(arg);
-    take_all<detail::TwistMsg>(reader, [self](const detail::TwistMsg& m) { self->on_cmd_vel(m); });
+    detail::take_all<detail::TwistMsg>(reader, [self](const detail::TwistMsg& m) { self->on_cmd_vel(m); });
   }
   static void goal_available(dds_entity_t reader, void* arg) {
     auto* self = static_cast<Impl*>(arg);
-    take_all<detail::PoseStampedMsg>(reader, [self](const detail::PoseStampedMsg& m) { self->on_goal_pose(m); });
+    detail::take_all<detail::PoseStampedMsg>(reader, [self](const detail::PoseStampedMsg& m) { self->on_goal_pose(m); });
   }
 
   // ---- publications (the bridge's thread) ----

@@ -134,6 +134,12 @@ Qos subscriber_qos(Topic topic) {
 
 Qos publisher_qos(Topic /*topic*/) { return make_qos(true, false); }
 
+Qos sensor_qos(bool reliable, std::int32_t depth) {
+  Qos q = make_qos(reliable, false);
+  dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, depth);
+  return q;
+}
+
 std::string retcode_text(dds_return_t rc) {
   const char* s = dds_strretcode(rc);
   return s ? s : ("error " + std::to_string(rc));

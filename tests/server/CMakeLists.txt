@@ -2,3 +2,4 @@ robot_add_test(server_core_test SOURCES state_bus_test.cpp command_arbiter_test.
 add_subdirectory(http)
 add_subdirectory(daemon)
 add_subdirectory(dds)
+add_subdirectory(live)

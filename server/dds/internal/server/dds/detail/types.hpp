@@ -20,6 +20,7 @@
 #include "geometry_msgs.h"
 #include "nav_msgs.h"
 #include "robotd_msgs.h"
+#include "sensor_msgs.h"
 #include "std_msgs.h"
 
 namespace server::dds::detail {
@@ -30,6 +31,11 @@ using TwistMsg = geometry_msgs_msg_dds__Twist_;
 using OdometryMsg = nav_msgs_msg_dds__Odometry_;
 using RobotStateMsg = robotd_msgs_msg_dds__RobotState_;
 using SlipStatusMsg = robotd_msgs_msg_dds__SlipStatus_;
+// sensor_msgs (the ros2 source reads them, dds_play writes them; server/live).
+using ImageMsg = sensor_msgs_msg_dds__Image_;
+using CameraInfoMsg = sensor_msgs_msg_dds__CameraInfo_;
+using ImuMsg = sensor_msgs_msg_dds__Imu_;
+using JointStateMsg = sensor_msgs_msg_dds__JointState_;
 
 /// Owns one Cyclone entity (participant, domain, topic, reader, writer...); dds_delete on reset.
 class Entity {
@@ -76,6 +82,9 @@ Qos endpoint_qos(Topic topic);
 Qos subscriber_qos(Topic topic);
 /// The QoS an external publisher (tests) uses for cmd_vel / goal_pose (ROS 2 default profile).
 Qos publisher_qos(Topic topic);
+/// The QoS of a sensor stream (server/live's readers, dds_play's writers): keep-last `depth`,
+/// volatile, XCDR1; reliable or best effort.
+Qos sensor_qos(bool reliable, std::int32_t depth);
 
 /// Cyclone's text for a return code.
 std::string retcode_text(dds_return_t rc);
@@ -131,6 +140,22 @@ GoalCheck check_goal_pose(const PoseStampedMsg& msg, const std::string& map_fram
 
 /// Yaw (rad) of a quaternion about z, in (-pi, pi].
 double yaw_of(double qx, double qy, double qz, double qw);
+
+/// Takes every sample `reader` holds, in batches of Cyclone's loaned buffers, calling
+/// `handle(const Msg&)` for each valid one (listener callbacks of the bridge and the ros2 source).
+template <class Msg, class Handle>
+void take_all(dds_entity_t reader, Handle&& handle) {
+  constexpr std::size_t kBatch = 16;
+  for (;;) {
+    void* samples[kBatch] = {};  // null: Cyclone lends its buffers
+    dds_sample_info_t infos[kBatch];
+    const dds_return_t n = dds_take(reader, samples, infos, kBatch, kBatch);
+    if (n <= 0) return;
+    for (dds_return_t i = 0; i < n; ++i)
+      if (infos[i].valid_data) handle(*static_cast<const Msg*>(samples[i]));
+    dds_return_loan(reader, samples, n);
+  }
+}
 
 /// JSON of a sample of `topic` (`sample` points to the generated struct): the ROS message's fields
 /// by name (NaN -> null).
