@@ -5,7 +5,7 @@ robot_add_library(server_daemon ALIAS server_daemon
   SOURCES config.cpp logger.cpp daemon.cpp slam_runner.cpp
   DEPS robot::server_core robot::api robot::drive robot::drive_sim robot::sim robot::slam_io
        robot::slam_odometry robot::slam_system robot::nav Threads::Threads
-  PRIVATE_DEPS nlohmann_json::nlohmann_json robot::server_dds)
+  PRIVATE_DEPS nlohmann_json::nlohmann_json robot::server_dds robot::server_live)
 target_compile_definitions(server_daemon PRIVATE
   ROBOTD_DEFAULT_DOC_ROOT="${PROJECT_SOURCE_DIR}/web"
   ROBOTD_VERSION="${PROJECT_VERSION}")

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "server/dds/names.hpp"
+#include "server/live/source.hpp"
 
 namespace server::daemon {
 
@@ -19,6 +20,8 @@ const char* to_string(SourceKind kind) {
     case SourceKind::kSim: return "sim";
     case SourceKind::kDataset: return "dataset";
     case SourceKind::kCamera: return "camera";
+    case SourceKind::kRos2: return "ros2";
+    case SourceKind::kV4l2: return "v4l2";
   }
   return "?";
 }
@@ -72,6 +75,8 @@ class Reader {
   [[noreturn]] static void fail(const std::string& path, const std::string& what) {
     throw ConfigError("config: " + path + " " + what);
   }
+
+  bool has(const std::string& key) const { return j_.contains(key); }
 
   const json* find(const std::string& key) {
     used_.insert(key);
@@ -139,6 +144,12 @@ class Reader {
       out = x;
     }
   }
+  /// An int-sized integer in [lo, hi].
+  void integer(const std::string& key, int& out, int lo, int hi) {
+    std::int64_t x = out;
+    integer(key, x, lo, hi);
+    out = static_cast<int>(x);
+  }
   /// A string out of `choices`.
   std::optional<std::string> choice(const std::string& key, const std::vector<std::string>& choices) {
     std::string s;
@@ -170,10 +181,18 @@ class Reader {
 };
 
 void read_source(Reader& r, SourceConfig& s) {
-  if (auto k = r.choice("kind", {"sim", "dataset", "camera"})) {
+  // "kind" is the original key, "type" the issue-11 contract's; either, or both when they agree.
+  const std::vector<std::string> kinds = {"sim", "dataset", "camera", "ros2", "v4l2"};
+  const auto kind = r.choice("kind", kinds);
+  const auto type = r.choice("type", kinds);
+  if (kind && type && *kind != *type)
+    Reader::fail("source.type", "is \"" + *type + "\" but source.kind is \"" + *kind + "\" (give one, or the same)");
+  if (const auto k = kind ? kind : type) {
     if (*k == "sim") s.kind = SourceKind::kSim;
     if (*k == "dataset") s.kind = SourceKind::kDataset;
     if (*k == "camera") s.kind = SourceKind::kCamera;
+    if (*k == "ros2") s.kind = SourceKind::kRos2;
+    if (*k == "v4l2") s.kind = SourceKind::kV4l2;
   }
   r.string("scenario", s.scenario);
   std::int64_t seed = static_cast<std::int64_t>(s.seed);
@@ -183,11 +202,56 @@ void read_source(Reader& r, SourceConfig& s) {
   r.boolean("render", s.render);
   r.string("dataset_path", s.dataset_path);
   r.number("replay_rate", s.replay_rate, true);
+
+  // The live sources' keys: an error under another type (a typo'd type must not go unnoticed).
+  const bool ros2 = s.kind == SourceKind::kRos2, v4l2 = s.kind == SourceKind::kV4l2;
+  const auto only = [&](const char* key, bool applies, const char* which) {
+    if (r.has(key) && !applies)
+      Reader::fail(r.key_path(key), std::string("applies to source type ") + which + " only, not \"" +
+                                        to_string(s.kind) + "\"");
+  };
+  for (const char* key : {"calibration_path", "pair_tolerance_s", "stream_timeout_s"}) only(key, ros2 || v4l2, "\"ros2\" or \"v4l2\"");
+  for (const char* key : {"color_topic", "depth_topic", "camera_info_topic", "imu_topic", "wheels_topic",
+                          "left_wheel_joint", "right_wheel_joint", "reliable", "max_stamp_age_s", "max_stamp_lead_s"})
+    only(key, ros2, "\"ros2\"");
+  for (const char* key : {"color_device", "depth_device", "width", "height", "fps", "depth_scale"}) only(key, v4l2, "\"v4l2\"");
+  r.string("calibration_path", s.calibration_path);
+  r.number("pair_tolerance_s", s.pair_tolerance_s, true);
+  r.number("stream_timeout_s", s.stream_timeout_s, true);
+  r.string("color_topic", s.color_topic);
+  r.string("depth_topic", s.depth_topic);
+  r.string("camera_info_topic", s.camera_info_topic);
+  r.string("imu_topic", s.imu_topic);
+  r.string("wheels_topic", s.wheels_topic);
+  r.string("left_wheel_joint", s.left_wheel_joint);
+  r.string("right_wheel_joint", s.right_wheel_joint);
+  r.boolean("reliable", s.reliable);
+  r.number("max_stamp_age_s", s.max_stamp_age_s, true);
+  r.number("max_stamp_lead_s", s.max_stamp_lead_s, true);
+  r.string("color_device", s.color_device);
+  r.string("depth_device", s.depth_device);
+  r.integer("width", s.width, 1, 8192);
+  r.integer("height", s.height, 1, 8192);
+  r.number("fps", s.fps, true);
+  r.number("depth_scale", s.depth_scale, true);
   r.finish();
   if (s.kind == SourceKind::kCamera)
-    Reader::fail("source.kind", "is \"camera\": a live camera source is not supported yet");
+    Reader::fail("source.kind", "is \"camera\": use \"ros2\" (ROS 2 topics, e.g. the RealSense driver) or \"v4l2\" "
+                                "(a camera on this computer); docs/hardware.md");
   if (s.kind == SourceKind::kDataset && s.dataset_path.empty())
     Reader::fail("source.dataset_path", "is required when source.kind is \"dataset\"");
+  if (ros2) {
+    if (s.color_topic.empty()) Reader::fail("source.color_topic", "cannot be empty (the engine needs color frames)");
+    if (s.wheels_topic.empty() == false && (s.left_wheel_joint.empty() || s.right_wheel_joint.empty()))
+      Reader::fail("source.left_wheel_joint", "and source.right_wheel_joint cannot be empty with a wheels_topic");
+    if (s.left_wheel_joint == s.right_wheel_joint && !s.wheels_topic.empty())
+      Reader::fail("source.right_wheel_joint", "must differ from source.left_wheel_joint");
+  }
+  if (v4l2) {
+    if (s.color_device.empty()) Reader::fail("source.color_device", "cannot be empty");
+    if (s.calibration_path.empty())
+      Reader::fail("source.calibration_path", "is required for source type \"v4l2\" (V4L2 carries no intrinsics)");
+  }
 }
 
 void read_drive(Reader& r, DriveSection& d) {
@@ -199,11 +263,8 @@ void read_drive(Reader& r, DriveSection& d) {
   r.string("interface", d.interface);
   r.string("udp_bind", d.udp_bind);
   r.string("udp_peer", d.udp_peer);
-  std::int64_t left = d.left_node_id, right = d.right_node_id;
-  r.integer("left_node_id", left, 1, 127);
-  r.integer("right_node_id", right, 1, 127);
-  d.left_node_id = static_cast<int>(left);
-  d.right_node_id = static_cast<int>(right);
+  r.integer("left_node_id", d.left_node_id, 1, 127);
+  r.integer("right_node_id", d.right_node_id, 1, 127);
   r.optional_number("wheel_radius_m", d.wheel_radius_m);
   r.optional_number("track_width_m", d.track_width_m);
   r.number("max_linear_mps", d.max_linear_mps, true);
@@ -218,9 +279,7 @@ void read_drive(Reader& r, DriveSection& d) {
 
 void read_dds(Reader& r, DdsSection& d) {
   r.boolean("enabled", d.enabled);
-  std::int64_t domain = d.domain_id;
-  r.integer("domain_id", domain, 0, 232);
-  d.domain_id = static_cast<int>(domain);
+  r.integer("domain_id", d.domain_id, 0, 232);
   r.string("robot_name", d.robot_name);
   r.string("config", d.config);
   r.finish();
@@ -290,6 +349,20 @@ Config parse_config(const std::string& json_text) {
     r->finish();
   }
   root.finish();
+  if (c.source.kind == SourceKind::kRos2) {
+    const std::pair<const char*, const std::string*> topics[] = {
+        {"color_topic", &c.source.color_topic}, {"depth_topic", &c.source.depth_topic},
+        {"camera_info_topic", &c.source.camera_info_topic}, {"imu_topic", &c.source.imu_topic},
+        {"wheels_topic", &c.source.wheels_topic}};
+    for (const auto& [key, topic] : topics) {
+      if (topic->empty()) continue;
+      try {
+        server::live::dds_topic_name(*topic, c.dds.robot_name);
+      } catch (const std::invalid_argument& e) {
+        Reader::fail(std::string("source.") + key, std::string("is invalid: ") + e.what());
+      }
+    }
+  }
   return c;
 }
 
@@ -431,6 +504,34 @@ std::vector<std::string> describe(const Config& c) {
   add("source.render", c.source.render ? "true" : "false");
   add("source.dataset_path", c.source.dataset_path.empty() ? "(none)" : c.source.dataset_path);
   add("source.replay_rate", num(c.source.replay_rate) + " x real time");
+  const SourceConfig& src = c.source;
+  if (src.kind == SourceKind::kRos2 || src.kind == SourceKind::kV4l2) {
+    add("source.calibration_path", src.calibration_path.empty() ? "(none: built-in defaults)" : src.calibration_path);
+    add("source.pair_tolerance_s", num(src.pair_tolerance_s) + " s");
+    add("source.stream_timeout_s", num(src.stream_timeout_s) + " s");
+  }
+  if (src.kind == SourceKind::kRos2) {
+    const auto topic = [](const std::string& t) { return t.empty() ? std::string("(off)") : t; };
+    add("source.color_topic", topic(src.color_topic));
+    add("source.depth_topic", topic(src.depth_topic));
+    add("source.camera_info_topic", topic(src.camera_info_topic) + (src.camera_info_topic.empty() ? " (intrinsics from the calibration)" : ""));
+    add("source.imu_topic", topic(src.imu_topic));
+    add("source.wheels_topic", topic(src.wheels_topic) + (c.drive.transport != Transport::kSim && !src.wheels_topic.empty()
+                                                              ? " (not used: the CAN drive gives the wheels)" : ""));
+    add("source.left_wheel_joint", src.left_wheel_joint);
+    add("source.right_wheel_joint", src.right_wheel_joint);
+    add("source.reliable", src.reliable ? "true" : "false (best effort)");
+    add("source.max_stamp_age_s", num(src.max_stamp_age_s) + " s");
+    add("source.max_stamp_lead_s", num(src.max_stamp_lead_s) + " s");
+  }
+  if (src.kind == SourceKind::kV4l2) {
+    add("source.color_device", src.color_device);
+    add("source.depth_device", src.depth_device.empty() ? "(none)" : src.depth_device);
+    add("source.width", std::to_string(src.width) + " px");
+    add("source.height", std::to_string(src.height) + " px");
+    add("source.fps", num(src.fps) + " Hz");
+    add("source.depth_scale", num(src.depth_scale) + " units/m");
+  }
   add("pipeline", to_string(c.pipeline));
   add("drive.transport", to_string(c.drive.transport));
   add("drive.interface", c.drive.interface);

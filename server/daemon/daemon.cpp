@@ -20,8 +20,10 @@
 #include "api/messages_json.hpp"
 #include "drive/sim/cia402_node.hpp"
 #include "nav/navigator.hpp"
+#include "server/live/source.hpp"
 #include "sim/live_world.hpp"
 #include "slam/geometry/stamped_pose.hpp"
+#include "slam/io/calibration_file.hpp"
 #include "slam/io/dataset.hpp"
 #include "slam/io/trajectory.hpp"
 #include "slam/odometry/wheel_odometry.hpp"
@@ -116,7 +118,9 @@ struct Daemon::Impl {
   // Source.
   std::unique_ptr<sim::LiveWorld> live;
   std::unique_ptr<slam::io::DatasetPlayer> player;
-  api::Calibration calibration;
+  std::unique_ptr<live::Source> live_source;  // ros2 / v4l2 (after `slam`: it feeds it)
+  api::Calibration calibration;  // after build(), changed only by a live camera's intrinsics, under odo_mutex
+  std::vector<live::Stream> stopped_streams;  // the publisher thread's: the last reported set
 
   // Drive (source sim only).
   std::unique_ptr<drive::VirtualBus> virtual_bus;
@@ -173,6 +177,7 @@ struct Daemon::Impl {
   std::optional<api::GoalProgress> active_goal;  // for the state (under goal_mutex)
   std::thread nav_thread;
 
+  bool slam_seeded = false;  // use_intrinsics has run once (under odo_mutex)
   std::atomic<bool> stop_threads{false};
   std::atomic<bool> running{false};
   bool started = false;
@@ -294,8 +299,19 @@ struct Daemon::Impl {
       player = std::make_unique<slam::io::DatasetPlayer>(c.source.dataset_path, po);
       if (player->has_calibration()) calibration = player->calibration();
       for (const auto& w : player->report().warnings) log.warn("dataset: " + w);
+    } else if (c.source.kind == SourceKind::kRos2 || c.source.kind == SourceKind::kV4l2) {
+      if (!c.source.calibration_path.empty()) {
+        try {
+          calibration = slam::io::read_calibration_json(c.source.calibration_path);
+        } catch (const std::exception& e) {
+          throw ConfigError(std::string("source.calibration_path: ") + e.what());
+        }
+      } else {
+        log.warn("source.calibration_path is empty: built-in extrinsics and wheel geometry (T_body_camera identity); "
+                 "intrinsics wait for CameraInfo");
+      }
     } else {
-      throw ConfigError("source.kind \"camera\": a live camera source is not supported yet");
+      throw ConfigError("source.kind \"camera\": use \"ros2\" or \"v4l2\"");
     }
 
     odometry_options = slam::odometry::WheelOdometryOptions::from_calibration(calibration);
@@ -312,8 +328,12 @@ struct Daemon::Impl {
       throw ConfigError(std::string("pipeline: ") + e.what());
     }
 
-    if (c.source.kind == SourceKind::kSim) build_drive();
-    if (c.source.kind == SourceKind::kSim && c.nav_enabled) {
+    // A live source drives real wheels over CAN (socketcan / udp); with transport "sim" there is
+    // nothing to simulate, so no drive (as for a dataset).
+    const bool live_input = c.source.kind == SourceKind::kRos2 || c.source.kind == SourceKind::kV4l2;
+    if (c.source.kind == SourceKind::kSim || (live_input && c.drive.transport != Transport::kSim)) build_drive();
+    if (live_input) build_live_source();
+    if ((c.source.kind == SourceKind::kSim || (live_input && driver)) && c.nav_enabled) {
       nav::NavigatorOptions no;
       no.local.max_speed_mps = std::min(no.local.max_speed_mps, c.drive.max_linear_mps);
       no.local.max_yaw_rate_radps = std::min(no.local.max_yaw_rate_radps, c.drive.max_angular_radps);
@@ -325,6 +345,75 @@ struct Daemon::Impl {
     ao.max_angular_radps = c.drive.max_angular_radps;
     arbiter = std::make_unique<CommandArbiter>(
         ao, [this](const ArbiterDecision& d) { sink(d); }, [] { return drive::steady_now(); });
+  }
+
+  void build_live_source() {
+    const SourceConfig& s = config.source;
+    live::SampleSink sink;
+    sink.frame = [this](const api::ImageFrame& f) { push_frame(f); };
+    sink.imu = [this](const api::ImuSample& x) { push_imu(x); };
+    sink.wheels = [this](const api::WheelSample& w) { push_wheels(w); };
+    sink.intrinsics = [this](const api::CameraIntrinsics& k) { use_intrinsics(k); };
+    const live::Clock clock = [] { return drive::steady_now(); };
+    try {
+      if (s.kind == SourceKind::kRos2) {
+        live::Ros2SourceOptions o;
+        o.domain_id = static_cast<std::uint32_t>(config.dds.domain_id);
+        o.cyclone_config = config.dds.config;
+        o.ros_namespace = config.dds.robot_name;
+        o.color_topic = s.color_topic;
+        o.depth_topic = s.depth_topic;
+        o.camera_info_topic = s.camera_info_topic;
+        o.imu_topic = s.imu_topic;
+        o.wheels_topic = driver ? "" : s.wheels_topic;  // the CAN drive's encoders feed the engine
+        o.left_wheel_joint = s.left_wheel_joint;
+        o.right_wheel_joint = s.right_wheel_joint;
+        o.reliable = s.reliable;
+        o.pair_tolerance_s = s.pair_tolerance_s;
+        o.max_stamp_age_s = s.max_stamp_age_s;
+        o.max_stamp_lead_s = s.max_stamp_lead_s;
+        o.stream_timeout_s = s.stream_timeout_s;
+        o.intrinsics = calibration.camera;
+        live_source = live::create_ros2_source(std::move(o), std::move(sink), clock);
+      } else {
+        live::V4l2SourceOptions o;
+        o.color_device = s.color_device;
+        o.depth_device = s.depth_device;
+        o.width = s.width;
+        o.height = s.height;
+        o.fps = s.fps;
+        o.depth_scale = s.depth_scale;
+        o.pair_tolerance_s = s.pair_tolerance_s;
+        o.stream_timeout_s = s.stream_timeout_s;
+        o.intrinsics = calibration.camera;
+        live_source = live::create_v4l2_source(std::move(o), std::move(sink), clock);
+      }
+    } catch (const std::invalid_argument& e) {
+      throw ConfigError(std::string("source: ") + e.what());
+    }
+  }
+
+  // A live camera's intrinsics (CameraInfo; the calibration file's for v4l2), before the first
+  // frame that uses them: the pipeline restarts with them when they differ from its own.
+  void use_intrinsics(const api::CameraIntrinsics& k) {
+    api::Calibration next;
+    {
+      std::lock_guard<std::mutex> lock(odo_mutex);
+      const api::CameraIntrinsics& c = calibration.camera;
+      if (c.width == k.width && c.height == k.height && c.fx == k.fx && c.fy == k.fy && c.cx == k.cx &&
+          c.cy == k.cy && c.distortion == k.distortion && slam_seeded)
+        return;
+      calibration.camera = k;
+      next = calibration;
+      slam_seeded = true;
+      anchored = false;  // a new pipeline: anchored again at its first estimate
+      T_odom_body.reset();
+    }
+    std::ostringstream o;
+    o << "camera intrinsics " << k.width << "x" << k.height << " fx " << k.fx << " fy " << k.fy << " cx " << k.cx
+      << " cy " << k.cy << " (" << k.distortion.size() << " distortion coefficients): pipeline (re)started with them";
+    log.info(o.str());
+    slam->reset(next);
   }
 
   void build_drive() {
@@ -402,6 +491,7 @@ struct Daemon::Impl {
       st.slip.factor = slip_factor;
       st.slip.slipping = slipping;
     }
+    if (live_source && !live_source->health().stopped().empty()) st.tracking = api::TrackingState::kLost;
     st.estop = arbiter->estopped();
     st.command_source = arbiter->last().source;
     if (driver) {
@@ -422,13 +512,17 @@ struct Daemon::Impl {
         st.drives.push_back(std::move(d));
       }
     } else {
-      st.drives.push_back({"drive", "none", "no drive: dataset replay, commands are refused"});
+      st.drives.push_back({"drive", "none",
+                           player ? "no drive: dataset replay, commands are refused"
+                                  : "no drive: a live source with drive.transport \"sim\", commands are refused"});
     }
     if (st.estop) st.mode = api::RobotMode::kEmergency;
     else if (std::abs(st.velocity.linear_mps) > 0.01 || std::abs(st.velocity.angular_radps) > 0.01)
       st.mode = api::RobotMode::kMoving;
     else st.mode = api::RobotMode::kIdle;
-    st.map_name = config.source.kind == SourceKind::kSim ? config.source.scenario : config.source.dataset_path;
+    st.map_name = config.source.kind == SourceKind::kSim       ? config.source.scenario
+                  : config.source.kind == SourceKind::kDataset ? config.source.dataset_path
+                                                               : std::string(to_string(config.source.kind));
     if (truth) st.ground_truth = to_api_pose(*truth);
     {
       std::lock_guard<std::mutex> lock(const_cast<std::mutex&>(goal_mutex));
@@ -441,6 +535,7 @@ struct Daemon::Impl {
     constexpr auto period = std::chrono::nanoseconds(1'000'000'000 / 30);
     auto next = std::chrono::steady_clock::now();
     for (std::uint64_t k = 0; !stop_threads.load(); ++k) {
+      if (live_source && k % 3 == 0) report_streams();
       const auto est = estimate();
       std::optional<api::StampedPose> truth;
       if (live) truth = live->ground_truth();
@@ -474,6 +569,20 @@ struct Daemon::Impl {
       next += period;
       sleep_until_or_stop(next, stop_threads);
     }
+  }
+
+  // Logs a live stream that stops or comes back (the state says "lost" meanwhile).
+  void report_streams() {
+    const live::HealthSnapshot h = live_source->health();
+    const std::vector<live::Stream> now = h.stopped();
+    for (live::Stream s : now)
+      if (std::find(stopped_streams.begin(), stopped_streams.end(), s) == stopped_streams.end())
+        log.warn(std::string("source: stream ") + live::to_string(s) + " stopped (nothing for source.stream_timeout_s): " +
+                 "tracking reported lost, navigation stops");
+    for (live::Stream s : stopped_streams)
+      if (std::find(now.begin(), now.end(), s) == now.end())
+        log.info(std::string("source: stream ") + live::to_string(s) + " is back");
+    stopped_streams = now;
   }
 
   // "" when the navigator takes the goal, else why not.
@@ -510,10 +619,14 @@ struct Daemon::Impl {
       const api::Time now = drive::steady_now();
       const auto est = estimate();
       bool tracking_ok = false;
+      api::Calibration cal;
       {
         std::lock_guard<std::mutex> lock(odo_mutex);
         tracking_ok = tracking == slam::TrackingState::kTracking;
+        cal = calibration;
       }
+      // A live stream that stopped counts as lost tracking: the navigator stops the robot.
+      if (tracking_ok && live_source && !live_source->health().stopped().empty()) tracking_ok = false;
       if (est) navigator->update_pose(est->t, to_isometry(*est), tracking_ok);
       std::optional<api::ImageFrame> depth;
       {
@@ -522,7 +635,7 @@ struct Daemon::Impl {
       }
       if (depth && est && tracking_ok) {
         depth_used = depth->t;
-        navigator->update_depth(depth->t, depth->depth, calibration.camera, to_isometry(*est) * calibration.T_body_camera);
+        navigator->update_depth(depth->t, depth->depth, cal.camera, to_isometry(*est) * cal.T_body_camera);
       }
       // E-stop ends the goal: nothing resumes by itself on release.
       if (arbiter->estopped() && !navigator->status().finished() && navigator->status().goal_id != 0)
@@ -601,7 +714,8 @@ struct Daemon::Impl {
         sleep_until_or_stop(wall0 + std::chrono::nanoseconds(static_cast<std::int64_t>(dt_s * 1e9)), stop_threads);
         if (const auto* imu = std::get_if<api::ImuSample>(&*s)) push_imu(*imu);
         else if (const auto* w = std::get_if<api::WheelSample>(&*s)) push_wheels(*w);
-        ++samples;  // frames: no visual pipeline yet
+        else if (const auto* f = std::get_if<api::ImageFrame>(&*s)) push_frame(*f);  // empty images for odometry
+        ++samples;
       }
     } catch (const std::exception& e) {
       log.error(std::string("dataset replay stopped: ") + e.what());
@@ -636,6 +750,14 @@ std::string Daemon::start() {
   }
   m.slam->start();
   if (m.live) m.live->start();
+  if (m.live_source) {
+    const std::string why = m.live_source->start();
+    if (!why.empty()) {
+      m.running = true;
+      stop();
+      return why;
+    }
+  }
   if (m.driver) {
     const std::string why = m.driver->start();
     if (!why.empty()) {
@@ -680,6 +802,7 @@ void Daemon::stop() {
     m.live->set_wheel_speeds(0.0, 0.0);  // the plant, in case a node stopped mid-ramp
     m.live->stop();
   }
+  if (m.live_source) m.live_source->stop();  // no sink callback after this
   m.slam->stop();
   m.bus.close();
   // 3. Outputs.
@@ -774,7 +897,8 @@ std::string Daemon::metrics_text() const {
   counter("samples_dropped", "IMU/wheel samples dropped on a full queue.", sc.samples_dropped);
   counter("late_samples", "Samples older than one already processed, dropped.", sc.late_samples);
   counter("estimates", "Estimates out of the pipeline.", sc.estimates);
-  counter("resets", "Pipeline resets (POST /slam/reset).", sc.resets);
+  counter("resets", "Pipeline resets (POST /slam/reset, new camera intrinsics).", sc.resets);
+  if (m.live_source) o << live::metrics_text(m.live_source->health(), m.live_source->type());
   return o.str();
 }
 

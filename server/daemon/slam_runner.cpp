@@ -77,10 +77,16 @@ void SlamRunner::push(Sample sample) {
   wake_.notify_one();
 }
 
-void SlamRunner::reset() {
+void SlamRunner::reset(std::optional<api::Calibration> calibration) {
   {
     std::lock_guard lock(mutex_);
     reset_requested_ = true;
+    if (calibration) next_calibration_ = std::move(calibration);
+    // Discarded now, so that what is pushed after this call reaches the new pipeline.
+    pending_.clear();
+    pending_frames_ = 0;
+    processed_ns_ = INT64_MIN;
+    newest_ns_ = INT64_MIN;
   }
   wake_.notify_one();
 }
@@ -97,11 +103,11 @@ void SlamRunner::loop() {
   while (!stop_) {
     if (reset_requested_) {
       reset_requested_ = false;
-      pending_.clear();
-      pending_frames_ = 0;
-      processed_ns_ = INT64_MIN;
-      newest_ns_ = INT64_MIN;
       ++counters_.resets;
+      if (next_calibration_) {
+        calibration_ = std::move(*next_calibration_);
+        next_calibration_.reset();
+      }
       lock.unlock();
       system_->finish();
       system_ = make_system();

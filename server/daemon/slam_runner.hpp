@@ -12,6 +12,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <thread>
 #include <variant>
 
@@ -59,8 +60,10 @@ class SlamRunner {
 
   /// Any thread; never blocks on the engine.
   void push(Sample sample);
-  /// Rebuilds the pipeline on the runner's thread (pending samples are discarded).
-  void reset();
+  /// Rebuilds the pipeline on the runner's thread. The samples pending now are discarded, the
+  /// ones pushed after the call go to the new pipeline. With a calibration (a live camera's
+  /// CameraInfo), the new pipeline uses it.
+  void reset(std::optional<api::Calibration> calibration = std::nullopt);
 
   SlamRunnerCounters counters() const;
   std::string pipeline() const { return options_.system.pipeline; }
@@ -74,7 +77,8 @@ class SlamRunner {
   std::unique_ptr<slam::System> make_system();
 
   const SlamRunnerOptions options_;
-  const api::Calibration calibration_;
+  api::Calibration calibration_;  // the runner's thread's (a reset's new one is handed over under mutex_)
+  std::optional<api::Calibration> next_calibration_;  // under mutex_
   const slam::EstimateCallback on_estimate_;
   std::unique_ptr<slam::System> system_;  // touched by the runner's thread only (after start)
 

@@ -90,8 +90,52 @@ TEST(DaemonConfigTest, BadEnumValuesAreRejected) {
   EXPECT_NE(error_of(R"({"logging": {"level": "loud"}})").find("logging.level"), std::string::npos);
   EXPECT_NE(error_of(R"({"drive": {"transport": "ethercat"}})").find("drive.transport"), std::string::npos);
   EXPECT_NE(error_of(R"({"pipeline": "orbslam"})").find("pipeline"), std::string::npos);
-  EXPECT_NE(error_of(R"({"source": {"kind": "camera"}})").find("not supported yet"), std::string::npos);
+  EXPECT_NE(error_of(R"({"source": {"kind": "camera"}})").find("use \"ros2\""), std::string::npos);
   EXPECT_NE(error_of(R"({"source": {"kind": "dataset"}})").find("source.dataset_path"), std::string::npos);
+}
+
+TEST(DaemonConfigTest, TheLiveSourcesTakeTypeOrKindAndTheirOwnKeys) {
+  using server::daemon::SourceKind;
+  const Config a = server::daemon::parse_config(R"({"source": {"type": "ros2"}})");
+  EXPECT_EQ(a.source.kind, SourceKind::kRos2);
+  EXPECT_EQ(a.source.color_topic, "/camera/color/image_raw");  // the RealSense driver's names
+  EXPECT_EQ(a.source.depth_topic, "/camera/aligned_depth_to_color/image_raw");
+  EXPECT_EQ(a.source.camera_info_topic, "/camera/color/camera_info");
+  EXPECT_EQ(a.source.imu_topic, "/camera/imu");
+  EXPECT_EQ(server::daemon::parse_config(R"({"source": {"kind": "ros2", "type": "ros2"}})").source.kind, SourceKind::kRos2);
+  EXPECT_EQ(server::daemon::parse_config(R"({"source": {"type": "dataset", "dataset_path": "/x"}})").source.kind,
+            SourceKind::kDataset);
+  const Config b = server::daemon::parse_config(
+      R"({"source": {"type": "ros2", "color_topic": "cam/rgb", "depth_topic": "", "reliable": true,
+                     "pair_tolerance_s": 0.01, "wheels_topic": "/base/joint_states", "left_wheel_joint": "l",
+                     "right_wheel_joint": "r", "max_stamp_age_s": 2, "max_stamp_lead_s": 0.1, "stream_timeout_s": 1}})");
+  EXPECT_EQ(b.source.color_topic, "cam/rgb");
+  EXPECT_TRUE(b.source.depth_topic.empty());
+  EXPECT_TRUE(b.source.reliable);
+  EXPECT_DOUBLE_EQ(b.source.stream_timeout_s, 1.0);
+  const Config v = server::daemon::parse_config(
+      R"({"source": {"type": "v4l2", "color_device": "/dev/video4", "depth_device": "/dev/video2",
+                     "calibration_path": "/etc/robotd/calibration.json", "width": 848, "height": 480, "fps": 15}})");
+  EXPECT_EQ(v.source.kind, SourceKind::kV4l2);
+  EXPECT_EQ(v.source.depth_device, "/dev/video2");
+  EXPECT_EQ(v.source.width, 848);
+
+  EXPECT_NE(error_of(R"({"source": {"kind": "sim", "type": "ros2"}})").find("source.type is \"ros2\" but source.kind is \"sim\""),
+            std::string::npos);
+  EXPECT_NE(error_of(R"({"source": {"type": "v4l2", "color_topic": "/x"}})").find("source.color_topic applies to source type \"ros2\" only"),
+            std::string::npos);
+  EXPECT_NE(error_of(R"({"source": {"type": "ros2", "color_device": "/dev/video0"}})").find("source.color_device"),
+            std::string::npos);
+  EXPECT_NE(error_of(R"({"source": {"kind": "sim", "calibration_path": "/x"}})").find("source.calibration_path applies"),
+            std::string::npos);
+  EXPECT_NE(error_of(R"({"source": {"type": "v4l2"}})").find("source.calibration_path is required"), std::string::npos);
+  EXPECT_NE(error_of(R"({"source": {"type": "ros2", "color_topic": ""}})").find("source.color_topic cannot be empty"),
+            std::string::npos);
+  EXPECT_NE(error_of(R"({"source": {"type": "ros2", "imu_topic": "/camera/9imu"}})").find("source.imu_topic is invalid"),
+            std::string::npos);
+  EXPECT_NE(error_of(R"({"source": {"type": "ros2", "pair_tolerance_s": 0}})").find("source.pair_tolerance_s must be > 0"),
+            std::string::npos);
+  EXPECT_NE(error_of(R"({"source": {"type": "webcam"}})").find("source.type"), std::string::npos);
 }
 
 TEST(DaemonConfigTest, FlagBeatsEnvBeatsFile) {

@@ -1,5 +1,6 @@
 # Live sensor input (issue 11): the Cyclone-free parts (encodings, pairing, clock, health), the
-# ros2 source over real Cyclone participants on loopback and the v4l2 source's error paths.
+# ros2 source over real Cyclone participants on loopback, the v4l2 source's error paths, and the
+# end-to-end run (dds_play -> robotd's ros2 source vs the dataset source).
 robot_add_test(server_live_test SOURCES image_encoding_test.cpp pairing_clock_test.cpp DEPS robot::server_live)
 
 robot_add_test(server_live_dds_test SOURCES ros2_source_test.cpp v4l2_source_test.cpp
@@ -7,3 +8,10 @@ robot_add_test(server_live_dds_test SOURCES ros2_source_test.cpp v4l2_source_tes
 target_compile_definitions(server_live_dds_test PRIVATE
   ROBOT_DDS_LOOPBACK_XML="${PROJECT_SOURCE_DIR}/server/dds/cyclonedds-loopback.xml")
 
+# End to end: the dds_play binary publishes, robotd's Daemon (ros2 source, OMFF) tracks.
+robot_add_test(server_live_e2e_test SOURCES ros2_e2e_test.cpp
+  DEPS robot::server_daemon robot::sim robot::slam_eval)
+target_compile_definitions(server_live_e2e_test PRIVATE
+  ROBOT_DDS_LOOPBACK_XML="${PROJECT_SOURCE_DIR}/server/dds/cyclonedds-loopback.xml"
+  DDS_PLAY_BIN="$<TARGET_FILE:dds_play>")
+add_dependencies(server_live_e2e_test dds_play)

@@ -21,7 +21,9 @@ class ConfigError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-enum class SourceKind : std::uint8_t { kSim, kDataset, kCamera };
+/// Where the sensors come from. kCamera is the old name's placeholder (an error pointing at
+/// kRos2 / kV4l2).
+enum class SourceKind : std::uint8_t { kSim, kDataset, kCamera, kRos2, kV4l2 };
 /// The estimation pipeline (slam::create_system's names).
 enum class Pipeline : std::uint8_t { kOdometry, kOmff, kIms };
 const char* to_string(Pipeline pipeline);
@@ -30,8 +32,10 @@ enum class Transport : std::uint8_t { kSim, kSocketCan, kUdp };
 const char* to_string(SourceKind kind);
 const char* to_string(Transport transport);
 
+/// `source`: selected by `kind` or its synonym `type` (both given must agree). Keys of the live
+/// sources (ros2, v4l2) are errors under another type; docs/config.md "Live sources".
 struct SourceConfig {
-  SourceKind kind = SourceKind::kSim;  ///< "sim" | "dataset" | "camera" (default: "sim")
+  SourceKind kind = SourceKind::kSim;  ///< "sim" | "dataset" | "ros2" | "v4l2" (default: "sim")
   std::string scenario = "in_ge_quad";  ///< sim: the named scenario (default: "in_ge_quad")
   std::uint64_t seed = 1;               ///< sim: random seed (default: 1)
   double speed_factor = 1.0;            ///< sim: sim seconds per wall second, > 0 (default: 1)
@@ -41,6 +45,32 @@ struct SourceConfig {
   bool render = false;
   std::string dataset_path;  ///< dataset: the recorded folder (required for kind "dataset")
   double replay_rate = 1.0;  ///< dataset: replay speed, x real time, > 0 (default: 1)
+
+  // ---- live sources (ros2, v4l2) ----
+  /// calibration.json (docs/dataset-format.md): extrinsics, wheels, noise, and the intrinsics
+  /// (ros2: unless CameraInfo gives them). "": the built-in defaults, with a warning; required
+  /// for v4l2. (default: "")
+  std::string calibration_path;
+  double pair_tolerance_s = 0.015;  ///< color-depth pairing window (s), > 0 (default: 0.015)
+  double stream_timeout_s = 0.5;    ///< a stream silent this long is down (s), > 0 (default: 0.5)
+  // ros2: ROS 2 topic names ("" switches a stream off; relative names under /<dds.robot_name>/)
+  std::string color_topic = "/camera/color/image_raw";
+  std::string depth_topic = "/camera/aligned_depth_to_color/image_raw";
+  std::string camera_info_topic = "/camera/color/camera_info";
+  std::string imu_topic = "/camera/imu";
+  std::string wheels_topic = "/joint_states";  ///< JointState; unused when a CAN drive gives the wheels
+  std::string left_wheel_joint = "left_wheel_joint";
+  std::string right_wheel_joint = "right_wheel_joint";
+  bool reliable = false;            ///< ros2: reliable readers (default: false, best effort)
+  double max_stamp_age_s = 1.0;     ///< ros2: older stamps rejected (s), > 0 (default: 1)
+  double max_stamp_lead_s = 0.5;    ///< ros2: stamps further ahead rejected (s), > 0 (default: 0.5)
+  // v4l2
+  std::string color_device = "/dev/video0";  ///< v4l2: the color node (default: "/dev/video0")
+  std::string depth_device;   ///< v4l2: the RealSense Z16 depth node; "": none (default: "")
+  int width = 640;            ///< v4l2: capture size (px) (default: 640)
+  int height = 480;           ///< v4l2: (px) (default: 480)
+  double fps = 30.0;          ///< v4l2: frame rate (Hz), > 0 (default: 30)
+  double depth_scale = 1000.0;  ///< v4l2: Z16 units per metre, > 0 (default: 1000, RealSense mm)
 };
 
 struct DriveSection {
