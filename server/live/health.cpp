@@ -45,7 +45,7 @@ std::vector<Stream> HealthSnapshot::stopped() const {
   if (!any) return out;
   for (const auto& s : streams)
     if (s.expected && !s.up) out.push_back(s.stream);
-  return out;
+  return out;  // (a never-seen stream is up for the timeout after the first sample of any)
 }
 
 Health::Health(double timeout_s) : timeout_s_(timeout_s) {
@@ -66,6 +66,7 @@ void Health::received(Stream s, api::Time arrival) {
   ++c.received;
   c.last_arrival_ns = arrival.ns();
   c.arrivals[c.arrivals_next++ % kRing] = arrival.ns();
+  if (!any_sample_) first_arrival_ns_ = arrival.ns();
   any_sample_ = true;
 }
 
@@ -104,6 +105,10 @@ HealthSnapshot Health::snapshot(api::Time now) const {
     if (c.last_arrival_ns != INT64_MIN) {
       o.since_last_s = static_cast<double>(now.ns() - c.last_arrival_ns) * 1e-9;
       o.up = o.since_last_s <= timeout_s_;
+    } else {
+      // Never seen: given the timeout from the source's first sample of any stream (streams of
+      // one driver start a little apart), then down.
+      o.up = any_sample_ && static_cast<double>(now.ns() - first_arrival_ns_) * 1e-9 <= timeout_s_;
     }
     // Rate: arrivals within the last 2 s.
     constexpr std::int64_t kWindowNs = 2'000'000'000;

@@ -15,3 +15,11 @@ target_compile_definitions(server_live_e2e_test PRIVATE
   ROBOT_DDS_LOOPBACK_XML="${PROJECT_SOURCE_DIR}/server/dds/cyclonedds-loopback.xml"
   DDS_PLAY_BIN="$<TARGET_FILE:dds_play>")
 add_dependencies(server_live_e2e_test dds_play)
+
+# A stopped stream stops navigation: robotd (ros2 source, udp drive to drive_sim), dds_play.
+robot_add_test(server_live_nav_test SOURCES ros2_nav_stop_test.cpp
+  DEPS robot::server_daemon robot::sim robot::drive)
+target_compile_definitions(server_live_nav_test PRIVATE
+  ROBOT_DDS_LOOPBACK_XML="${PROJECT_SOURCE_DIR}/server/dds/cyclonedds-loopback.xml"
+  DDS_PLAY_BIN="$<TARGET_FILE:dds_play>" DRIVE_SIM_BIN="$<TARGET_FILE:drive_sim>")
+add_dependencies(server_live_nav_test dds_play drive_sim)

@@ -131,7 +131,9 @@ TEST(HealthTest, RatesReasonsAndStoppedStreams) {
   h.expect(Stream::kColor);
   h.expect(Stream::kImu);
   EXPECT_TRUE(h.snapshot(ms(0)).stopped().empty());  // nothing yet: waiting, not stopped
-  for (int i = 0; i < 60; ++i) {
+  h.received(Stream::kColor, ms(1000));
+  EXPECT_TRUE(h.snapshot(ms(1400)).stopped().empty());  // the IMU has the timeout to begin too
+  for (int i = 1; i < 60; ++i) {
     h.received(Stream::kColor, ms(1000 + 33 * i));
     h.accepted(Stream::kColor, 0.004);
   }

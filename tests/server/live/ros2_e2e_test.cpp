@@ -5,28 +5,20 @@
 // within 1 cm ATE. When dds_play ends, the stopped streams are reported (tracking "lost").
 
 #include <gtest/gtest.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
 #include <fcntl.h>
 
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
 
+#include "live_test_util.hpp"
 #include "server/daemon/daemon.hpp"
-#include "sim/recorder.hpp"
-#include "sim/scenario.hpp"
 #include "slam/eval/ate.hpp"
-
-extern char** environ;
 
 namespace {
 
@@ -34,34 +26,15 @@ namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 using server::daemon::Config;
 using server::daemon::Daemon;
-using server::daemon::Logger;
-using server::daemon::LogLevel;
 using server::daemon::SourceKind;
+using live_test::loopback_uri;
 
 constexpr double kSeconds = 6.0;  // recorded: enough for keyframes and a turn, short for the budget
 // Slower than real time, so that OMFF keeps up with every frame on this loaded 2-core machine in
 // both runs (at 1x it drops about half the frames, differently in each run).
 constexpr double kRate = 0.4;
 
-std::uint32_t test_domain() { return static_cast<std::uint32_t>(20 + (static_cast<int>(::getpid()) * 7 + 9) % 200); }
-std::string loopback_uri() { return std::string("file://") + ROBOT_DDS_LOOPBACK_XML; }
-
-Logger test_logger() {
-  return Logger(LogLevel::kInfo, [](LogLevel, const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); });
-}
-
-fs::path record() {
-  const fs::path dir = fs::temp_directory_path() / "robotd_live_e2e_in_ge_quad";
-  if (!fs::exists(dir / "rgb.txt")) {
-    fs::remove_all(dir);
-    sim::Scenario s = sim::make_scenario("in_ge_quad", {});
-    s.duration_s = kSeconds;
-    sim::RecordOptions ro;
-    ro.overwrite = true;
-    sim::record_scenario(s, dir, ro);
-  }
-  return dir;
-}
+std::uint32_t test_domain() { return live_test::test_domain(9); }
 
 std::vector<api::StampedPose> served_trajectory(Daemon& d, double shift_s) {
   std::vector<api::StampedPose> out;
@@ -95,22 +68,12 @@ Config base_config() {
   return c;
 }
 
-// Runs `argv` to its end; its output in `log`. Returns the exit status.
+// Runs `args` to its end, its output in `log`; the exit status.
 int run(const std::vector<std::string>& args, const fs::path& log) {
-  std::vector<char*> argv;
-  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-  argv.push_back(nullptr);
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_adddup2(&fa, 1, 2);
-  pid_t pid = 0;
-  const int rc = posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ);
-  posix_spawn_file_actions_destroy(&fa);
-  if (rc != 0) return -1;
-  int status = 0;
-  ::waitpid(pid, &status, 0);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  const pid_t pid = live_test::spawn(args, fd);
+  ::close(fd);
+  return pid > 0 ? live_test::wait_exit(pid) : -1;
 }
 
 std::string slurp(const fs::path& p) {
@@ -121,7 +84,7 @@ std::string slurp(const fs::path& p) {
 }
 
 TEST(Ros2EndToEndTest, DdsPlayIntoTheRos2SourceTracksAsTheDatasetSourceDoes) {
-  const fs::path dir = record();
+  const fs::path dir = live_test::record("robotd_live_e2e_in_ge_quad", kSeconds);
 
   // 1. The dataset source.
   std::vector<api::StampedPose> reference;
@@ -131,7 +94,7 @@ TEST(Ros2EndToEndTest, DdsPlayIntoTheRos2SourceTracksAsTheDatasetSourceDoes) {
     c.source.kind = SourceKind::kDataset;
     c.source.dataset_path = dir.string();
     c.source.replay_rate = kRate;
-    Daemon d(c, test_logger());
+    Daemon d(c, live_test::stderr_logger());
     ASSERT_EQ(d.start(), "");
     std::this_thread::sleep_for(std::chrono::milliseconds(static_cast<int>(kSeconds / kRate * 1000) + 1500));
     dataset_metrics = d.metrics_text();
@@ -145,19 +108,12 @@ TEST(Ros2EndToEndTest, DdsPlayIntoTheRos2SourceTracksAsTheDatasetSourceDoes) {
   std::vector<api::StampedPose> live;
   std::string live_metrics;
   {
-    Config c = base_config();
-    c.source.kind = SourceKind::kRos2;
-    c.source.calibration_path = (dir / "calibration.json").string();
-    for (std::string* t : {&c.source.color_topic, &c.source.depth_topic, &c.source.camera_info_topic,
-                           &c.source.imu_topic, &c.source.wheels_topic})
-      *t = t->substr(1);  // relative: under /<robot_name>/, as dds_play --robot-name publishes them
-    c.source.reliable = true;  // ~1.5 MB a frame on loopback: retransmit, never lose a fragment
+    Config c = live_test::ros2_config(dir, name, test_domain());
+    c.pipeline = server::daemon::Pipeline::kOmff;
+    c.nav_enabled = false;
     // At 0.4x the recorded stamps fall behind the wall clock by 0.6 s a second.
     c.source.max_stamp_age_s = 60.0;
-    c.dds.robot_name = name;
-    c.dds.domain_id = static_cast<int>(test_domain());
-    c.dds.config = loopback_uri();
-    Daemon d(c, test_logger());
+    Daemon d(c, live_test::stderr_logger());
     ASSERT_EQ(d.start(), "");
     const fs::path log = fs::temp_directory_path() / ("robotd_live_e2e_dds_play_" + std::to_string(::getpid()) + ".log");
     const int status = run({DDS_PLAY_BIN, dir.string(), "--rate", std::to_string(kRate), "--robot-name", name,

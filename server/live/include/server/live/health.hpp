@@ -45,7 +45,9 @@ constexpr bool is_drop(Reason r) { return r == Reason::kUnpaired || r == Reason:
 struct StreamSnapshot {
   Stream stream = Stream::kColor;
   bool expected = false;      ///< the source subscribes to / opens this stream
-  bool up = false;            ///< a sample arrived within the timeout
+  /// A sample arrived within the timeout; a stream not seen yet counts as up for the timeout
+  /// after the source's first sample of any stream.
+  bool up = false;
   std::uint64_t received = 0;
   std::uint64_t accepted = 0;  ///< handed on (frames: paired and handed to the engine)
   std::array<std::uint64_t, kReasonCount> by_reason{};
@@ -102,6 +104,7 @@ class Health {
   mutable std::mutex mutex_;
   std::array<Counters, kStreamCount> s_;
   bool any_sample_ = false;
+  std::int64_t first_arrival_ns_ = 0;
   double clock_offset_s_ = 0.0;
   std::uint64_t clock_relocks_ = 0;
 };
