@@ -666,6 +666,42 @@ $('token-form').addEventListener('submit', (e) => {
 
 // ---------------------------------------------------------------- start
 
+// ---------------------------------------------------------------- live input health
+
+// A live source (ros2 / v4l2, docs/config.md "Health of live input") shows its streams from
+// /metrics every 2 s: up or stopped, rate, rejected and dropped counts. Hidden for sim/dataset.
+function parseSourceMetrics(text) {
+  const streams = new Map();
+  const re = /^robotd_source_(up|rate_hz|rejected_total|dropped_total)\{([^}]*)\} (\S+)$/gm;
+  for (const m of text.matchAll(re)) {
+    const stream = /stream="([^"]+)"/.exec(m[2])?.[1];
+    if (!stream) continue;
+    const s = streams.get(stream) ?? { up: 0, rate: 0, rejected: 0, dropped: 0 };
+    const v = Number(m[3]);
+    if (m[1] === 'up') s.up = v;
+    else if (m[1] === 'rate_hz') s.rate = v;
+    else if (m[1] === 'rejected_total') s.rejected += v;
+    else s.dropped += v;
+    streams.set(stream, s);
+  }
+  return streams;
+}
+
+async function pollLiveInput() {
+  try {
+    const res = await fetch(API + '/metrics');
+    const streams = parseSourceMetrics(await res.text());
+    $('live-panel').hidden = streams.size === 0;
+    $('live').replaceChildren(...[...streams].map(([name, s]) => {
+      const li = document.createElement('li');
+      li.textContent = `${name}: ${s.up ? 'up' : 'STOPPED'} ${fmt(s.rate, 1)} Hz` +
+        (s.rejected || s.dropped ? `, ${s.rejected} rejected, ${s.dropped} dropped` : '');
+      li.className = s.up ? 'ok' : 'bad';
+      return li;
+    }));
+  } catch { /* the connection badge says so */ }
+}
+
 function frame() {
   drawMap();
   drawSlip();
@@ -678,6 +714,8 @@ window.addEventListener('hashchange', tokenFromFragment);
 $('token').value = token.get();
 connect();
 requestAnimationFrame(frame);
+pollLiveInput();
+setInterval(pollLiveInput, 2000);
 
 // For tests and debugging.
 window.__dashboard = {
