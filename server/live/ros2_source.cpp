@@ -11,8 +11,7 @@
 
 #include "server/dds/names.hpp"
 #include "server/dds/detail/types.hpp"
-#include "server/live/clock_mapper.hpp"
-#include "server/live/frame_pairer.hpp"
+#include "input_core.hpp"
 #include "server/live/image_encoding.hpp"
 #include "server/live/source.hpp"
 
@@ -91,11 +90,8 @@ class Ros2Source final : public Source {
   Ros2Source(Ros2SourceOptions o, SampleSink sink, Clock clock)
       : o_(std::move(o)),
         sink_(std::move(sink)),
-        clock_(std::move(clock)),
-        health_(o_.stream_timeout_s),
-        mapper_(ClockMapperOptions{o_.max_stamp_age_s, o_.max_stamp_lead_s, 1000, 10}),
-        pairer_(FramePairerOptions{o_.pair_tolerance_s, 4, !o_.depth_topic.empty()},
-                [this](bool color) { health_.count(color ? Stream::kColor : Stream::kDepth, Reason::kUnpaired); }) {
+        core_(o_.stream_timeout_s, ClockMapperOptions{o_.max_stamp_age_s, o_.max_stamp_lead_s, 1000, 10},
+              FramePairerOptions{o_.pair_tolerance_s, 4, !o_.depth_topic.empty()}, sink_, std::move(clock)) {
     if (o_.color_topic.empty()) throw std::invalid_argument("ros2 source: the color topic cannot be empty");
     if (!(o_.stream_timeout_s > 0.0) || !(o_.max_stamp_age_s > 0.0) || !(o_.max_stamp_lead_s > 0.0))
       throw std::invalid_argument("ros2 source: timeouts must be > 0");
@@ -105,7 +101,7 @@ class Ros2Source final : public Source {
     for (std::size_t i = 0; i < kStreamCount; ++i) {
       if (topics[i]->empty()) continue;
       dds_names_[i] = dds_topic_name(*topics[i], o_.ros_namespace);  // throws on a bad name
-      health_.expect(static_cast<Stream>(i));
+      core_.health().expect(static_cast<Stream>(i));
     }
     if (o_.camera_info_topic.empty()) intrinsics_ = o_.intrinsics;
   }
@@ -151,9 +147,7 @@ class Ros2Source final : public Source {
   }
 
   HealthSnapshot health() const override {
-    HealthSnapshot h = health_.snapshot(clock_());
-    h.clock_offset_s = mapper_.offset_s();
-    h.clock_relocks = mapper_.relocks();
+    HealthSnapshot h = core_.snapshot();
     // What DDS itself lost or refused before a listener saw it (best-effort gaps, full reader
     // caches), counted as overflow drops.
     for (std::size_t i = 0; i < kStreamCount; ++i) {
@@ -185,37 +179,23 @@ class Ros2Source final : public Source {
     detail::take_all<detail::JointStateMsg>(r, [self](const detail::JointStateMsg& m) { static_cast<Ros2Source*>(self)->on_wheels(m); });
   }
 
-  // The common checks: clock mapping, then stamp order within the stream (the source stamp, so
-  // that the offset's creep never reorders a stream). Under mutex_. nullopt: rejected (counted).
-  std::optional<ClockMapper::Result> admit(Stream s, const detail::TimeMsg& stamp_msg, api::Time arrival) {
-    const api::Time stamp = stamp_of(stamp_msg);
-    auto& last = last_stamp_ns_[static_cast<std::size_t>(s)];
-    if (stamp.ns() <= last) {
-      health_.count(s, Reason::kOutOfOrder);
-      return std::nullopt;
-    }
-    ClockMapper::Result m = mapper_.map(stamp, arrival);
-    if (!m.t) {
-      health_.count(s, m.reason);
-      return std::nullopt;
-    }
-    last = stamp.ns();
-    return m;
+  std::optional<ClockMapper::Result> admit(Stream s, const detail::TimeMsg& stamp, api::Time arrival) {
+    return core_.admit(s, stamp_of(stamp), arrival);
   }
 
   void on_image(const detail::ImageMsg& m, bool color) {
     const Stream s = color ? Stream::kColor : Stream::kDepth;
-    const api::Time arrival = clock_();
-    health_.received(s, arrival);
-    std::lock_guard lock(mutex_);
+    const api::Time arrival = core_.now();
+    core_.health().received(s, arrival);
+    std::lock_guard lock(mutex_);  // the intrinsics: announced before the frame that uses them
     const auto admitted = admit(s, m.header.stamp, arrival);
     if (!admitted) return;
     if (!intrinsics_) {
-      health_.count(s, Reason::kNoCameraInfo);
+      core_.health().count(s, Reason::kNoCameraInfo);
       return;
     }
     if (static_cast<int>(m.width) != intrinsics_->width || static_cast<int>(m.height) != intrinsics_->height) {
-      health_.count(s, Reason::kSize);
+      core_.health().count(s, Reason::kSize);
       return;
     }
     RawImage raw;
@@ -228,55 +208,48 @@ class Ros2Source final : public Source {
     raw.size = m.data._length;
     ConvertedImage c = convert_image(raw, color ? ImageRole::kColor : ImageRole::kDepth);
     if (!c.image) {
-      health_.count(s, c.reason);
+      core_.health().count(s, c.reason);
       return;
     }
-    latency_[static_cast<std::size_t>(s)] = admitted->latency_s;
-    std::optional<api::ImageFrame> f =
-        color ? pairer_.add_color(*admitted->t, std::move(*c.image)) : pairer_.add_depth(*admitted->t, std::move(*c.image));
-    if (!f) return;
-    health_.accepted(Stream::kColor, latency_[0]);
-    if (!f->depth.empty()) health_.accepted(Stream::kDepth, latency_[1]);
-    if (sink_.frame) sink_.frame(*f);
+    core_.image(color, *admitted, std::move(*c.image));
   }
 
   void on_info(const detail::CameraInfoMsg& m) {
-    const api::Time arrival = clock_();
-    health_.received(Stream::kCameraInfo, arrival);
+    const api::Time arrival = core_.now();
+    core_.health().received(Stream::kCameraInfo, arrival);
     std::optional<api::CameraIntrinsics> k = intrinsics_of(m);
     std::lock_guard lock(mutex_);
     if (!k) {
-      health_.count(Stream::kCameraInfo, Reason::kBadCameraInfo);
+      core_.health().count(Stream::kCameraInfo, Reason::kBadCameraInfo);
       return;
     }
-    health_.accepted(Stream::kCameraInfo, 0.0);  // not stamped against anything: latency not tracked
+    core_.health().accepted(Stream::kCameraInfo, 0.0);  // not stamped against anything: latency not tracked
     if (intrinsics_ && same(*intrinsics_, *k)) return;
     intrinsics_ = *k;
     if (sink_.intrinsics) sink_.intrinsics(*k);
   }
 
   void on_imu(const detail::ImuMsg& m) {
-    const api::Time arrival = clock_();
-    health_.received(Stream::kImu, arrival);
+    const api::Time arrival = core_.now();
+    core_.health().received(Stream::kImu, arrival);
     api::ImuSample s;
     s.gyro_radps = {m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z};
     s.accel_mps2 = {m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z};
     const bool provided = m.angular_velocity_covariance[0] != -1.0 && m.linear_acceleration_covariance[0] != -1.0;
-    std::lock_guard lock(mutex_);
     if (!provided || !s.gyro_radps.allFinite() || !s.accel_mps2.allFinite()) {
-      health_.count(Stream::kImu, Reason::kNonFinite);
+      core_.health().count(Stream::kImu, Reason::kNonFinite);
       return;
     }
     const auto admitted = admit(Stream::kImu, m.header.stamp, arrival);
     if (!admitted) return;
     s.t = *admitted->t;
-    health_.accepted(Stream::kImu, admitted->latency_s);
+    core_.health().accepted(Stream::kImu, admitted->latency_s);
     if (sink_.imu) sink_.imu(s);
   }
 
   void on_wheels(const detail::JointStateMsg& m) {
-    const api::Time arrival = clock_();
-    health_.received(Stream::kWheels, arrival);
+    const api::Time arrival = core_.now();
+    core_.health().received(Stream::kWheels, arrival);
     std::optional<double> left, right;
     for (std::uint32_t i = 0; i < m.name._length && i < m.position._length; ++i) {
       const char* n = m.name._buffer[i];
@@ -284,33 +257,26 @@ class Ros2Source final : public Source {
       if (o_.left_wheel_joint == n) left = m.position._buffer[i];
       if (o_.right_wheel_joint == n) right = m.position._buffer[i];
     }
-    std::lock_guard lock(mutex_);
     if (!left || !right) {
-      health_.count(Stream::kWheels, Reason::kMissingJoint);
+      core_.health().count(Stream::kWheels, Reason::kMissingJoint);
       return;
     }
     if (!std::isfinite(*left) || !std::isfinite(*right)) {
-      health_.count(Stream::kWheels, Reason::kNonFinite);
+      core_.health().count(Stream::kWheels, Reason::kNonFinite);
       return;
     }
     const auto admitted = admit(Stream::kWheels, m.header.stamp, arrival);
     if (!admitted) return;
-    health_.accepted(Stream::kWheels, admitted->latency_s);
+    core_.health().accepted(Stream::kWheels, admitted->latency_s);
     if (sink_.wheels) sink_.wheels(api::WheelSample{*admitted->t, *left, *right});
   }
 
   const Ros2SourceOptions o_;
   const SampleSink sink_;
-  const Clock clock_;
-  Health health_;
-  ClockMapper mapper_;
+  InputCore core_;
   std::array<std::string, kStreamCount> dds_names_;
-
-  std::mutex mutex_;  // everything below
-  FramePairer pairer_;
+  std::mutex mutex_;  // the intrinsics
   std::optional<api::CameraIntrinsics> intrinsics_;
-  std::array<std::int64_t, kStreamCount> last_stamp_ns_ = {INT64_MIN, INT64_MIN, INT64_MIN, INT64_MIN, INT64_MIN};
-  std::array<double, 2> latency_{};  // of the latest color / depth image
 
   detail::Participant participant_;
   std::array<detail::Entity, kStreamCount> topics_, readers_;

@@ -12,8 +12,7 @@
 #include <stdexcept>
 #include <thread>
 
-#include "server/live/clock_mapper.hpp"
-#include "server/live/frame_pairer.hpp"
+#include "input_core.hpp"
 #include "server/live/source.hpp"
 
 namespace server::live {
@@ -39,17 +38,15 @@ class V4l2Source final : public Source {
   V4l2Source(V4l2SourceOptions o, SampleSink sink, Clock clock)
       : o_(std::move(o)),
         sink_(std::move(sink)),
-        clock_(std::move(clock)),
-        health_(o_.stream_timeout_s),
-        pairer_(FramePairerOptions{o_.pair_tolerance_s, 4, !o_.depth_device.empty()},
-                [this](bool color) { health_.count(color ? Stream::kColor : Stream::kDepth, Reason::kUnpaired); }) {
+        core_(o_.stream_timeout_s, ClockMapperOptions{}, FramePairerOptions{o_.pair_tolerance_s, 4, !o_.depth_device.empty()},
+              sink_, std::move(clock)) {
     if (o_.color_device.empty()) throw std::invalid_argument("v4l2 source: the color device cannot be empty");
     if (o_.width != o_.intrinsics.width || o_.height != o_.intrinsics.height)
       throw std::invalid_argument("v4l2 source: the requested size " + std::to_string(o_.width) + "x" +
                                   std::to_string(o_.height) + " is not the calibration's " +
                                   std::to_string(o_.intrinsics.width) + "x" + std::to_string(o_.intrinsics.height));
-    health_.expect(Stream::kColor);
-    if (!o_.depth_device.empty()) health_.expect(Stream::kDepth);
+    core_.health().expect(Stream::kColor);
+    if (!o_.depth_device.empty()) core_.health().expect(Stream::kDepth);
   }
   ~V4l2Source() override { stop(); }
 
@@ -79,12 +76,7 @@ class V4l2Source final : public Source {
     running_ = false;
   }
 
-  HealthSnapshot health() const override {
-    HealthSnapshot h = health_.snapshot(clock_());
-    h.clock_offset_s = mapper_.offset_s();
-    h.clock_relocks = mapper_.relocks();
-    return h;
-  }
+  HealthSnapshot health() const override { return core_.snapshot(); }
   const char* type() const override { return "v4l2"; }
 
  private:
@@ -114,53 +106,31 @@ class V4l2Source final : public Source {
         std::this_thread::sleep_for(std::chrono::milliseconds(10));
         continue;
       }
-      const api::Time arrival = clock_();
-      health_.received(s, arrival);
+      const api::Time arrival = core_.now();
+      core_.health().received(s, arrival);
       // V4L2's buffer stamp (CLOCK_MONOTONIC, ms); 0 when the driver gives none.
       const double ms = cap.get(cv::CAP_PROP_POS_MSEC);
       const api::Time stamp = ms > 0.0 ? api::Time::from_ns(static_cast<std::int64_t>(ms * 1e6)) : arrival;
       std::optional<api::Image> img;
       if (m.cols != o_.width || m.rows != o_.height) {
-        health_.count(s, Reason::kSize);
+        core_.health().count(s, Reason::kSize);
         continue;
       }
       if (depth && m.type() == CV_16UC1) img = to_image(m, api::PixelFormat::kDepthU16, o_.depth_scale);
       else if (!depth && m.type() == CV_8UC3) img = to_image(m, api::PixelFormat::kBgr8, 0.0);
       else if (!depth && m.type() == CV_8UC1) img = to_image(m, api::PixelFormat::kMono8, 0.0);
       if (!img) {
-        health_.count(s, Reason::kEncoding);
+        core_.health().count(s, Reason::kEncoding);
         continue;
       }
-      std::lock_guard lock(mutex_);
-      auto& last = last_stamp_ns_[depth ? 1 : 0];
-      if (stamp.ns() <= last) {
-        health_.count(s, Reason::kOutOfOrder);
-        continue;
-      }
-      const ClockMapper::Result mapped = mapper_.map(stamp, arrival);
-      if (!mapped.t) {
-        health_.count(s, mapped.reason);
-        continue;
-      }
-      last = stamp.ns();
-      latency_[depth ? 1 : 0] = mapped.latency_s;
-      auto f = depth ? pairer_.add_depth(*mapped.t, std::move(*img)) : pairer_.add_color(*mapped.t, std::move(*img));
-      if (!f) continue;
-      health_.accepted(Stream::kColor, latency_[0]);
-      if (!f->depth.empty()) health_.accepted(Stream::kDepth, latency_[1]);
-      if (sink_.frame) sink_.frame(*f);
+      const auto admitted = core_.admit(s, stamp, arrival);
+      if (admitted) core_.image(!depth, *admitted, std::move(*img));
     }
   }
 
   const V4l2SourceOptions o_;
   const SampleSink sink_;
-  const Clock clock_;
-  Health health_;
-  ClockMapper mapper_;
-  std::mutex mutex_;  // the pairer and the stamps
-  FramePairer pairer_;
-  std::array<std::int64_t, 2> last_stamp_ns_ = {INT64_MIN, INT64_MIN};
-  std::array<double, 2> latency_{};
+  InputCore core_;
   cv::VideoCapture color_, depth_;
   std::atomic<bool> stop_{false};
   bool running_ = false;
