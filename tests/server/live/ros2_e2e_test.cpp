@@ -159,3 +159,18 @@ TEST(Ros2EndToEndTest, DdsPlayIntoTheRos2SourceTracksAsTheDatasetSourceDoes) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(DdsPlayTest, BadCommandLinesAndMissingDatasetsAreClearErrors) {
+  const fs::path log = fs::temp_directory_path() / ("robotd_dds_play_cli_" + std::to_string(::getpid()) + ".log");
+  EXPECT_EQ(run({DDS_PLAY_BIN}, log), 2);
+  EXPECT_NE(slurp(log).find("DATASET_DIR is required"), std::string::npos);
+  EXPECT_EQ(run({DDS_PLAY_BIN, "/tmp", "--rate", "0"}, log), 2);
+  EXPECT_EQ(run({DDS_PLAY_BIN, "/tmp", "--depth-encoding", "8UC1"}, log), 2);
+  EXPECT_EQ(run({DDS_PLAY_BIN, "/tmp", "--robot-name", "9bad"}, log), 2);
+  EXPECT_EQ(run({DDS_PLAY_BIN, "/nonexistent/robotd_dataset"}, log), 3);
+  EXPECT_NE(slurp(log).find("dds_play: "), std::string::npos);
+}
+
+}  // namespace
