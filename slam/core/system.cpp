@@ -19,6 +19,7 @@ std::string issues_to_string(std::uint32_t issues) {
       {kIssueFewFeatures, "few_features"},   {kIssueImuGap, "imu_gap"},
       {kIssueEncoderJump, "encoder_jump"},   {kIssueInitFailed, "init_failed"},
       {kIssueOptimizerFailed, "optimizer_failed"}, {kIssueWheelAided, "wheel_aided"},
+      {kIssueInitBiasPrior, "init_bias_prior"},
   };
   std::string out;
   for (const auto& [bit, name] : kNames) {

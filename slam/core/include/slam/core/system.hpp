@@ -45,6 +45,9 @@ enum FrameIssue : std::uint32_t {
   /// Tracked, but the camera fixed fewer than six directions of the pose: the wheel odometry
   /// carried the others (OMFF on a bare floor)
   kIssueWheelAided = 1u << 9,
+  /// Initialized in motion without a gyro bias from the camera's rotations (too few tracks or
+  /// too little parallax for too long): the bias is the rest's, or zero (VIO)
+  kIssueInitBiasPrior = 1u << 10,
 };
 /// Human-readable, comma-separated names of the set bits ("no_depth,few_features").
 std::string issues_to_string(std::uint32_t issues);
