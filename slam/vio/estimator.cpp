@@ -161,6 +161,7 @@ WindowState Estimator::try_initialize(const FramePacket& packet) {
     }
     if (!packet.imu.empty()) rest_s_ += api::seconds_between(packet.imu.back().t, packet.imu.front().t);
     last_rest_packet_ = std::make_unique<FramePacket>(packet);
+    restart_init_buffer(nullptr, rest_gyro);  // a moving start begins again after the rest
     s.state = rest_count_ > 0 ? TrackingState::kInitializing : TrackingState::kNotInitialized;
     if (rest_count_ > 0) {
       // Held at rest: roll and pitch from gravity, yaw 0, at the origin, not moving.
@@ -172,6 +173,9 @@ WindowState Estimator::try_initialize(const FramePacket& packet) {
   }
   // Moving. Refuse while the wheels slip (the encoder is the scale anchor), and retry.
   if (use_encoder && phi < options_.min_phi_for_init) {
+    restart_init_buffer(nullptr, rest_gyro);  // the buffered encoder velocities are suspect
+    ++init_stats_.refused_slip;
+    init_stats_.last_refusal = "slipping";
     s.issues |= kIssueInitFailed;
     s.state = rest_count_ > 0 ? TrackingState::kInitializing : TrackingState::kNotInitialized;
     s.R_world_imu = last_.R_world_imu;
@@ -188,26 +192,10 @@ WindowState Estimator::try_initialize(const FramePacket& packet) {
     frames_.back()->still = true;
     add_frame(packet, false);
     initialized_ = true;
+    init_stats_.method = InitStats::Method::kRest;
     return s;
   }
-  if (use_encoder && packet.imu.size() >= 2) {
-    // Moving start with wheels: velocity from the encoders, gravity from the specific force
-    // less the centripetal term w x v (the change of speed over one frame is neglected).
-    Eigen::Vector3d f = Eigen::Vector3d::Zero(), w = Eigen::Vector3d::Zero();
-    for (std::size_t i = 1; i < packet.imu.size(); ++i) {
-      f += packet.imu[i].accel_mps2;
-      w += packet.imu[i].gyro_radps;
-    }
-    f /= static_cast<double>(packet.imu.size() - 1);
-    w /= static_cast<double>(packet.imu.size() - 1);
-    const Eigen::Vector3d up = f - w.cross(packet.encoder.v_imu_mps);
-    init_R_ = SO3(Eigen::Quaterniond::FromTwoVectors(up, Eigen::Vector3d::UnitZ()));
-    init_v_ = init_R_ * packet.encoder.v_imu_mps;
-    init_bg_.setZero();
-    add_frame(packet, true);
-    initialized_ = true;
-    return s;
-  }
+  if (use_encoder) return try_moving_initialize(packet, s, rest_gyro);
   // Moving, no rest seen before and no wheels: this pipeline initializes only from rest or
   // with the encoders; wait for the next rest.
   rest_s_ = 0.0;
@@ -217,6 +205,136 @@ WindowState Estimator::try_initialize(const FramePacket& packet) {
   last_rest_packet_.reset();
   s.issues |= kIssueInitFailed;
   s.state = TrackingState::kNotInitialized;
+  return s;
+}
+
+void Estimator::restart_init_buffer(const FramePacket* packet, const Eigen::Vector3d& bg_prior) {
+  init_frames_.clear();
+  init_pending_.reset();
+  if (!packet) {
+    moving_ = false;
+    return;
+  }
+  InitFrame f;
+  f.t = packet->t;
+  f.features = packet->features;
+  f.encoder = packet->encoder;
+  init_frames_.push_back(std::move(f));
+  init_pending_ = std::make_unique<ImuPreintegration>(packet->t, bg_prior, Eigen::Vector3d::Zero(), options_.imu);
+}
+
+// Moving start with wheels (docs/ims.md, "Initialization"): buffer frames one translation
+// parallax apart, each pair's rotation from the camera; with init_pairs of them, the gyro bias
+// from the rotations, then velocities and gravity with the encoders as the metric anchor. The
+// window starts at the newest buffered frame (this one).
+WindowState Estimator::try_moving_initialize(const FramePacket& packet, WindowState s, const Eigen::Vector3d& bg_prior) {
+  s.state = TrackingState::kInitializing;
+  if (!moving_) {
+    moving_ = true;
+    moving_since_ = packet.t;
+  }
+  if (init_frames_.empty() || !init_pending_) {
+    restart_init_buffer(&packet, bg_prior);
+    return s;
+  }
+  if (init_pending_->dt_s() == 0.0) {
+    init_pending_->set_start_reading(packet.imu.front().gyro_radps, packet.imu.front().accel_mps2);
+  }
+  for (std::size_t i = 1; i < packet.imu.size(); ++i) init_pending_->add(packet.imu[i]);
+  init_pending_->integrate_to(packet.t);
+
+  const Eigen::Matrix3d R_imu_cam = options_.T_imu_camera.linear();
+  const SO3 dR_gyro = init_pending_->corrected_delta_R(bg_prior);
+  const SO3 R_ca_cb_gyro = SO3::from_matrix(R_imu_cam.transpose() * dR_gyro.matrix() * R_imu_cam);
+  VisualRotationOptions vo;
+  vo.focal_px = options_.focal_px;
+  vo.min_parallax_px = options_.init_parallax_px;
+  vo.min_inliers = options_.init_min_inliers;
+  const VisualRotation vr = relative_rotation(init_frames_.back().features, packet.features, R_ca_cb_gyro, vo);
+  const SO3 R_visual = SO3::from_matrix(R_imu_cam * vr.R_ca_cb.matrix() * R_imu_cam.transpose());
+  const bool agrees = vr.ok && (dR_gyro.inverse() * R_visual).log().norm() <= options_.init_max_rotation_error_rad;
+  const auto fallback_due = [&] {
+    return api::seconds_between(packet.t, moving_since_) >= options_.init_max_wait_s;
+  };
+  // After init_max_wait_s without a visual bias: one frame and the prior bias, as the moving
+  // start was before. Velocity from the encoders, gravity from the specific force less the
+  // centripetal term w x v (the change of speed is neglected).
+  const auto fall_back = [&] {
+    Eigen::Vector3d f = Eigen::Vector3d::Zero(), w = Eigen::Vector3d::Zero();
+    for (std::size_t i = 1; i < packet.imu.size(); ++i) {
+      f += packet.imu[i].accel_mps2;
+      w += packet.imu[i].gyro_radps - bg_prior;
+    }
+    f /= static_cast<double>(packet.imu.size() - 1);
+    w /= static_cast<double>(packet.imu.size() - 1);
+    const Eigen::Vector3d up = f - w.cross(packet.encoder.v_imu_mps);
+    init_R_ = SO3(Eigen::Quaterniond::FromTwoVectors(up, Eigen::Vector3d::UnitZ()));
+    init_v_ = init_R_ * packet.encoder.v_imu_mps;
+    init_bg_ = bg_prior;
+    add_frame(packet, true);
+    frames_.back()->issues |= kIssueInitBiasPrior;
+    initialized_ = true;
+    init_stats_.method = InitStats::Method::kMovingBiasPrior;
+    restart_init_buffer(nullptr, bg_prior);
+  };
+  if (!agrees) {
+    // Not (yet) a pair. Too few common tracks, a gross disagreement with the gyro or no
+    // parallax for too long: start the buffer again here.
+    const bool restart = (vr.ok && !agrees) || vr.common < options_.init_min_inliers ||
+                         init_pending_->dt_s() > options_.init_max_pair_s;
+    if (restart) {
+      ++init_stats_.pairs_rejected;
+      init_stats_.last_refusal = vr.ok ? "visual rotation disagrees with the gyro" : vr.why;
+      restart_init_buffer(&packet, bg_prior);
+    }
+    if (fallback_due()) fall_back();
+    return s;
+  }
+  InitFrame nf;
+  nf.t = packet.t;
+  nf.features = packet.features;
+  nf.encoder = packet.encoder;
+  nf.pre = std::move(init_pending_);
+  nf.R_visual = R_visual;
+  init_frames_.push_back(std::move(nf));
+  init_pending_ = std::make_unique<ImuPreintegration>(packet.t, bg_prior, Eigen::Vector3d::Zero(), options_.imu);
+  if (static_cast<int>(init_frames_.size()) < options_.init_pairs + 1) return s;
+
+  ++init_stats_.attempts;
+  std::vector<RotationPair> pairs;
+  for (std::size_t k = 1; k < init_frames_.size(); ++k) pairs.push_back({init_frames_[k].pre.get(), init_frames_[k].R_visual});
+  init_stats_.bias = solve_gyro_bias(pairs, bg_prior, options_.init_bias);
+  const auto refuse = [&](int* counter, const char* why) {
+    ++*counter;
+    init_stats_.last_refusal = why;
+    init_frames_.pop_front();  // slide: retry with the next pair
+    s.issues |= kIssueInitFailed;
+    if (fallback_due()) fall_back();
+    return s;
+  };
+  if (!init_stats_.bias.ok) return refuse(&init_stats_.refused_bias, init_stats_.bias.why);
+  const Eigen::Vector3d bg = init_stats_.bias.gyro_bias_radps;
+  std::vector<AlignmentFrame> af;
+  for (std::size_t k = 0; k < init_frames_.size(); ++k) {
+    InitFrame& f = init_frames_[k];
+    if (f.pre) f.pre->repropagate(bg, Eigen::Vector3d::Zero());
+    const double w = options_.encoder_mode == 0 ? f.encoder.phi : 1.0;
+    af.push_back({f.pre.get(), f.encoder.v_imu_mps, f.encoder.valid ? w : 0.0});
+  }
+  AlignmentOptions ao = options_.init_alignment;
+  ao.encoder_sigma_mps = options_.encoder_sigma_mps;
+  init_stats_.alignment = align_velocity_gravity(af, bg, ao);
+  const AlignmentResult& al = init_stats_.alignment;
+  if (!al.ok) return refuse(&init_stats_.refused_alignment, al.why);
+  // World: gravity along -z, yaw of the first buffered frame; the window starts at the newest.
+  const SO3 R_world_imu0(Eigen::Quaterniond::FromTwoVectors(-al.g_imu0, Eigen::Vector3d::UnitZ()));
+  init_R_ = R_world_imu0 * al.R_imu0_imuk.back();
+  init_v_ = init_R_ * al.v_imu_mps.back();
+  init_bg_ = bg;
+  add_frame(packet, true);
+  initialized_ = true;
+  init_stats_.method = InitStats::Method::kMoving;
+  restart_init_buffer(nullptr, bg);
   return s;
 }
 

@@ -18,6 +18,7 @@
 #include "api/samples.hpp"
 #include "slam/core/system.hpp"
 #include "slam/geometry/so3.hpp"
+#include "initializer.hpp"
 #include "slam/vio/preintegration.hpp"
 
 namespace slam::vio::internal {
@@ -73,6 +74,19 @@ struct EstimatorOptions {
   double rest_accel_tolerance_mps2 = 0.3;   ///< at rest: |accel| within this of its mean
   double rest_parallax_px = 1.0;    ///< at rest: mean feature motion below this per frame (px)
   double min_rest_s = 0.3;          ///< rest needed before a static initialization (s)
+  // Moving-start initialization (no rest, or a rest shorter than min_rest_s; with wheels):
+  // frames are buffered with their tracks and IMU, one per init_parallax_px of translation
+  // parallax, until init_pairs visual rotations are in; then gyro bias, velocity and gravity.
+  int init_pairs = 6;               ///< frame pairs with a visual rotation before solving
+  double init_parallax_px = 20.0;   ///< rotation-compensated mean parallax of a pair (px)
+  int init_min_inliers = 25;        ///< essential-matrix inliers of a pair
+  double init_max_pair_s = 0.6;     ///< a pair without enough parallax by then restarts the buffer (s)
+  double init_max_rotation_error_rad = 0.05;  ///< visual vs gyro rotation of a pair (gross error)
+  GyroBiasOptions init_bias;        ///< the bias fit's checks (see initializer.hpp)
+  AlignmentOptions init_alignment;  ///< the gravity and encoder-scale checks (see initializer.hpp)
+  /// Moving this long without a visual gyro bias (sparse scene, turning in place): initialize
+  /// from one frame with the rest's bias or zero, flagged kIssueInitBiasPrior (s).
+  double init_max_wait_s = 2.0;
   int max_iterations = 8;           ///< Ceres iterations per solve
   double max_solve_s = 0.05;        ///< Ceres time limit per solve (s)
   double max_reprojection_px = 4.0;  ///< features beyond this after a solve are dropped (px)
@@ -96,6 +110,20 @@ struct WindowState {
   std::uint32_t issues = kIssueNone;
 };
 
+/// How the initialization went (tests, diagnostics).
+struct InitStats {
+  enum class Method { kNone, kRest, kMoving, kMovingBiasPrior };
+  Method method = Method::kNone;
+  int attempts = 0;             ///< bias + alignment solves over a full buffer
+  int refused_slip = 0;         ///< moving frames refused because phi_k < min_phi_for_init
+  int pairs_rejected = 0;       ///< frame pairs without a usable visual rotation
+  int refused_bias = 0;         ///< bias fits refused (inconsistent rotations, not determined)
+  int refused_alignment = 0;    ///< alignments refused (gravity magnitude, encoder scale)
+  const char* last_refusal = "";
+  GyroBiasResult bias;          ///< the accepted (or last) bias fit
+  AlignmentResult alignment;    ///< the accepted (or last) alignment
+};
+
 /// CPU time consumed by the calling thread (ms).
 double thread_cpu_ms();
 
@@ -108,6 +136,7 @@ class Estimator {
 
   WindowState process(const FramePacket& packet);
   const WindowState& last() const { return last_; }
+  const InitStats& init_stats() const { return init_stats_; }
 
  private:
   struct Frame;
@@ -115,6 +144,8 @@ class Estimator {
   struct Residual;
 
   WindowState try_initialize(const FramePacket& packet);
+  WindowState try_moving_initialize(const FramePacket& packet, WindowState s, const Eigen::Vector3d& bg_prior);
+  void restart_init_buffer(const FramePacket* packet, const Eigen::Vector3d& bg_prior);
   void add_frame(const FramePacket& packet, bool first);
   bool is_keyframe(const Frame& frame) const;
   void triangulate();
@@ -145,6 +176,19 @@ class Estimator {
   // The first frame's state when initialization succeeds.
   geometry::SO3 init_R_;
   Eigen::Vector3d init_v_ = Eigen::Vector3d::Zero(), init_bg_ = Eigen::Vector3d::Zero();
+  // Moving initialization: the buffered frames, the IMU since the newest of them.
+  struct InitFrame {
+    api::Time t;
+    std::vector<FeatureObservation> features;
+    std::unique_ptr<ImuPreintegration> pre;  // from the previous buffered frame
+    EncoderMeasurement encoder;
+    geometry::SO3 R_visual;  // R_imuprev_imu from the camera
+  };
+  std::deque<InitFrame> init_frames_;
+  std::unique_ptr<ImuPreintegration> init_pending_;
+  bool moving_ = false;
+  api::Time moving_since_;
+  InitStats init_stats_;
   std::unique_ptr<ceres::LossFunction> huber_;
 };
 

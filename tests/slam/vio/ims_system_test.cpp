@@ -6,12 +6,14 @@
 
 #include <cmath>
 #include <filesystem>
+#include <optional>
 #include <random>
 #include <variant>
 
 #include "sim/recorder.hpp"
 #include "sim/scenario.hpp"
 #include "slam/eval/ate.hpp"
+#include "slam/geometry/stamped_pose.hpp"
 #include "slam/io/dataset.hpp"
 #include "slam/io/trajectory.hpp"
 #include "slam/vio/ims_system.hpp"
@@ -144,39 +146,50 @@ TEST(ImsSystem, EurocStandStillIsNotMistakenForMotion) {
   expect_no_motion(run);
 }
 
+// Records the first `duration_s` of in_ge_quad (with another initial gyro bias) into the temp
+// folder `name`, once: a folder with an rgb.txt is taken as it is.
+fs::path record_in_ge_quad(const std::string& name, double duration_s, std::optional<Eigen::Vector3d> gyro_bias) {
+  const fs::path dir = fs::temp_directory_path() / name;
+  if (!fs::exists(dir / "rgb.txt")) {
+    fs::remove_all(dir);
+    sim::Scenario s = sim::make_scenario("in_ge_quad", {});
+    s.duration_s = duration_s;
+    if (gyro_bias) s.world_options.imu.initial_gyro_bias_radps = *gyro_bias;
+    sim::RecordOptions ro;
+    ro.overwrite = true;
+    sim::record_scenario(s, dir, ro);
+  }
+  return dir;
+}
+
+// Plays a recorded dataset through the pipeline (synchronous); `mutate` may drop or alter samples.
+template <typename Mutate>
+PipelineRun play(const fs::path& dir, const std::string& encoder_weight, Mutate mutate) {
+  PipelineRun r;
+  io::DatasetPlayer player(dir);
+  vio::ImsOptions o;
+  o.encoder_weight = encoder_weight;
+  o.synchronous = true;
+  auto sys = vio::create_ims_system(o, player.calibration(), [&](const Estimate& e) { r.estimates.push_back(e); });
+  while (auto sample = player.next()) {
+    if (!mutate(*sample)) continue;
+    std::visit([&](const auto& s) { sys->push(s); }, *sample);
+  }
+  sys->finish();
+  r.slips = sys->slip_events();
+  return r;
+}
+
 // The first 9 s of in_ge_quad (textured room; the robot stands still for ~2 s, then drives a
 // straight 2.4 m leg), recorded once for the tests below. The sparse scenarios (in_sp_*) show
 // the camera a bare floor, which would leave the visual factors untested.
 class ImsSimulated : public ::testing::Test {
  protected:
-  static void SetUpTestSuite() {
-    dir_ = fs::temp_directory_path() / "robotd_ims_test_in_ge_quad";
-    if (!fs::exists(dir_ / "rgb.txt")) {
-      fs::remove_all(dir_);
-      sim::Scenario s = sim::make_scenario("in_ge_quad", {});
-      s.duration_s = 9.0;
-      sim::RecordOptions ro;
-      ro.overwrite = true;
-      sim::record_scenario(s, dir_, ro);
-    }
-  }
+  static void SetUpTestSuite() { dir_ = record_in_ge_quad("robotd_ims_test_in_ge_quad", 9.0, std::nullopt); }
 
-  // Plays the dataset through the pipeline; `mutate` may drop or alter samples.
   template <typename Mutate>
   static PipelineRun run(const std::string& encoder_weight, Mutate mutate) {
-    PipelineRun r;
-    io::DatasetPlayer player(dir_);
-    vio::ImsOptions o;
-    o.encoder_weight = encoder_weight;
-    o.synchronous = true;
-    auto sys = vio::create_ims_system(o, player.calibration(), [&](const Estimate& e) { r.estimates.push_back(e); });
-    while (auto sample = player.next()) {
-      if (!mutate(*sample)) continue;
-      std::visit([&](const auto& s) { sys->push(s); }, *sample);
-    }
-    sys->finish();
-    r.slips = sys->slip_events();
-    return r;
+    return play(dir_, encoder_weight, mutate);
   }
   static PipelineRun run(const std::string& encoder_weight) {
     return run(encoder_weight, [](io::Sample&) { return true; });
@@ -266,6 +279,59 @@ TEST_F(ImsSimulated, BadInputIsReportedAndNeverGivesNaN) {
   const double rmse = ate_rmse(r, &tracked);
   std::printf("ims with bad input: ATE RMSE %.4f m\n", rmse);
   EXPECT_LT(rmse, 0.02);  // measured 1.6 mm
+}
+
+
+// A moving start: in_ge_quad's first 16 s recorded with a gyro bias 5x the simulator's default
+// (sim::ImuModelOptions; its random walk moves it by ~1e-4 rad/s over the run), played from
+// t = 8.5 s on, when the robot is 5.5 s into its first straight leg (0.4 m/s) and 2 s before
+// the first corner. No rest is seen: the bias must come from the camera's rotations.
+class ImsMovingStart : public ::testing::Test {
+ protected:
+  static inline const Eigen::Vector3d kTrueGyroBias{0.010, -0.006, 0.008};
+  static constexpr double kCutS = 8.5;
+
+  static void SetUpTestSuite() { dir_ = record_in_ge_quad("robotd_ims_test_in_ge_quad_moving", 16.0, kTrueGyroBias); }
+
+  static PipelineRun run() {
+    return play(dir_, "slip", [](const io::Sample& sample) {
+      return std::visit([](const auto& x) { return x.t.seconds() >= kCutS; }, sample);
+    });
+  }
+
+  static inline fs::path dir_;
+};
+
+TEST_F(ImsMovingStart, InitializesInMotionWithTheTrueGyroBias) {
+  const PipelineRun r = run();
+  const Estimate* first = nullptr;
+  std::vector<api::StampedPose> est;
+  for (const auto& e : r.estimates) {
+    ASSERT_TRUE(e.T_world_camera.matrix().allFinite());
+    EXPECT_FALSE(e.issues & kIssueInitBiasPrior) << "fell back to the prior bias at " << e.t.seconds();
+    if (e.state != TrackingState::kTracking && e.state != TrackingState::kLost) continue;
+    if (!first) first = &e;
+    est.push_back(geometry::to_stamped_pose(e.t, e.T_world_camera));
+  }
+  ASSERT_NE(first, nullptr) << "never initialized";
+  const double init_delay_s = first->t.seconds() - kCutS;
+  const Eigen::Vector3d bias_first = first->gyro_bias_radps, bias_last = r.estimates.back().gyro_bias_radps;
+  const auto gt = io::read_tum_trajectory(dir_ / "groundtruth.txt");
+  const double rmse = eval::evaluate_ate(gt, est).error_m.rmse;
+  std::printf("moving start: initialized %.2f s after the cut; gyro bias error %.2e rad/s at the first "
+              "tracked frame (%.4f %.4f %.4f), %.2e at the end; ATE RMSE %.4f m over %zu frames\n",
+              init_delay_s, (bias_first - kTrueGyroBias).norm(), bias_first.x(), bias_first.y(), bias_first.z(),
+              (bias_last - kTrueGyroBias).norm(), rmse, est.size());
+  // Measured (RelWithDebInfo, synchronous, seed 1): initialized 1.07 s after the cut (6 pairs
+  // 20 px of translation parallax apart, ~0.17 s each), bias error 5.9e-4 rad/s at the first
+  // tracked frame (the fit's own sigma: 7.1e-4 in its weakest direction), 1.5e-4 at the end,
+  // ATE 2.6 mm. The old one-frame moving start took the bias as zero: an error of 0.014 rad/s,
+  // which the first bound rejects (the window then corrects the bias within seconds on this
+  // textured room, so the ATE alone would not tell: 2.9 mm with the zero bias).
+  EXPECT_LT(init_delay_s, 1.5);
+  EXPECT_LT((bias_first - kTrueGyroBias).norm(), 1.5e-3);
+  EXPECT_LT((bias_last - kTrueGyroBias).norm(), 1e-3);
+  EXPECT_LT(rmse, 0.01);
 }
 
 }  // namespace

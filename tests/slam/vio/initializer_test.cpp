@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <functional>
 #include <random>
 #include <vector>
 
@@ -346,6 +347,90 @@ TEST(VioInitAlignment, ConstantVelocityLeavesTheScaleUnchecked) {
   const AlignmentResult r = align_case(no_rate, no_accel, Eigen::Vector3d(0.5, 0.0, 0), 1.3).r;
   ASSERT_TRUE(r.ok) << r.why;
   EXPECT_FALSE(r.scale_checked);
+}
+
+}  // namespace
+}  // namespace slam::vio::internal
+
+namespace slam::vio::internal {
+namespace {
+
+// The Estimator driven with packets of a robot driving straight at 0.4 m/s on a level floor,
+// 30 Hz frames without tracks (a bare floor), the IMU at 200 Hz with a gyro bias.
+struct Drive {
+  EstimatorOptions options;
+  Eigen::Vector3d bias = Eigen::Vector3d(0.004, -0.003, 0.002);
+  std::vector<WindowState> states;
+
+  void run(double T, const std::function<double(double)>& phi_of_t) {
+    Estimator est(options);
+    double t_prev = 0.0;
+    for (int k = 0; k * (1.0 / 30.0) <= T; ++k) {
+      const double t = k / 30.0;
+      FramePacket p;
+      p.t = at(t);
+      if (k > 0) {
+        for (double s = t_prev; s < t + 1e-9; s += 0.005) {
+          api::ImuSample r;
+          r.t = at(std::min(s, t));
+          r.gyro_radps = bias;
+          r.accel_mps2 = Eigen::Vector3d(0.0, 0.0, kG);
+          p.imu.push_back(r);
+        }
+        if (p.imu.back().t != at(t)) {
+          api::ImuSample r = p.imu.back();
+          r.t = at(t);
+          p.imu.push_back(r);
+        }
+        p.encoder.valid = true;
+        p.encoder.v_imu_mps = Eigen::Vector3d(0.4, 0.0, 0.0);
+        p.encoder.phi = phi_of_t(t);
+      }
+      states.push_back(est.process(p));
+      t_prev = t;
+    }
+  }
+};
+
+TEST(VioInitEstimator, WithoutTracksFallsBackToThePriorBiasFlagged) {
+  Drive d;
+  d.run(4.0, [](double) { return 1.0; });
+  int first = -1;
+  for (std::size_t i = 0; i < d.states.size(); ++i) {
+    if (d.states[i].state == TrackingState::kTracking ||
+        d.states[i].state == TrackingState::kLost) {
+      first = static_cast<int>(i);
+      break;
+    }
+  }
+  ASSERT_GE(first, 0) << "never initialized";
+  const WindowState& s = d.states[static_cast<std::size_t>(first)];
+  // Moving since the second frame (1/30 s): the fallback after init_max_wait_s (2 s).
+  EXPECT_NEAR(s.t.seconds(), 1.0 / 30.0 + d.options.init_max_wait_s, 0.05);
+  EXPECT_TRUE(s.issues & kIssueInitBiasPrior);
+  for (int i = 0; i < first; ++i)
+    EXPECT_EQ(d.states[static_cast<std::size_t>(i)].issues & kIssueInitBiasPrior, 0u);
+}
+
+TEST(VioInitEstimator, IsRefusedWhileTheWheelsSlipAndRetried) {
+  Drive d;
+  d.options.init_max_wait_s = 1.0;
+  d.run(4.0, [](double t) { return t < 1.5 ? 0.3 : 1.0; });
+  int first = -1;
+  for (std::size_t i = 0; i < d.states.size(); ++i) {
+    const WindowState& s = d.states[i];
+    if (s.state == TrackingState::kTracking || s.state == TrackingState::kLost) {
+      first = static_cast<int>(i);
+      break;
+    }
+    if (i > 0 && s.t.seconds() < 1.5) {
+      EXPECT_TRUE(s.issues & kIssueInitFailed) << s.t.seconds();
+    }
+  }
+  ASSERT_GE(first, 0) << "never initialized after the slip";
+  // The wait starts again when phi_k recovers.
+  EXPECT_GE(d.states[static_cast<std::size_t>(first)].t.seconds(),
+            1.5 + d.options.init_max_wait_s - 0.05);
 }
 
 }  // namespace
