@@ -232,7 +232,9 @@ WindowState Estimator::try_moving_initialize(const FramePacket& packet, WindowSt
   if (!moving_) {
     moving_ = true;
     moving_since_ = packet.t;
+    init_tracked_t_ = packet.t;
   }
+  if (static_cast<int>(packet.features.size()) >= options_.init_min_inliers) init_tracked_t_ = packet.t;
   if (init_frames_.empty() || !init_pending_) {
     restart_init_buffer(&packet, bg_prior);
     return s;
@@ -254,7 +256,8 @@ WindowState Estimator::try_moving_initialize(const FramePacket& packet, WindowSt
   const SO3 R_visual = SO3::from_matrix(R_imu_cam * vr.R_ca_cb.matrix() * R_imu_cam.transpose());
   const bool agrees = vr.ok && (dR_gyro.inverse() * R_visual).log().norm() <= options_.init_max_rotation_error_rad;
   const auto fallback_due = [&] {
-    return api::seconds_between(packet.t, moving_since_) >= options_.init_max_wait_s;
+    return api::seconds_between(packet.t, moving_since_) >= options_.init_max_wait_s ||
+           api::seconds_between(packet.t, init_tracked_t_) >= options_.init_max_wait_untracked_s;
   };
   // After init_max_wait_s without a visual bias: one frame and the prior bias, as the moving
   // start was before. Velocity from the encoders, gravity from the specific force less the

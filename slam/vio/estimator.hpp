@@ -87,6 +87,9 @@ struct EstimatorOptions {
   /// Moving this long without a visual gyro bias (sparse scene, turning in place): initialize
   /// from one frame with the rest's bias or zero, flagged kIssueInitBiasPrior (s).
   double init_max_wait_s = 2.0;
+  /// The same after this long without init_min_inliers tracks in the frames (a bare floor: no
+  /// pair can come; waiting longer only loses the start) (s).
+  double init_max_wait_untracked_s = 0.25;
   int max_iterations = 8;           ///< Ceres iterations per solve
   double max_solve_s = 0.05;        ///< Ceres time limit per solve (s)
   double max_reprojection_px = 4.0;  ///< features beyond this after a solve are dropped (px)
@@ -188,6 +191,7 @@ class Estimator {
   std::unique_ptr<ImuPreintegration> init_pending_;
   bool moving_ = false;
   api::Time moving_since_;
+  api::Time init_tracked_t_;  // the last moving frame with init_min_inliers tracks
   InitStats init_stats_;
   std::unique_ptr<ceres::LossFunction> huber_;
 };

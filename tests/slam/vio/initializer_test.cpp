@@ -405,8 +405,9 @@ TEST(VioInitEstimator, WithoutTracksFallsBackToThePriorBiasFlagged) {
   }
   ASSERT_GE(first, 0) << "never initialized";
   const WindowState& s = d.states[static_cast<std::size_t>(first)];
-  // Moving since the second frame (1/30 s): the fallback after init_max_wait_s (2 s).
-  EXPECT_NEAR(s.t.seconds(), 1.0 / 30.0 + d.options.init_max_wait_s, 0.05);
+  // Moving since the second frame (1/30 s), no tracks: the fallback after
+  // init_max_wait_untracked_s (0.25 s), at the next frame.
+  EXPECT_NEAR(s.t.seconds(), 1.0 / 30.0 + d.options.init_max_wait_untracked_s, 1.0 / 30.0);
   EXPECT_TRUE(s.issues & kIssueInitBiasPrior);
   for (int i = 0; i < first; ++i)
     EXPECT_EQ(d.states[static_cast<std::size_t>(i)].issues & kIssueInitBiasPrior, 0u);
@@ -414,7 +415,6 @@ TEST(VioInitEstimator, WithoutTracksFallsBackToThePriorBiasFlagged) {
 
 TEST(VioInitEstimator, IsRefusedWhileTheWheelsSlipAndRetried) {
   Drive d;
-  d.options.init_max_wait_s = 1.0;
   d.run(4.0, [](double t) { return t < 1.5 ? 0.3 : 1.0; });
   int first = -1;
   for (std::size_t i = 0; i < d.states.size(); ++i) {
@@ -428,9 +428,9 @@ TEST(VioInitEstimator, IsRefusedWhileTheWheelsSlipAndRetried) {
     }
   }
   ASSERT_GE(first, 0) << "never initialized after the slip";
-  // The wait starts again when phi_k recovers.
+  // The wait (here the one without tracks) starts again when phi_k recovers.
   EXPECT_GE(d.states[static_cast<std::size_t>(first)].t.seconds(),
-            1.5 + d.options.init_max_wait_s - 0.05);
+            1.5 + d.options.init_max_wait_untracked_s - 0.01);
 }
 
 }  // namespace
