@@ -214,4 +214,14 @@ void write_contact_sheet(const Scenario& scenario, const std::filesystem::path& 
   }
 }
 
+std::filesystem::path record_once(std::string_view scenario, double seconds, const std::filesystem::path& dir) {
+  if (std::filesystem::exists(dir / "rgb.txt")) return dir;
+  Scenario s = make_scenario(scenario, {});
+  s.duration_s = seconds;
+  RecordOptions ro;
+  ro.overwrite = true;
+  record_scenario(s, dir, ro);
+  return dir;
+}
+
 }  // namespace sim

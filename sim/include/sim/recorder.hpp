@@ -7,6 +7,7 @@
 #include <cstddef>
 #include <filesystem>
 #include <functional>
+#include <string_view>
 
 #include "sim/render/renderer.hpp"
 #include "sim/scenario.hpp"
@@ -37,6 +38,11 @@ struct RecordReport {
 /// folder is then left marked incomplete (see DatasetWriter).
 RecordReport record_scenario(const Scenario& scenario, const std::filesystem::path& out,
                              const RecordOptions& options);
+
+/// Records the first `seconds` of the named scenario (default ScenarioOptions) into `dir`
+/// unless a finished recording is already there (DatasetWriter only names a folder `dir` once it
+/// is complete): for tests that share one short recording between runs. Returns `dir`.
+std::filesystem::path record_once(std::string_view scenario, double seconds, const std::filesystem::path& dir);
 
 /// Writes the scenario's contact sheet to `png`: the RGB and depth frames at `frame_time_s`
 /// (default: the middle of the run) and the top-down map with the ground-truth path.

@@ -1,0 +1,3 @@
+robot_add_test(slam_loop_test
+  SOURCES vocabulary_test.cpp keyframe_database_test.cpp pose_graph_test.cpp
+  DEPS robot::slam_loop robot::slam_features robot::slam_io robot::slam_geometry robot::sim)
