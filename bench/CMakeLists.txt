@@ -15,3 +15,5 @@ if(OpenCV_FOUND)
     DEPS robot::slam_io robot::slam_core robot::slam_geometry nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_rgbd)
 endif()
 robot_add_executable(nav_bench SOURCES nav_bench.cpp DEPS robot::nav_sim nlohmann_json::nlohmann_json)
+robot_add_executable(loop_bench SOURCES loop_bench.cpp
+  DEPS robot::slam_loop robot::slam_loop_testing robot::slam_io)

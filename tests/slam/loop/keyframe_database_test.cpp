@@ -7,16 +7,11 @@
 #include <filesystem>
 #include <stdexcept>
 #include <string>
-#include <variant>
 #include <vector>
 
 #include "sim/recorder.hpp"
-#include "sim/scenario.hpp"
-#include "slam/features/gray_image.hpp"
-#include "slam/features/orb.hpp"
-#include "slam/geometry/stamped_pose.hpp"
-#include "slam/io/dataset.hpp"
 #include "slam/loop/keyframe_database.hpp"
+#include "slam/loop/testing/dataset_keyframes.hpp"
 #include "slam/loop/vocabulary.hpp"
 
 namespace slam::loop {
@@ -101,8 +96,7 @@ fs::path record(const std::string& scenario) {
   return sim::record_once(scenario, kSeconds, fs::temp_directory_path() / ("robotd_loop_test_" + scenario));
 }
 
-// The ORB descriptors of every frame (the OMFF extractor's default options) and the frame's
-// true camera pose.
+// The ORB descriptors of every frame and the frame's true camera pose.
 struct Recording {
   std::vector<std::vector<Descriptor>> descriptors;
   std::vector<Eigen::Isometry3d> T_world_camera;
@@ -110,21 +104,12 @@ struct Recording {
 
 Recording read_run(const fs::path& dir) {
   Recording run;
-  io::DatasetPlayer player(dir);
-  const auto truth = player.ground_truth(io::GroundTruthFrame::kCamera);
-  if (!truth) throw std::runtime_error(dir.string() + ": no ground truth");
-  features::OrbExtractor orb;
-  features::GrayImage gray;
-  std::size_t g = 0;
-  while (auto sample = player.next()) {
-    const auto* frame = std::get_if<api::ImageFrame>(&*sample);
-    if (!frame) continue;
-    features::to_gray(frame->color, &gray);
-    run.descriptors.push_back(orb.extract(gray).descriptors);
-    // The simulator writes a ground-truth pose at every frame stamp.
-    while (g + 1 < truth->poses.size() && truth->poses[g].t < frame->t) ++g;
-    run.T_world_camera.push_back(geometry::to_isometry(truth->poses[g]));
-  }
+  testing::DatasetKeyFrameOptions o;
+  o.stride = 1;
+  testing::for_each_dataset_keyframe(dir, o, [&](const testing::DatasetKeyFrame& k) {
+    run.descriptors.push_back(k.keyframe.features->point_descriptors);
+    run.T_world_camera.push_back(k.keyframe.T_world_camera);
+  });
   return run;
 }
 

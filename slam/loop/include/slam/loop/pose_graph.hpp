@@ -45,8 +45,10 @@ struct PoseGraphOptions {
   double loop_position_sigma_m = 0.02;
   double loop_yaw_sigma_rad = 0.005;
   /// Huber threshold on the whitened loop residual (sigmas); beyond it a loop pulls linearly,
-  /// so one wrong loop cannot drag the whole graph quadratically. (default: 1)
-  double loop_huber_sigmas = 1.0;
+  /// so one wrong loop cannot drag the whole graph quadratically. Too low a threshold also caps
+  /// the pull of right loops against the chain of sequential edges: at 1 sigma a 4 m drift over
+  /// 500 keyframes was corrected to 3.4 m, at 10 to 0.29 m (bench/RESULTS.md). (default: 10)
+  double loop_huber_sigmas = 10.0;
   int max_iterations = 100;  ///< Levenberg-Marquardt iterations (default: 100)
 };
 

@@ -1,0 +1,267 @@
+// loop_bench: what loop closure costs and finds.
+//
+//   loop_bench vocab [--vocab FILE]            vocabulary load time (median of 5)
+//   loop_bench place --dataset DIR [--vocab FILE] [--stride N] [--offset N] [--max-frames N]
+//       keyframes every N-th frame from --offset (default 10 from 5: none of them is a frame
+//       vocab_train took, which are every 30th from 0): ORB, BowVector and query time per
+//       keyframe, and for the keyframes that revisit a place seen more than 10 s earlier (true
+//       camera within 0.5 m and 20 deg), whether the best candidate is such a place.
+//   loop_bench detect --dataset DIR [--vocab FILE] [--stride N] [--offset N] [--max-frames N]
+//                     [--yaw-drift RAD] [--plausibility on|off]
+//       the LoopDetector over the same keyframes (ORB with depth, true poses): loops accepted,
+//       how many are true (the PnP pose within 5 cm / 2 deg of the truth and the cameras within
+//       1.5 m), process() time per keyframe. --yaw-drift RAD hands the detector "tracked" poses
+//       that drift: the truth turned about the world z axis by RAD per keyframe (default 0).
+//       --plausibility off disables the detector's drift plausibility check (to see what PnP
+//       alone accepts).
+//   loop_bench graph [--nodes N] [--huber S]  4-DoF pose graph solve time on a drifted loop
+//
+// Figures go to bench/RESULTS.md.
+
+#include <algorithm>
+#include <array>
+#include <memory>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <filesystem>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "slam/io/dataset.hpp"
+#include "slam/loop/keyframe_database.hpp"
+#include "slam/loop/loop_detector.hpp"
+#include "slam/loop/pose_graph.hpp"
+#include "slam/loop/testing/dataset_keyframes.hpp"
+#include "slam/loop/vocabulary.hpp"
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+double percentile(std::vector<double> v, double p) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const auto i = static_cast<std::size_t>(std::lround(p * static_cast<double>(v.size() - 1)));
+  return v[i];
+}
+
+struct Args {
+  std::string mode;
+  std::filesystem::path vocab = slam::loop::default_vocabulary_path();
+  std::filesystem::path dataset;
+  int stride = 10, offset = 5, max_frames = 0, nodes = 500;
+  double huber = -1.0;  // graph: loop Huber threshold (sigmas); < 0: the default
+  double yaw_drift = 0.0;  // detect: heading drift of the "tracked" poses per keyframe (rad)
+  bool plausibility = true;  // detect: the drift plausibility check (--plausibility off)
+};
+
+Args parse(int argc, char** argv) {
+  if (argc < 2) throw std::invalid_argument("usage: loop_bench vocab|place|detect|graph [options]");
+  Args a;
+  a.mode = argv[1];
+  for (int i = 2; i < argc; ++i) {
+    const std::string_view arg = argv[i];
+    if (i + 1 >= argc) throw std::invalid_argument(std::string(arg) + " needs a value");
+    const char* v = argv[++i];
+    if (arg == "--vocab") a.vocab = v;
+    else if (arg == "--dataset") a.dataset = v;
+    else if (arg == "--stride") a.stride = std::max(1, std::stoi(v));
+    else if (arg == "--offset") a.offset = std::max(0, std::stoi(v));
+    else if (arg == "--max-frames") a.max_frames = std::stoi(v);
+    else if (arg == "--nodes") a.nodes = std::max(8, std::stoi(v));
+    else if (arg == "--huber") a.huber = std::stod(v);
+    else if (arg == "--yaw-drift") a.yaw_drift = std::stod(v);
+    else if (arg == "--plausibility") a.plausibility = std::string_view(v) != "off";
+    else throw std::invalid_argument("unknown option " + std::string(arg));
+  }
+  return a;
+}
+
+int bench_vocab(const Args& a) {
+  std::vector<double> ms;
+  std::size_t words = 0;
+  for (int i = 0; i < 5; ++i) {
+    const auto t0 = Clock::now();
+    const auto v = slam::loop::Vocabulary::load(a.vocab);
+    ms.push_back(ms_since(t0));
+    words = v.size();
+  }
+  std::printf("vocabulary %s: %zu words, %ju bytes; load median %.1f ms, max %.1f ms (5 loads)\n",
+              a.vocab.string().c_str(), words, static_cast<std::uintmax_t>(std::filesystem::file_size(a.vocab)),
+              percentile(ms, 0.5), percentile(ms, 1.0));
+  return 0;
+}
+
+slam::loop::testing::DatasetKeyFrameOptions keyframe_options(const Args& a) {
+  slam::loop::testing::DatasetKeyFrameOptions o;
+  o.offset = a.offset;
+  o.stride = a.stride;
+  o.max_frames = a.max_frames;
+  return o;
+}
+
+int bench_place(const Args& a) {
+  const auto vocabulary = slam::loop::Vocabulary::load(a.vocab);
+  slam::loop::KeyFrameDatabaseOptions dbo;  // the defaults: 20 ids, 10 s
+  dbo.min_id_gap = 0;                       // the time gap rules here
+  slam::loop::KeyFrameDatabase db(dbo);
+  std::vector<slam::loop::LoopKeyFrame> keyframes;
+  std::vector<double> orb_ms, bow_ms, query_ms;
+  int revisits = 0, found = 0, wrong_elsewhere = 0;
+  std::vector<double> true_scores, false_scores;  // best candidate's score, by correctness
+  auto near = [](const Eigen::Isometry3d& x, const Eigen::Isometry3d& y) {
+    const Eigen::Isometry3d d = x.inverse() * y;
+    return d.translation().norm() < 0.5 && Eigen::AngleAxisd(d.linear()).angle() < 20.0 * M_PI / 180.0;
+  };
+  slam::loop::testing::for_each_dataset_keyframe(a.dataset, keyframe_options(a), [&](const auto& k) {
+    const slam::loop::LoopKeyFrame& kf = k.keyframe;
+    orb_ms.push_back(k.orb_ms);
+    auto t0 = Clock::now();
+    auto bow = vocabulary.transform(kf.features->point_descriptors);
+    bow_ms.push_back(ms_since(t0));
+    t0 = Clock::now();
+    const auto candidates = db.query(bow, kf.id, kf.t);
+    query_ms.push_back(ms_since(t0));
+
+    bool revisit = false;
+    for (const auto& old : keyframes) {
+      if (std::abs(api::seconds_between(kf.t, old.t)) >= dbo.min_time_gap_s && near(kf.T_world_camera, old.T_world_camera)) {
+        revisit = true;
+      }
+    }
+    if (!candidates.empty()) {
+      const auto& best = keyframes[static_cast<std::size_t>(candidates.front().id)];
+      const bool correct = near(kf.T_world_camera, best.T_world_camera);
+      (correct ? true_scores : false_scores).push_back(candidates.front().score);
+      if (revisit && correct) ++found;
+      if (!correct) ++wrong_elsewhere;
+    }
+    if (revisit) ++revisits;
+    db.add(kf.id, kf.t, std::move(bow));
+    keyframes.push_back(kf);
+  });
+  std::printf("place %s (%s): %zu keyframes (every %d frames from %d)\n", a.dataset.filename().string().c_str(),
+              a.vocab.filename().string().c_str(), keyframes.size(), a.stride, a.offset);
+  std::printf("  ORB median %.1f ms, p99 %.1f; BowVector median %.2f ms, p99 %.2f; query median %.3f ms, p99 %.3f "
+              "(database up to %zu keyframes)\n",
+              percentile(orb_ms, 0.5), percentile(orb_ms, 0.99), percentile(bow_ms, 0.5), percentile(bow_ms, 0.99),
+              percentile(query_ms, 0.5), percentile(query_ms, 0.99), keyframes.size());
+  std::printf("  revisits (a keyframe > %.0f s older within 0.5 m, 20 deg): %d; best candidate right: %d\n",
+              dbo.min_time_gap_s, revisits, found);
+  std::printf("  best candidate elsewhere (no revisit or a wrong one): %d; its score median %.3f, max %.3f; right "
+              "ones' score median %.3f, min %.3f\n",
+              wrong_elsewhere, percentile(false_scores, 0.5), percentile(false_scores, 1.0),
+              percentile(true_scores, 0.5), percentile(true_scores, 0.0));
+  return 0;
+}
+
+int bench_detect(const Args& a) {
+  auto vocabulary = std::make_shared<const slam::loop::Vocabulary>(slam::loop::Vocabulary::load(a.vocab));
+  std::vector<Eigen::Isometry3d> poses;  // true, by keyframe id
+  std::vector<double> process_ms;
+  int loops = 0, true_loops = 0;
+  double worst_translation = 0.0;
+  std::array<int, 6> rejections{};  // by LoopRejection
+  slam::loop::LoopDetectorOptions dopt;
+  if (!a.plausibility) dopt.max_correction_floor_m = dopt.max_rotation_correction_rad = 1e9;
+  slam::loop::LoopDetector detector(vocabulary, slam::io::DatasetPlayer(a.dataset).calibration().camera, dopt);
+  slam::loop::testing::for_each_dataset_keyframe(a.dataset, keyframe_options(a), [&](const auto& k) {
+    slam::loop::LoopKeyFrame kf = k.keyframe;
+    poses.push_back(kf.T_world_camera);
+    kf.T_world_camera =
+        Eigen::Isometry3d(Eigen::AngleAxisd(a.yaw_drift * static_cast<double>(kf.id), Eigen::Vector3d::UnitZ())) *
+        kf.T_world_camera;
+    const auto t0 = Clock::now();
+    const auto loop = detector.process(kf);
+    process_ms.push_back(ms_since(t0));
+    ++rejections[static_cast<std::size_t>(detector.last_rejection())];
+    if (!loop) return;
+    ++loops;
+    const Eigen::Isometry3d T_rel = poses[static_cast<std::size_t>(loop->match_id)].inverse() * poses.back();
+    const Eigen::Isometry3d error = T_rel.inverse() * loop->T_match_query;
+    const bool ok = error.translation().norm() < 0.05 && Eigen::AngleAxisd(error.linear()).angle() < 2.0 * M_PI / 180.0 &&
+                    T_rel.translation().norm() < 1.5;
+    true_loops += ok;
+    worst_translation = std::max(worst_translation, error.translation().norm());
+    std::printf("  loop: keyframe %ld (frame %d) -> %ld, score %.3f, %d matches, %d inliers, cameras %.2f m apart, "
+                "PnP error %.4f m%s\n",
+                static_cast<long>(kf.id), k.frame, static_cast<long>(loop->match_id), loop->score, loop->matches,
+                loop->inliers, T_rel.translation().norm(), error.translation().norm(), ok ? "" : "  FALSE");
+  });
+  std::printf("detect %s: %zu keyframes (every %d frames from %d, yaw drift %g rad/keyframe): %d loops accepted, "
+              "%d true, %d false; worst PnP error %.4f m; process() median %.1f ms, p99 %.1f ms\n",
+              a.dataset.filename().string().c_str(), poses.size(), a.stride, a.offset, a.yaw_drift, loops, true_loops,
+              loops - true_loops, worst_translation, percentile(process_ms, 0.5), percentile(process_ms, 0.99));
+  std::printf("  keyframes by outcome: loop %d, no candidate %d, not consistent %d, too few matches %d, geometry %d, "
+              "implausible %d\n",
+              rejections[0], rejections[1], rejections[2], rejections[3], rejections[4], rejections[5]);
+  return 0;
+}
+
+int bench_graph(const Args& a) {
+  // A circle of radius 5 m driven once with a heading bias, closed by 10 loop edges.
+  const int n = a.nodes;
+  std::vector<Eigen::Isometry3d> truth, odom;
+  double yaw_drift = 0.0;
+  Eigen::Vector3d p = Eigen::Vector3d(5, 0, 0);
+  for (int k = 0; k < n; ++k) {
+    const double th = 2.0 * M_PI * k / (n - 10);
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = slam::loop::rotation_from_ypr(th + M_PI / 2, 0.01, 0.0);
+    T.translation() = Eigen::Vector3d(5 * std::cos(th), 5 * std::sin(th), 0);
+    truth.push_back(T);
+    if (k > 0) {
+      const Eigen::Vector3d step = truth[k].translation() - truth[k - 1].translation();
+      yaw_drift += 0.002;
+      p += Eigen::AngleAxisd(yaw_drift, Eigen::Vector3d::UnitZ()) * step;
+    }
+    Eigen::Isometry3d D = T;
+    D.linear() = slam::loop::rotation_from_ypr(th + M_PI / 2 + yaw_drift, 0.01, 0.0);
+    D.translation() = p;
+    odom.push_back(D);
+  }
+  auto edges = slam::loop::sequential_edges(odom, 4);
+  for (int k = 0; k < 10; ++k) {
+    const auto i = static_cast<std::size_t>(n - 10 + k), j = static_cast<std::size_t>(k);
+    edges.push_back({j, i, truth[j].inverse() * truth[i], slam::loop::EdgeKind::kLoop});
+  }
+  slam::loop::PoseGraphOptions o;
+  if (a.huber > 0) o.loop_huber_sigmas = a.huber;
+  std::vector<double> ms;
+  slam::loop::PoseGraphResult r;
+  for (int rep = 0; rep < 5; ++rep) {
+    const auto t0 = Clock::now();
+    r = slam::loop::optimize_pose_graph(odom, edges, {}, o);
+    ms.push_back(ms_since(t0));
+  }
+  double before = 0, after = 0;
+  for (int k = 0; k < n; ++k) {
+    before = std::max(before, (odom[k].translation() - truth[k].translation()).norm());
+    after = std::max(after, (r.T_world_body[k].translation() - truth[k].translation()).norm());
+  }
+  std::printf("pose graph: %d nodes, %zu edges (4 neighbours + 10 loops): solve median %.1f ms, max %.1f ms "
+              "(5 runs), %d iterations; max position error %.2f -> %.3f m (loop Huber %.0f sigmas)\n",
+              n, edges.size(), percentile(ms, 0.5), percentile(ms, 1.0), r.iterations, before, after, o.loop_huber_sigmas);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    const Args a = parse(argc, argv);
+    if (a.mode == "vocab") return bench_vocab(a);
+    if (a.mode == "place") return bench_place(a);
+    if (a.mode == "detect") return bench_detect(a);
+    if (a.mode == "graph") return bench_graph(a);
+    throw std::invalid_argument("unknown mode " + a.mode + " (vocab, place, detect, graph)");
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "loop_bench: %s\n", e.what());
+    return 1;
+  }
+}

@@ -1,0 +1,128 @@
+#pragma once
+/// @file
+/// Loop detection over a stream of keyframes: a place-recognition query in the keyframe
+/// database, temporal consistency over consecutive keyframes (DBoW2's islands), and geometric
+/// verification by PnP RANSAC from the candidate's depth-backed points to the query's keypoints
+/// with a minimum inlier count. Emits verified loops with the relative camera pose, for the
+/// 4-DoF pose graph (pose_graph.hpp). Not wired into the pipelines yet (docs/loop.md).
+///
+/// Threads: one owner (the loop-closure thread) calls process(); not synchronized. OpenCV stays
+/// inside the library.
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cstddef>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "api/calibration.hpp"
+#include "api/time.hpp"
+#include "slam/loop/keyframe_database.hpp"
+#include "slam/loop/vocabulary.hpp"
+#include "slam/map/map.hpp"
+
+namespace slam::loop {
+
+/// What loop detection needs of a keyframe: its stamp, its pose as tracking estimated it, and
+/// its point features (undistorted pixels with depth where the sensor had it, ORB descriptors).
+struct LoopKeyFrame {
+  map::Id id = map::kNoId;  ///< increasing along the trajectory
+  api::Time t;
+  Eigen::Isometry3d T_world_camera = Eigen::Isometry3d::Identity();
+  std::shared_ptr<const map::FrameFeatures> features;
+};
+
+struct LoopDetectorOptions {
+  KeyFrameDatabaseOptions database;  ///< candidates and what counts as near in time / id
+  /// A candidate must be seen by this many consecutive keyframes, each time within
+  /// island_id_radius ids of where the previous query saw it, before it is verified. (default:
+  /// 3, as ORB-SLAM)
+  int consistency = 3;
+  map::Id island_id_radius = 3;  ///< (default: 3 keyframes)
+  /// Candidates whose score is below this fraction of the best candidate's are ignored (DBoW2's
+  /// candidate filtering). (default: 0.75)
+  double relative_score = 0.75;
+  /// Descriptor matching for verification: Hamming threshold (bits) and ratio. (default: 50, 0.8)
+  int max_hamming = 50;
+  float ratio = 0.8f;
+  /// Candidate points with depth in [min, max] make the 3D side of PnP (m). (default: 0.2, 6)
+  double min_depth_m = 0.2;
+  double max_depth_m = 6.0;
+  int ransac_iterations = 200;          ///< EPnP RANSAC iterations (default: 200)
+  double ransac_reprojection_px = 3.0;  ///< inlier threshold (px) (default: 3)
+  int min_inliers = 30;                 ///< a loop needs this many PnP inliers (default: 30)
+  /// The inliers' bounding box in the query image must cover this fraction of the image: a
+  /// handful of clustered points is degenerate. (default: 0.05)
+  double min_inlier_area_fraction = 0.05;
+  /// Plausible drift: the loop's correction (where PnP puts the query camera relative to the
+  /// match, against where tracking put it) must stay within floor + fraction * the path the
+  /// camera travelled between the two keyframes. Geometry alone cannot refuse a place that looks
+  /// exactly like another (the simulated rooms repeat their wall textures every 1.2 m: PnP finds
+  /// hundreds of inliers there); the tracking estimate can. (default: 0.3 m, 0.01, 0.35 rad)
+  double max_correction_floor_m = 0.3;
+  double max_correction_fraction = 0.01;
+  double max_rotation_correction_rad = 0.35;
+};
+
+/// A verified loop: keyframe `query_id` sees the place of the older keyframe `match_id`.
+struct LoopCandidate {
+  map::Id query_id = map::kNoId;
+  map::Id match_id = map::kNoId;
+  double score = 0.0;  ///< BoW L1 score
+  int matches = 0;     ///< descriptor matches tried in PnP
+  int inliers = 0;     ///< PnP inliers
+  /// The query camera's pose in the matched keyframe's camera frame, from PnP (the loop edge
+  /// measurement: T_match_query = T_world_match^-1 T_world_query without drift).
+  Eigen::Isometry3d T_match_query = Eigen::Isometry3d::Identity();
+};
+
+/// Why process() gave no loop, for statistics.
+enum class LoopRejection {
+  kNone,           ///< a loop was accepted
+  kNoCandidate,    ///< no database candidate (empty, all too near, or scores too low)
+  kNotConsistent,  ///< candidates not yet seen by enough consecutive keyframes
+  kTooFewMatches,  ///< fewer descriptor matches than min_inliers
+  kGeometry,       ///< PnP failed, too few inliers, or inliers degenerate
+  kImplausible,    ///< verified, but the correction is beyond plausible drift
+  // (in the order of how far a candidate got: last_rejection() reports the furthest)
+};
+
+class LoopDetector {
+ public:
+  /// `camera`: the pinhole intrinsics of the undistorted keypoints (distortion ignored). Throws
+  /// std::invalid_argument for a null or empty vocabulary, bad intrinsics or options.
+  LoopDetector(std::shared_ptr<const Vocabulary> vocabulary, const api::CameraIntrinsics& camera,
+               const LoopDetectorOptions& options = {});
+  ~LoopDetector();
+  LoopDetector(const LoopDetector&) = delete;
+  LoopDetector& operator=(const LoopDetector&) = delete;
+
+  /// Queries with `keyframe`, then adds it to the database. Returns the verified loop, if any.
+  /// A keyframe without features is added with an empty vector and finds nothing. Throws
+  /// std::invalid_argument for an id not above the previous one's.
+  std::optional<LoopCandidate> process(const LoopKeyFrame& keyframe);
+
+  /// Why the last process() gave what it gave.
+  LoopRejection last_rejection() const { return last_rejection_; }
+  const KeyFrameDatabase& database() const { return database_; }
+
+ private:
+  struct Stored;
+  struct Island {
+    map::Id center = map::kNoId;
+    int count = 0;
+  };
+  std::optional<LoopCandidate> verify(const LoopKeyFrame& query, const Stored& match, double score,
+                                     LoopRejection* why) const;
+
+  std::shared_ptr<const Vocabulary> vocabulary_;
+  api::CameraIntrinsics camera_;
+  LoopDetectorOptions options_;
+  KeyFrameDatabase database_;
+  std::vector<Stored> keyframes_;  // by insertion; ids increase
+  std::vector<Island> islands_;    // consistency of the previous query's candidates
+  LoopRejection last_rejection_ = LoopRejection::kNone;
+};
+
+}  // namespace slam::loop

@@ -1,0 +1,112 @@
+// Loop detection on simulator keyframes: a second pass over the same place, later in time,
+// closes a loop whose PnP pose agrees with the ground truth; the first pass (only near in time)
+// and a pass through another world close none; bad input is rejected.
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "sim/recorder.hpp"
+#include "slam/loop/loop_detector.hpp"
+#include "slam/loop/testing/dataset_keyframes.hpp"
+
+namespace slam::loop {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Pass {
+  std::vector<LoopKeyFrame> keyframes;
+  api::CameraIntrinsics camera;
+};
+
+// Every `stride`-th frame from `offset` of a 4 s recording as a keyframe (ORB, depth, true
+// pose), ids from `first_id` and stamps shifted by `dt_s`.
+Pass read_pass(const std::string& scenario, int offset, int stride, map::Id first_id, double dt_s) {
+  const fs::path dir = sim::record_once(scenario, 4.0, fs::temp_directory_path() / ("robotd_loop_test_" + scenario));
+  Pass pass;
+  testing::DatasetKeyFrameOptions o;
+  o.offset = offset;
+  o.stride = stride;
+  pass.camera = testing::for_each_dataset_keyframe(dir, o, [&](const testing::DatasetKeyFrame& k) {
+    LoopKeyFrame kf = k.keyframe;
+    kf.id += first_id;
+    kf.t = api::Time::from_ns(kf.t.ns() + static_cast<std::int64_t>(dt_s * 1e9));
+    pass.keyframes.push_back(std::move(kf));
+  });
+  return pass;
+}
+
+std::shared_ptr<const Vocabulary> shipped_vocabulary() {
+  static const auto v = std::make_shared<const Vocabulary>(Vocabulary::load(default_vocabulary_path()));
+  return v;
+}
+
+TEST(LoopDetector, SecondPassClosesALoopWithTheTruePose) {
+  const Pass first = read_pass("in_ge_quad", 0, 6, 0, 0.0);
+  const Pass second = read_pass("in_ge_quad", 3, 6, 100, 100.0);
+  const Pass elsewhere = read_pass("od_cuboid", 0, 6, 200, 200.0);
+  ASSERT_GE(first.keyframes.size(), 15u);
+
+  LoopDetector detector(shipped_vocabulary(), first.camera);
+  for (const auto& kf : first.keyframes) {
+    EXPECT_FALSE(detector.process(kf)) << "keyframe " << kf.id << " is only near in time";
+    EXPECT_EQ(detector.last_rejection(), LoopRejection::kNoCandidate);
+  }
+  int loops = 0;
+  for (const auto& kf : second.keyframes) {
+    const auto loop = detector.process(kf);
+    if (!loop) continue;
+    ++loops;
+    EXPECT_EQ(loop->query_id, kf.id);
+    ASSERT_LT(loop->match_id, 100) << "matched " << loop->match_id;
+    EXPECT_GE(loop->inliers, 30);
+    const Eigen::Isometry3d truth =
+        first.keyframes[static_cast<std::size_t>(loop->match_id)].T_world_camera.inverse() * kf.T_world_camera;
+    const Eigen::Isometry3d error = truth.inverse() * loop->T_match_query;
+    EXPECT_LT(error.translation().norm(), 0.01) << "loop " << kf.id << " -> " << loop->match_id;
+    EXPECT_LT(Eigen::AngleAxisd(error.linear()).angle(), 0.01) << "loop " << kf.id << " -> " << loop->match_id;
+  }
+  // Measured: 6 loops over 20 keyframes, PnP within 1 mm of the truth (the simulator is exact).
+  // Consistency needs 3 keyframes in a row, after which a loop follows at every third one.
+  EXPECT_GE(loops, 3);
+  EXPECT_LE(loops, static_cast<int>(second.keyframes.size()) / 3 + 1);
+  for (const auto& kf : elsewhere.keyframes) {
+    const auto loop = detector.process(kf);
+    EXPECT_FALSE(loop) << "keyframe " << kf.id << " of another world matched " << (loop ? loop->match_id : -1);
+  }
+
+  // The same second pass where tracking puts the camera 1.2 m away (as a place that only looks
+  // the same, the simulated rooms repeat their textures): verified by PnP, refused as a
+  // correction beyond plausible drift.
+  LoopDetector aliased(shipped_vocabulary(), first.camera);
+  for (const auto& kf : first.keyframes) aliased.process(kf);
+  int implausible = 0;
+  for (LoopKeyFrame kf : second.keyframes) {
+    kf.T_world_camera.translation() += Eigen::Vector3d(1.2, 0.0, 0.0);
+    EXPECT_FALSE(aliased.process(kf)) << "keyframe " << kf.id;
+    implausible += aliased.last_rejection() == LoopRejection::kImplausible;
+  }
+  EXPECT_GE(implausible, 3);
+}
+
+TEST(LoopDetector, RejectsBadInput) {
+  api::CameraIntrinsics camera;
+  EXPECT_THROW(LoopDetector(nullptr, camera), std::invalid_argument);
+  EXPECT_THROW(LoopDetector(std::make_shared<const Vocabulary>(), camera), std::invalid_argument);
+  api::CameraIntrinsics bad = camera;
+  bad.fx = 0;
+  EXPECT_THROW(LoopDetector(shipped_vocabulary(), bad), std::invalid_argument);
+  LoopDetector detector(shipped_vocabulary(), camera);
+  LoopKeyFrame kf;
+  kf.id = 5;
+  EXPECT_FALSE(detector.process(kf));  // no features: nothing found, no crash
+  EXPECT_THROW(detector.process(kf), std::invalid_argument);  // id not increasing
+}
+
+}  // namespace
+}  // namespace slam::loop
