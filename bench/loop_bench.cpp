@@ -10,7 +10,7 @@
 //                     [--yaw-drift RAD] [--plausibility on|off]
 //       the LoopDetector over the same keyframes (ORB with depth, true poses): loops accepted,
 //       how many are true (the PnP pose within 5 cm / 2 deg of the truth and the cameras within
-//       1.5 m), process() time per keyframe. --yaw-drift RAD hands the detector "tracked" poses
+//       1.5 m), process() time per keyframe, and what a relocalize() call costs. --yaw-drift RAD hands the detector "tracked" poses
 //       that drift: the truth turned about the world z axis by RAD per keyframe (default 0).
 //       --plausibility off disables the detector's drift plausibility check (to see what PnP
 //       alone accepts).
@@ -163,8 +163,8 @@ int bench_place(const Args& a) {
 int bench_detect(const Args& a) {
   auto vocabulary = std::make_shared<const slam::loop::Vocabulary>(slam::loop::Vocabulary::load(a.vocab));
   std::vector<Eigen::Isometry3d> poses;  // true, by keyframe id
-  std::vector<double> process_ms;
-  int loops = 0, true_loops = 0;
+  std::vector<double> process_ms, relocalize_ms;
+  int loops = 0, true_loops = 0, relocalized = 0;
   double worst_translation = 0.0;
   std::array<int, 6> rejections{};  // by LoopRejection
   slam::loop::LoopDetectorOptions dopt;
@@ -176,7 +176,11 @@ int bench_detect(const Args& a) {
     kf.T_world_camera =
         Eigen::Isometry3d(Eigen::AngleAxisd(a.yaw_drift * static_cast<double>(kf.id), Eigen::Vector3d::UnitZ())) *
         kf.T_world_camera;
-    const auto t0 = Clock::now();
+    // What a relocalization attempt costs here (it finds the previous keyframes, nothing excluded).
+    auto t0 = Clock::now();
+    relocalized += detector.relocalize(kf).has_value();
+    relocalize_ms.push_back(ms_since(t0));
+    t0 = Clock::now();
     const auto loop = detector.process(kf);
     process_ms.push_back(ms_since(t0));
     ++rejections[static_cast<std::size_t>(detector.last_rejection())];
@@ -200,6 +204,8 @@ int bench_detect(const Args& a) {
   std::printf("  keyframes by outcome: loop %d, no candidate %d, not consistent %d, too few matches %d, geometry %d, "
               "implausible %d\n",
               rejections[0], rejections[1], rejections[2], rejections[3], rejections[4], rejections[5]);
+  std::printf("  relocalize() against the keyframes before: %d of %zu found, median %.1f ms, p99 %.1f ms\n", relocalized,
+              poses.size(), percentile(relocalize_ms, 0.5), percentile(relocalize_ms, 0.99));
   return 0;
 }
 

@@ -48,6 +48,13 @@ const BowVector* KeyFrameDatabase::bow(map::Id id) const {
 }
 
 std::vector<Candidate> KeyFrameDatabase::query(const BowVector& bow, map::Id id, api::Time t) const {
+  const std::pair<map::Id, api::Time> near{id, t};
+  return rank(bow, &near);
+}
+
+std::vector<Candidate> KeyFrameDatabase::query(const BowVector& bow) const { return rank(bow, nullptr); }
+
+std::vector<Candidate> KeyFrameDatabase::rank(const BowVector& bow, const std::pair<map::Id, api::Time>* near) const {
   std::vector<Candidate> out;
   if (bow.empty() || entries_.empty()) return out;
   // The L1 score of normalized vectors is the sum, over their common words, of
@@ -73,9 +80,12 @@ std::vector<Candidate> KeyFrameDatabase::query(const BowVector& bow, map::Id id,
   const double min_gap_ns = options_.min_time_gap_s * 1e9;
   for (const auto& [other, a] : acc) {
     const Entry& e = entries_.at(other);
-    const map::Id id_gap = other > id ? other - id : id - other;
-    const double t_gap_ns = std::abs(static_cast<double>(e.t.ns() - t.ns()));
-    if (id_gap <= options_.min_id_gap || t_gap_ns < min_gap_ns) continue;
+    if (near) {
+      const auto [id, t] = *near;
+      const map::Id id_gap = other > id ? other - id : id - other;
+      const double t_gap_ns = std::abs(static_cast<double>(e.t.ns() - t.ns()));
+      if (id_gap <= options_.min_id_gap || t_gap_ns < min_gap_ns) continue;
+    }
     if (a.score < options_.min_score) continue;
     out.push_back({other, e.t, a.score, a.common});
   }

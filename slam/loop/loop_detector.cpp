@@ -27,7 +27,7 @@ LoopDetector::LoopDetector(std::shared_ptr<const Vocabulary> vocabulary, const a
   if (!(camera_.fx > 0 && camera_.fy > 0) || camera_.width <= 0 || camera_.height <= 0) {
     throw std::invalid_argument("loop detector: bad camera intrinsics");
   }
-  if (options_.consistency < 1 || options_.island_id_radius < 0 || options_.min_inliers < 4 ||
+  if (options_.consistency < 1 || options_.island_id_radius < 0 || options_.min_inliers < 4 || options_.relocalization_min_inliers < 4 ||
       options_.ransac_iterations < 1 || !(options_.ransac_reprojection_px > 0) ||
       !(options_.relative_score >= 0 && options_.relative_score <= 1) || !(options_.max_depth_m > options_.min_depth_m)) {
     throw std::invalid_argument("loop detector: options out of range");
@@ -84,11 +84,10 @@ std::optional<LoopCandidate> LoopDetector::process(const LoopKeyFrame& keyframe)
   LoopRejection why = LoopRejection::kTooFewMatches;
   auto note = [&why](LoopRejection r) { why = static_cast<int>(r) > static_cast<int>(why) ? r : why; };
   for (const Candidate* c : consistent) {
-    const auto it = std::lower_bound(keyframes_.begin(), keyframes_.end(), c->id,
-                                     [](const Stored& s, map::Id id) { return s.id < id; });
-    if (it == keyframes_.end() || it->id != c->id) continue;
+    const Stored* it = find(c->id);
+    if (!it) continue;
     LoopRejection reason = LoopRejection::kNone;
-    auto loop = verify(keyframe, *it, c->score, &reason);
+    auto loop = verify(keyframe, *it, c->score, options_.min_inliers, &reason);
     if (!loop) {
       note(reason);
       continue;
@@ -112,8 +111,28 @@ std::optional<LoopCandidate> LoopDetector::process(const LoopKeyFrame& keyframe)
   return std::nullopt;
 }
 
+const LoopDetector::Stored* LoopDetector::find(map::Id id) const {
+  const auto it = std::lower_bound(keyframes_.begin(), keyframes_.end(), id,
+                                   [](const Stored& s, map::Id key) { return s.id < key; });
+  return it == keyframes_.end() || it->id != id ? nullptr : &*it;
+}
+
+std::optional<LoopCandidate> LoopDetector::relocalize(const LoopKeyFrame& frame) const {
+  if (!frame.features) return std::nullopt;
+  const auto candidates = database_.query(vocabulary_->transform(frame.features->point_descriptors));
+  std::optional<LoopCandidate> best;
+  for (std::size_t i = 0; i < candidates.size() && i < options_.relocalization_candidates; ++i) {
+    const Stored* match = find(candidates[i].id);
+    if (!match) continue;
+    LoopRejection why = LoopRejection::kNone;
+    auto found = verify(frame, *match, candidates[i].score, options_.relocalization_min_inliers, &why);
+    if (found && (!best || found->inliers > best->inliers)) best = found;
+  }
+  return best;
+}
+
 std::optional<LoopCandidate> LoopDetector::verify(const LoopKeyFrame& query, const Stored& match, double score,
-                                                 LoopRejection* why) const {
+                                                 int min_inliers, LoopRejection* why) const {
   *why = LoopRejection::kTooFewMatches;
   if (!query.features || !match.features) return std::nullopt;
   const map::FrameFeatures& q = *query.features;
@@ -132,7 +151,7 @@ std::optional<LoopCandidate> LoopDetector::verify(const LoopKeyFrame& query, con
   mo.max_distance = options_.max_hamming;
   mo.ratio = options_.ratio;
   const auto matches = features::match_descriptors(q.point_descriptors, descriptors, mo);
-  if (static_cast<int>(matches.size()) < options_.min_inliers) return std::nullopt;
+  if (static_cast<int>(matches.size()) < min_inliers) return std::nullopt;
   std::vector<cv::Point3d> object;
   std::vector<cv::Point2d> image;
   for (const auto& mt : matches) {
@@ -146,7 +165,7 @@ std::optional<LoopCandidate> LoopDetector::verify(const LoopKeyFrame& query, con
   std::vector<int> inliers;
   if (!cv::solvePnPRansac(object, image, K, cv::noArray(), rvec, tvec, false, options_.ransac_iterations,
                           static_cast<float>(options_.ransac_reprojection_px), 0.99, inliers, cv::SOLVEPNP_EPNP) ||
-      static_cast<int>(inliers.size()) < options_.min_inliers) {
+      static_cast<int>(inliers.size()) < min_inliers) {
     return std::nullopt;
   }
   // Refine on the inliers, then recount them with the refined pose.
@@ -180,7 +199,7 @@ std::optional<LoopCandidate> LoopDetector::verify(const LoopKeyFrame& query, con
     v_min = std::min(v_min, image[i].y);
     v_max = std::max(v_max, image[i].y);
   }
-  if (count < options_.min_inliers) return std::nullopt;
+  if (count < min_inliers) return std::nullopt;
   const double area = (u_max - u_min) * (v_max - v_min);
   if (area < options_.min_inlier_area_fraction * camera_.width * camera_.height) return std::nullopt;
 

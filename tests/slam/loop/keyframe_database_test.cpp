@@ -60,6 +60,8 @@ TEST(KeyFrameDatabase, KeyframesNearTheQueryAreExcluded) {
   const auto c = db.query(bow, 100, seconds(100.0));
   ASSERT_EQ(c.size(), 1u);
   EXPECT_EQ(c[0].id, 10);
+  // Relocalization's query excludes nothing.
+  EXPECT_EQ(db.query(bow).size(), 3u);
 }
 
 TEST(KeyFrameDatabase, EraseAndDuplicates) {

@@ -46,10 +46,32 @@ std::shared_ptr<const Vocabulary> shipped_vocabulary() {
   return v;
 }
 
-TEST(LoopDetector, SecondPassClosesALoopWithTheTruePose) {
-  const Pass first = read_pass("in_ge_quad", 0, 6, 0, 0.0);
-  const Pass second = read_pass("in_ge_quad", 3, 6, 100, 100.0);
-  const Pass elsewhere = read_pass("od_cuboid", 0, 6, 200, 200.0);
+// A first pass over the start of in_ge_quad, a second pass over the same frames shifted by 3
+// (0.1 s) and 100 s later, and a pass through another world, read once for the tests below.
+class LoopDetectorOnSim : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    first_ = new Pass(read_pass("in_ge_quad", 0, 6, 0, 0.0));
+    second_ = new Pass(read_pass("in_ge_quad", 3, 6, 100, 100.0));
+    elsewhere_ = new Pass(read_pass("od_cuboid", 0, 6, 200, 200.0));
+  }
+  static void TearDownTestSuite() {
+    delete first_;
+    delete second_;
+    delete elsewhere_;
+  }
+  static Pass* first_;
+  static Pass* second_;
+  static Pass* elsewhere_;
+};
+Pass* LoopDetectorOnSim::first_ = nullptr;
+Pass* LoopDetectorOnSim::second_ = nullptr;
+Pass* LoopDetectorOnSim::elsewhere_ = nullptr;
+
+TEST_F(LoopDetectorOnSim, SecondPassClosesALoopWithTheTruePose) {
+  const Pass& first = *first_;
+  const Pass& second = *second_;
+  const Pass& elsewhere = *elsewhere_;
   ASSERT_GE(first.keyframes.size(), 15u);
 
   LoopDetector detector(shipped_vocabulary(), first.camera);
@@ -94,6 +116,28 @@ TEST(LoopDetector, SecondPassClosesALoopWithTheTruePose) {
   EXPECT_GE(implausible, 3);
 }
 
+TEST_F(LoopDetectorOnSim, RelocalizesInTheMapOfTheFirstPass) {
+  LoopDetector detector(shipped_vocabulary(), first_->camera);
+  for (const auto& kf : first_->keyframes) detector.process(kf);
+  const std::size_t size = detector.database().size();
+  int found = 0;
+  for (const auto& kf : second_->keyframes) {
+    LoopKeyFrame lost = kf;
+    lost.T_world_camera = Eigen::Isometry3d::Identity();  // tracking knows nothing
+    const auto loop = detector.relocalize(lost);
+    if (!loop) continue;
+    ++found;
+    const Eigen::Isometry3d T_world_camera =
+        first_->keyframes[static_cast<std::size_t>(loop->match_id)].T_world_camera * loop->T_match_query;
+    EXPECT_LT((T_world_camera.translation() - kf.T_world_camera.translation()).norm(), 0.01) << "frame " << kf.id;
+  }
+  EXPECT_GE(found, static_cast<int>(second_->keyframes.size()) * 3 / 4);  // measured: 20 of 20
+  EXPECT_EQ(detector.database().size(), size);  // relocalize() adds nothing
+  for (const auto& kf : elsewhere_->keyframes) {
+    EXPECT_FALSE(detector.relocalize(kf)) << "keyframe " << kf.id << " of another world";
+  }
+}
+
 TEST(LoopDetector, RejectsBadInput) {
   api::CameraIntrinsics camera;
   EXPECT_THROW(LoopDetector(nullptr, camera), std::invalid_argument);
@@ -106,6 +150,7 @@ TEST(LoopDetector, RejectsBadInput) {
   kf.id = 5;
   EXPECT_FALSE(detector.process(kf));  // no features: nothing found, no crash
   EXPECT_THROW(detector.process(kf), std::invalid_argument);  // id not increasing
+  EXPECT_FALSE(detector.relocalize(kf));
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 
 #include <cstddef>
 #include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "api/time.hpp"
@@ -50,6 +51,8 @@ class KeyFrameDatabase {
   /// options). `id` need not be in the database. An empty database or an empty BowVector gives
   /// no candidates.
   std::vector<Candidate> query(const BowVector& bow, map::Id id, api::Time t) const;
+  /// As above, excluding no keyframe: relocalization, where any keyframe may be the place.
+  std::vector<Candidate> query(const BowVector& bow) const;
 
   /// The BowVector stored for `id`, or nullptr.
   const BowVector* bow(map::Id id) const;
@@ -65,6 +68,8 @@ class KeyFrameDatabase {
   KeyFrameDatabaseOptions options_;
   std::unordered_map<map::Id, Entry> entries_;
   std::unordered_map<WordId, std::vector<map::Id>> inverted_;  // word -> keyframes containing it
+  // Both queries: `near` (if set) is the query's id and stamp, whose neighbours are excluded.
+  std::vector<Candidate> rank(const BowVector& bow, const std::pair<map::Id, api::Time>* near) const;
 };
 
 }  // namespace slam::loop

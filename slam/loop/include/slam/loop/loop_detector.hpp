@@ -63,6 +63,9 @@ struct LoopDetectorOptions {
   double max_correction_floor_m = 0.3;
   double max_correction_fraction = 0.01;
   double max_rotation_correction_rad = 0.35;
+  /// relocalize(): candidates verified at most, and the PnP inliers needed. (default: 5, 50)
+  std::size_t relocalization_candidates = 5;
+  int relocalization_min_inliers = 50;
 };
 
 /// A verified loop: keyframe `query_id` sees the place of the older keyframe `match_id`.
@@ -103,6 +106,13 @@ class LoopDetector {
   /// std::invalid_argument for an id not above the previous one's.
   std::optional<LoopCandidate> process(const LoopKeyFrame& keyframe);
 
+  /// Relocalization for a frame whose tracking is lost: the best database candidates (any
+  /// keyframe, no temporal consistency, no drift check, since there is no tracked pose) verified
+  /// by PnP with relocalization_min_inliers. The frame is not added. The camera is at
+  /// T_world_match * T_match_query in the map. Beware look-alike places: only the inlier count
+  /// stands between a repeated texture and a wrong anchor (docs/loop.md).
+  std::optional<LoopCandidate> relocalize(const LoopKeyFrame& frame) const;
+
   /// Why the last process() gave what it gave.
   LoopRejection last_rejection() const { return last_rejection_; }
   const KeyFrameDatabase& database() const { return database_; }
@@ -113,8 +123,9 @@ class LoopDetector {
     map::Id center = map::kNoId;
     int count = 0;
   };
-  std::optional<LoopCandidate> verify(const LoopKeyFrame& query, const Stored& match, double score,
+  std::optional<LoopCandidate> verify(const LoopKeyFrame& query, const Stored& match, double score, int min_inliers,
                                      LoopRejection* why) const;
+  const Stored* find(map::Id id) const;
 
   std::shared_ptr<const Vocabulary> vocabulary_;
   api::CameraIntrinsics camera_;
