@@ -14,6 +14,12 @@
 //       that drift: the truth turned about the world z axis by RAD per keyframe (default 0).
 //       --plausibility off disables the detector's drift plausibility check (to see what PnP
 //       alone accepts).
+//   loop_bench correct --dataset DIR [--drift-per-m RAD] [--scale S] [--stride N] [--offset N]
+//       detection and the pose graph end to end on a simulated odometry: the true keyframe poses
+//       with a heading error growing by RAD per metre travelled (default 0.005) and the steps
+//       scaled by S (default 1.005); the loops the detector accepts become loop edges; keyframe
+//       position RMSE against the truth before and after the graph (no alignment: keyframe 0
+//       is exact and held)
 //   loop_bench graph [--nodes N] [--huber S]  4-DoF pose graph solve time on a drifted loop
 //
 // Figures go to bench/RESULTS.md.
@@ -58,10 +64,11 @@ struct Args {
   double huber = -1.0;  // graph: loop Huber threshold (sigmas); < 0: the default
   double yaw_drift = 0.0;  // detect: heading drift of the "tracked" poses per keyframe (rad)
   bool plausibility = true;  // detect: the drift plausibility check (--plausibility off)
+  double drift_per_m = 0.005, scale = 1.005;  // correct: the simulated odometry's errors
 };
 
 Args parse(int argc, char** argv) {
-  if (argc < 2) throw std::invalid_argument("usage: loop_bench vocab|place|detect|graph [options]");
+  if (argc < 2) throw std::invalid_argument("usage: loop_bench vocab|place|detect|correct|graph [options]");
   Args a;
   a.mode = argv[1];
   for (int i = 2; i < argc; ++i) {
@@ -77,6 +84,8 @@ Args parse(int argc, char** argv) {
     else if (arg == "--huber") a.huber = std::stod(v);
     else if (arg == "--yaw-drift") a.yaw_drift = std::stod(v);
     else if (arg == "--plausibility") a.plausibility = std::string_view(v) != "off";
+    else if (arg == "--drift-per-m") a.drift_per_m = std::stod(v);
+    else if (arg == "--scale") a.scale = std::stod(v);
     else throw std::invalid_argument("unknown option " + std::string(arg));
   }
   return a;
@@ -209,6 +218,58 @@ int bench_detect(const Args& a) {
   return 0;
 }
 
+int bench_correct(const Args& a) {
+  auto vocabulary = std::make_shared<const slam::loop::Vocabulary>(slam::loop::Vocabulary::load(a.vocab));
+  slam::loop::LoopDetector detector(vocabulary, slam::io::DatasetPlayer(a.dataset).calibration().camera);
+  std::vector<Eigen::Isometry3d> truth, odom;
+  std::vector<slam::loop::PoseGraphEdge> loops;
+  int false_loops = 0;
+  double heading_error = 0.0;
+  slam::loop::testing::for_each_dataset_keyframe(a.dataset, keyframe_options(a), [&](const auto& k) {
+    slam::loop::LoopKeyFrame kf = k.keyframe;
+    truth.push_back(kf.T_world_camera);
+    Eigen::Isometry3d T = kf.T_world_camera;
+    if (odom.empty()) {
+      odom.push_back(T);
+    } else {
+      const Eigen::Vector3d step = truth.back().translation() - truth[truth.size() - 2].translation();
+      heading_error += a.drift_per_m * step.norm();
+      const Eigen::AngleAxisd Rz(heading_error, Eigen::Vector3d::UnitZ());
+      T.linear() = Rz * kf.T_world_camera.linear();
+      T.translation() = odom.back().translation() + Rz * (a.scale * step);
+      odom.push_back(T);
+    }
+    kf.T_world_camera = T;
+    if (const auto loop = detector.process(kf)) {
+      loops.push_back({static_cast<std::size_t>(loop->match_id), static_cast<std::size_t>(kf.id), loop->T_match_query,
+                       slam::loop::EdgeKind::kLoop});
+      const Eigen::Isometry3d T_rel = truth[static_cast<std::size_t>(loop->match_id)].inverse() * truth.back();
+      const double error_m = (T_rel.inverse() * loop->T_match_query).translation().norm();
+      false_loops += error_m > 0.05;
+      std::printf("  loop: keyframe %ld -> %ld, PnP error %.4f m, odometry off by %.2f m here%s\n",
+                  static_cast<long>(kf.id), static_cast<long>(loop->match_id), error_m,
+                  (odom.back().translation() - truth.back().translation()).norm(), error_m > 0.05 ? "  FALSE" : "");
+    }
+  });
+  auto edges = slam::loop::sequential_edges(odom, 4);
+  edges.insert(edges.end(), loops.begin(), loops.end());
+  const auto t0 = Clock::now();
+  const auto r = slam::loop::optimize_pose_graph(odom, edges);
+  const double solve_ms = ms_since(t0);
+  auto rmse = [&](const std::vector<Eigen::Isometry3d>& p) {
+    double sum = 0.0;
+    for (std::size_t k = 0; k < p.size(); ++k) sum += (p[k].translation() - truth[k].translation()).squaredNorm();
+    return std::sqrt(sum / static_cast<double>(p.size()));
+  };
+  std::printf("correct %s: %zu keyframes, odometry heading drift %g rad/m, scale %g: %zu loops (%d false); keyframe "
+              "position RMSE %.3f m -> %.3f m (%.0f%% lower), end point %.3f -> %.3f m; graph %.1f ms, %d iterations\n",
+              a.dataset.filename().string().c_str(), truth.size(), a.drift_per_m, a.scale, loops.size(), false_loops, rmse(odom),
+              rmse(r.T_world_body), 100.0 * (1.0 - rmse(r.T_world_body) / std::max(1e-12, rmse(odom))),
+              (odom.back().translation() - truth.back().translation()).norm(),
+              (r.T_world_body.back().translation() - truth.back().translation()).norm(), solve_ms, r.iterations);
+  return 0;
+}
+
 int bench_graph(const Args& a) {
   // A circle of radius 5 m driven once with a heading bias, closed by 10 loop edges.
   const int n = a.nodes;
@@ -264,8 +325,9 @@ int main(int argc, char** argv) {
     if (a.mode == "vocab") return bench_vocab(a);
     if (a.mode == "place") return bench_place(a);
     if (a.mode == "detect") return bench_detect(a);
+    if (a.mode == "correct") return bench_correct(a);
     if (a.mode == "graph") return bench_graph(a);
-    throw std::invalid_argument("unknown mode " + a.mode + " (vocab, place, detect, graph)");
+    throw std::invalid_argument("unknown mode " + a.mode + " (vocab, place, detect, correct, graph)");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "loop_bench: %s\n", e.what());
     return 1;

@@ -1,6 +1,7 @@
 // Loop detection on simulator keyframes: a second pass over the same place, later in time,
 // closes a loop whose PnP pose agrees with the ground truth; the first pass (only near in time)
-// and a pass through another world close none; bad input is rejected.
+// and a pass through another world close none; relocalization; the loops correcting a drifted
+// pass through the 4-DoF graph; bad input is rejected.
 
 #include <gtest/gtest.h>
 
@@ -12,6 +13,7 @@
 
 #include "sim/recorder.hpp"
 #include "slam/loop/loop_detector.hpp"
+#include "slam/loop/pose_graph.hpp"
 #include "slam/loop/testing/dataset_keyframes.hpp"
 
 namespace slam::loop {
@@ -135,6 +137,53 @@ TEST_F(LoopDetectorOnSim, RelocalizesInTheMapOfTheFirstPass) {
   EXPECT_EQ(detector.database().size(), size);  // relocalize() adds nothing
   for (const auto& kf : elsewhere_->keyframes) {
     EXPECT_FALSE(detector.relocalize(kf)) << "keyframe " << kf.id << " of another world";
+  }
+}
+
+// Detection and the 4-DoF graph together: the second pass arrives with a drift (about 0.23 m
+// and 0.03 rad of heading, as after a lap of odometry, within the detector's plausibility bound
+// of 0.3 m + 1% of the path); its loops to the first pass pull it back onto the truth. The
+// passes are linked only through the loops (no odometry edge between them).
+TEST_F(LoopDetectorOnSim, LoopEdgesPullADriftedPassBackOntoTheTruth) {
+  const Eigen::Isometry3d drift =
+      Eigen::Translation3d(0.15, -0.05, 0.0) * Eigen::AngleAxisd(0.03, Eigen::Vector3d::UnitZ());
+  LoopDetector detector(shipped_vocabulary(), first_->camera);
+  std::vector<Eigen::Isometry3d> poses, truth;
+  std::vector<PoseGraphEdge> loops;
+  const std::size_t n_first = first_->keyframes.size();
+  for (const auto& kf : first_->keyframes) {
+    detector.process(kf);
+    poses.push_back(kf.T_world_camera);
+    truth.push_back(kf.T_world_camera);
+  }
+  for (LoopKeyFrame kf : second_->keyframes) {
+    truth.push_back(kf.T_world_camera);
+    kf.T_world_camera = drift * kf.T_world_camera;
+    poses.push_back(kf.T_world_camera);
+    if (const auto loop = detector.process(kf)) {
+      loops.push_back({static_cast<std::size_t>(loop->match_id), poses.size() - 1, loop->T_match_query, EdgeKind::kLoop});
+    }
+  }
+  ASSERT_GE(loops.size(), 3u);
+  const std::vector<Eigen::Isometry3d> first(poses.begin(), poses.begin() + static_cast<std::ptrdiff_t>(n_first));
+  const std::vector<Eigen::Isometry3d> second(poses.begin() + static_cast<std::ptrdiff_t>(n_first), poses.end());
+  std::vector<PoseGraphEdge> edges = sequential_edges(first, 4);
+  for (PoseGraphEdge e : sequential_edges(second, 4)) {
+    e.from += n_first;
+    e.to += n_first;
+    edges.push_back(e);
+  }
+  edges.insert(edges.end(), loops.begin(), loops.end());
+  const PoseGraphResult r = optimize_pose_graph(poses, edges);
+  double before = 0.0, after = 0.0;
+  for (std::size_t k = n_first; k < poses.size(); ++k) {
+    before = std::max(before, (poses[k].translation() - truth[k].translation()).norm());
+    after = std::max(after, (r.T_world_body[k].translation() - truth[k].translation()).norm());
+  }
+  EXPECT_GT(before, 0.2);
+  EXPECT_LT(after, 0.02) << "before " << before << " m";
+  for (std::size_t k = 0; k < n_first; ++k) {
+    EXPECT_LT((r.T_world_body[k].translation() - truth[k].translation()).norm(), 0.005) << k;  // the map stays
   }
 }
 
