@@ -58,8 +58,8 @@ struct LoopDetectorOptions {
   /// Plausible drift: the loop's correction (where PnP puts the query camera relative to the
   /// match, against where tracking put it) must stay within floor + fraction * the path the
   /// camera travelled between the two keyframes. Geometry alone cannot refuse a place that looks
-  /// exactly like another (the simulated rooms repeat their wall textures every 1.2 m: PnP finds
-  /// hundreds of inliers there); the tracking estimate can. (default: 0.3 m, 0.01, 0.35 rad)
+  /// exactly like another (the simulator's floor tiles repeat every 1.2 m and the camera looks
+  /// down at the floor: PnP finds hundreds of inliers there); the tracking estimate can. (default: 0.3 m, 0.01, 0.35 rad)
   double max_correction_floor_m = 0.3;
   double max_correction_fraction = 0.01;
   double max_rotation_correction_rad = 0.35;
