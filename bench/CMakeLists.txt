@@ -18,3 +18,5 @@ robot_add_executable(nav_bench SOURCES nav_bench.cpp DEPS robot::nav_sim nlohman
 # The latency the ros2 source adds (issue 11): a forked publisher of RealSense-like topics on loopback.
 robot_add_executable(live_bench SOURCES live_bench.cpp DEPS robot::server_live robot::server_live_publisher nlohmann_json::nlohmann_json)
 target_compile_definitions(live_bench PRIVATE ROBOT_DDS_LOOPBACK_XML="${PROJECT_SOURCE_DIR}/server/dds/cyclonedds-loopback.xml")
+robot_add_executable(loop_bench SOURCES loop_bench.cpp
+  DEPS robot::slam_loop robot::slam_loop_testing robot::slam_io)

@@ -1,0 +1,206 @@
+// Loop detection on simulator keyframes: a second pass over the same place, later in time,
+// closes a loop whose PnP pose agrees with the ground truth; the first pass (only near in time)
+// and a pass through another world close none; relocalization; the loops correcting a drifted
+// pass through the 4-DoF graph; bad input is rejected.
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "sim/recorder.hpp"
+#include "slam/loop/loop_detector.hpp"
+#include "slam/loop/pose_graph.hpp"
+#include "slam/loop/testing/dataset_keyframes.hpp"
+
+namespace slam::loop {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Pass {
+  std::vector<LoopKeyFrame> keyframes;
+  api::CameraIntrinsics camera;
+};
+
+// Every `stride`-th frame from `offset` of a 4 s recording as a keyframe (ORB, depth, true
+// pose), ids from `first_id` and stamps shifted by `dt_s`.
+Pass read_pass(const std::string& scenario, int offset, int stride, map::Id first_id, double dt_s) {
+  const fs::path dir = sim::record_once(scenario, 4.0, fs::temp_directory_path() / ("robotd_loop_test_" + scenario));
+  Pass pass;
+  testing::DatasetKeyFrameOptions o;
+  o.offset = offset;
+  o.stride = stride;
+  pass.camera = testing::for_each_dataset_keyframe(dir, o, [&](const testing::DatasetKeyFrame& k) {
+    LoopKeyFrame kf = k.keyframe;
+    kf.id += first_id;
+    kf.t = api::Time::from_ns(kf.t.ns() + static_cast<std::int64_t>(dt_s * 1e9));
+    pass.keyframes.push_back(std::move(kf));
+  });
+  return pass;
+}
+
+std::shared_ptr<const Vocabulary> shipped_vocabulary() {
+  static const auto v = std::make_shared<const Vocabulary>(Vocabulary::load(default_vocabulary_path()));
+  return v;
+}
+
+// A first pass over the start of in_ge_quad, a second pass over the same frames shifted by 3
+// (0.1 s) and 100 s later, and a pass through another world, read once for the tests below.
+class LoopDetectorOnSim : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    first_ = new Pass(read_pass("in_ge_quad", 0, 6, 0, 0.0));
+    second_ = new Pass(read_pass("in_ge_quad", 3, 6, 100, 100.0));
+    elsewhere_ = new Pass(read_pass("od_cuboid", 0, 6, 200, 200.0));
+  }
+  static void TearDownTestSuite() {
+    delete first_;
+    delete second_;
+    delete elsewhere_;
+  }
+  static Pass* first_;
+  static Pass* second_;
+  static Pass* elsewhere_;
+};
+Pass* LoopDetectorOnSim::first_ = nullptr;
+Pass* LoopDetectorOnSim::second_ = nullptr;
+Pass* LoopDetectorOnSim::elsewhere_ = nullptr;
+
+TEST_F(LoopDetectorOnSim, SecondPassClosesALoopWithTheTruePose) {
+  const Pass& first = *first_;
+  const Pass& second = *second_;
+  const Pass& elsewhere = *elsewhere_;
+  ASSERT_GE(first.keyframes.size(), 15u);
+
+  LoopDetector detector(shipped_vocabulary(), first.camera);
+  for (const auto& kf : first.keyframes) {
+    EXPECT_FALSE(detector.process(kf)) << "keyframe " << kf.id << " is only near in time";
+    EXPECT_EQ(detector.last_rejection(), LoopRejection::kNoCandidate);
+  }
+  int loops = 0;
+  for (const auto& kf : second.keyframes) {
+    const auto loop = detector.process(kf);
+    if (!loop) continue;
+    ++loops;
+    EXPECT_EQ(loop->query_id, kf.id);
+    ASSERT_LT(loop->match_id, 100) << "matched " << loop->match_id;
+    EXPECT_GE(loop->inliers, 30);
+    const Eigen::Isometry3d truth =
+        first.keyframes[static_cast<std::size_t>(loop->match_id)].T_world_camera.inverse() * kf.T_world_camera;
+    const Eigen::Isometry3d error = truth.inverse() * loop->T_match_query;
+    EXPECT_LT(error.translation().norm(), 0.01) << "loop " << kf.id << " -> " << loop->match_id;
+    EXPECT_LT(Eigen::AngleAxisd(error.linear()).angle(), 0.01) << "loop " << kf.id << " -> " << loop->match_id;
+  }
+  // Measured: 6 loops over 20 keyframes, PnP within 1 mm of the truth (the simulator is exact).
+  // Consistency needs 3 keyframes in a row, after which a loop follows at every third one.
+  EXPECT_GE(loops, 3);
+  EXPECT_LE(loops, static_cast<int>(second.keyframes.size()) / 3 + 1);
+  for (const auto& kf : elsewhere.keyframes) {
+    const auto loop = detector.process(kf);
+    EXPECT_FALSE(loop) << "keyframe " << kf.id << " of another world matched " << (loop ? loop->match_id : -1);
+  }
+
+  // The same second pass where tracking puts the camera 1.2 m away (as a place that only looks
+  // the same, the simulated rooms repeat their textures): verified by PnP, refused as a
+  // correction beyond plausible drift.
+  LoopDetector aliased(shipped_vocabulary(), first.camera);
+  for (const auto& kf : first.keyframes) aliased.process(kf);
+  int implausible = 0;
+  for (LoopKeyFrame kf : second.keyframes) {
+    kf.T_world_camera.translation() += Eigen::Vector3d(1.2, 0.0, 0.0);
+    EXPECT_FALSE(aliased.process(kf)) << "keyframe " << kf.id;
+    implausible += aliased.last_rejection() == LoopRejection::kImplausible;
+  }
+  EXPECT_GE(implausible, 3);
+}
+
+TEST_F(LoopDetectorOnSim, RelocalizesInTheMapOfTheFirstPass) {
+  LoopDetector detector(shipped_vocabulary(), first_->camera);
+  for (const auto& kf : first_->keyframes) detector.process(kf);
+  const std::size_t size = detector.database().size();
+  int found = 0;
+  for (const auto& kf : second_->keyframes) {
+    LoopKeyFrame lost = kf;
+    lost.T_world_camera = Eigen::Isometry3d::Identity();  // tracking knows nothing
+    const auto loop = detector.relocalize(lost);
+    if (!loop) continue;
+    ++found;
+    const Eigen::Isometry3d T_world_camera =
+        first_->keyframes[static_cast<std::size_t>(loop->match_id)].T_world_camera * loop->T_match_query;
+    EXPECT_LT((T_world_camera.translation() - kf.T_world_camera.translation()).norm(), 0.01) << "frame " << kf.id;
+  }
+  EXPECT_GE(found, static_cast<int>(second_->keyframes.size()) * 3 / 4);  // measured: 20 of 20
+  EXPECT_EQ(detector.database().size(), size);  // relocalize() adds nothing
+  for (const auto& kf : elsewhere_->keyframes) {
+    EXPECT_FALSE(detector.relocalize(kf)) << "keyframe " << kf.id << " of another world";
+  }
+}
+
+// Detection and the 4-DoF graph together: the second pass arrives with a drift (about 0.23 m
+// and 0.03 rad of heading, as after a lap of odometry, within the detector's plausibility bound
+// of 0.3 m + 1% of the path); its loops to the first pass pull it back onto the truth. The
+// passes are linked only through the loops (no odometry edge between them).
+TEST_F(LoopDetectorOnSim, LoopEdgesPullADriftedPassBackOntoTheTruth) {
+  const Eigen::Isometry3d drift =
+      Eigen::Translation3d(0.15, -0.05, 0.0) * Eigen::AngleAxisd(0.03, Eigen::Vector3d::UnitZ());
+  LoopDetector detector(shipped_vocabulary(), first_->camera);
+  std::vector<Eigen::Isometry3d> poses, truth;
+  std::vector<PoseGraphEdge> loops;
+  const std::size_t n_first = first_->keyframes.size();
+  for (const auto& kf : first_->keyframes) {
+    detector.process(kf);
+    poses.push_back(kf.T_world_camera);
+    truth.push_back(kf.T_world_camera);
+  }
+  for (LoopKeyFrame kf : second_->keyframes) {
+    truth.push_back(kf.T_world_camera);
+    kf.T_world_camera = drift * kf.T_world_camera;
+    poses.push_back(kf.T_world_camera);
+    if (const auto loop = detector.process(kf)) {
+      loops.push_back({static_cast<std::size_t>(loop->match_id), poses.size() - 1, loop->T_match_query, EdgeKind::kLoop});
+    }
+  }
+  ASSERT_GE(loops.size(), 3u);
+  const std::vector<Eigen::Isometry3d> first(poses.begin(), poses.begin() + static_cast<std::ptrdiff_t>(n_first));
+  const std::vector<Eigen::Isometry3d> second(poses.begin() + static_cast<std::ptrdiff_t>(n_first), poses.end());
+  std::vector<PoseGraphEdge> edges = sequential_edges(first, 4);
+  for (PoseGraphEdge e : sequential_edges(second, 4)) {
+    e.from += n_first;
+    e.to += n_first;
+    edges.push_back(e);
+  }
+  edges.insert(edges.end(), loops.begin(), loops.end());
+  const PoseGraphResult r = optimize_pose_graph(poses, edges);
+  double before = 0.0, after = 0.0;
+  for (std::size_t k = n_first; k < poses.size(); ++k) {
+    before = std::max(before, (poses[k].translation() - truth[k].translation()).norm());
+    after = std::max(after, (r.T_world_body[k].translation() - truth[k].translation()).norm());
+  }
+  EXPECT_GT(before, 0.2);
+  EXPECT_LT(after, 0.02) << "before " << before << " m";
+  for (std::size_t k = 0; k < n_first; ++k) {
+    EXPECT_LT((r.T_world_body[k].translation() - truth[k].translation()).norm(), 0.005) << k;  // the map stays
+  }
+}
+
+TEST(LoopDetector, RejectsBadInput) {
+  api::CameraIntrinsics camera;
+  EXPECT_THROW(LoopDetector(nullptr, camera), std::invalid_argument);
+  EXPECT_THROW(LoopDetector(std::make_shared<const Vocabulary>(), camera), std::invalid_argument);
+  api::CameraIntrinsics bad = camera;
+  bad.fx = 0;
+  EXPECT_THROW(LoopDetector(shipped_vocabulary(), bad), std::invalid_argument);
+  LoopDetector detector(shipped_vocabulary(), camera);
+  LoopKeyFrame kf;
+  kf.id = 5;
+  EXPECT_FALSE(detector.process(kf));  // no features: nothing found, no crash
+  EXPECT_THROW(detector.process(kf), std::invalid_argument);  // id not increasing
+  EXPECT_FALSE(detector.relocalize(kf));
+}
+
+}  // namespace
+}  // namespace slam::loop
