@@ -273,6 +273,9 @@ class ImsSystem final : public System {
       state = latest_;
       solve_ms = latest_.solve_ms;
       solve_cpu_ms = latest_.solve_cpu_ms;
+      // What the window ran into since the last estimate: reported with this frame's.
+      state.issues = window_issues_;
+      window_issues_ = kIssueNone;
     }
     const auto t2 = std::chrono::steady_clock::now();
     // IMU-rate propagation from the window's latest state to this frame.
@@ -303,7 +306,7 @@ class ImsSystem final : public System {
     e.v_world_body_mps = state.v_world_mps;
     e.gyro_bias_radps = state.gyro_bias_radps;
     e.accel_bias_mps2 = state.accel_bias_mps2;
-    e.issues = issues | (options_.synchronous ? state.issues : 0u);
+    e.issues = issues | state.issues;
     if (!finite(e.T_world_body) || !e.v_world_body_mps.allFinite()) {
       // Never a NaN pose: the last good one, flagged.
       e.T_world_body = last_good_.T_world_body;
@@ -352,6 +355,8 @@ class ImsSystem final : public System {
       const WindowState s = estimator_->process(packet);
       std::lock_guard<std::mutex> lock(mutex_);
       latest_ = s;
+      // The window's own findings; the front-end bits of that (older) frame were reported with it.
+      window_issues_ |= s.issues & kWindowIssues;
     }
   }
 
@@ -393,6 +398,8 @@ class ImsSystem final : public System {
   std::condition_variable work_, space_;
   std::deque<FramePacket> queue_;
   WindowState latest_;
+  static constexpr std::uint32_t kWindowIssues = kIssueInitFailed | kIssueOptimizerFailed | kIssueInitBiasPrior;
+  std::uint32_t window_issues_ = kIssueNone;  // under mutex_: window issues not yet reported
   bool stop_ = false;
   std::thread worker_;
 };

@@ -162,14 +162,15 @@ fs::path record_in_ge_quad(const std::string& name, double duration_s, std::opti
   return dir;
 }
 
-// Plays a recorded dataset through the pipeline (synchronous); `mutate` may drop or alter samples.
+// Plays a recorded dataset through the pipeline (synchronous unless told); `mutate` may drop or
+// alter samples.
 template <typename Mutate>
-PipelineRun play(const fs::path& dir, const std::string& encoder_weight, Mutate mutate) {
+PipelineRun play(const fs::path& dir, const std::string& encoder_weight, Mutate mutate, bool synchronous = true) {
   PipelineRun r;
   io::DatasetPlayer player(dir);
   vio::ImsOptions o;
   o.encoder_weight = encoder_weight;
-  o.synchronous = true;
+  o.synchronous = synchronous;
   auto sys = vio::create_ims_system(o, player.calibration(), [&](const Estimate& e) { r.estimates.push_back(e); });
   while (auto sample = player.next()) {
     if (!mutate(*sample)) continue;
@@ -332,6 +333,30 @@ TEST_F(ImsMovingStart, InitializesInMotionWithTheTrueGyroBias) {
   EXPECT_LT((bias_first - kTrueGyroBias).norm(), 1.5e-3);
   EXPECT_LT((bias_last - kTrueGyroBias).norm(), 1e-3);
   EXPECT_LT(rmse, 0.01);
+}
+
+// With the window on its own thread, what the window finds (here: no tracks at a moving start,
+// so it falls back to the prior gyro bias) still reaches the estimates, with the next frame's.
+TEST_F(ImsMovingStart, WindowIssuesReachTheEstimatesWithTheWindowOnItsThread) {
+  const PipelineRun r = play(
+      dir_, "slip",
+      [](io::Sample& sample) {
+        if (auto* f = std::get_if<api::ImageFrame>(&sample)) {
+          f->color.data = std::make_shared<std::vector<std::uint8_t>>(f->color.data->size(), 0);  // nothing to track
+        }
+        return std::visit([](const auto& x) { return x.t.seconds() >= kCutS; }, sample);
+      },
+      /*synchronous=*/false);
+  int flagged = 0, tracked = 0;
+  for (const auto& e : r.estimates) {
+    ASSERT_TRUE(e.T_world_camera.matrix().allFinite());
+    flagged += (e.issues & kIssueInitBiasPrior) ? 1 : 0;
+    tracked += e.state == TrackingState::kTracking || e.state == TrackingState::kLost ? 1 : 0;
+  }
+  std::printf("moving start without tracks, threaded: %d estimates flagged init_bias_prior, %d placed\n", flagged,
+              tracked);
+  EXPECT_GE(flagged, 1);
+  EXPECT_GT(tracked, 0);  // initialized on the fallback
 }
 
 }  // namespace
