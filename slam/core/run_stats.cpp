@@ -29,6 +29,7 @@ void RunStats::add(const Estimate& e) {
   ++frames_;
   if (e.state == TrackingState::kTracking) ++tracked_;
   if (e.relocalized) ++relocalizations_;
+  if (e.loop && e.loop->kind == LoopCorrection::Kind::kLoop) ++loops_accepted_;
   if (e.keyframe) ++keyframes_;
   if (e.features.manhattan) ++manhattan_frames_;
   frame_ms_.push_back(e.frame_ms);
@@ -62,6 +63,7 @@ std::string RunStats::to_json(const std::map<std::string, std::string>& extra_st
   j["frames_tracked"] = tracked_;
   j["tracked_fraction"] = static_cast<double>(tracked_) / n;
   j["relocalizations"] = relocalizations_;
+  j["loops_accepted"] = loops_accepted_;
   j["keyframes"] = keyframes_;
   j["frame_time_ms"] = slam::to_json(frame_time_ms());
   nlohmann::json stages = nlohmann::json::object();

@@ -1,6 +1,35 @@
 #include "slam/core/system.hpp"
 
+#include <algorithm>
+#include <stdexcept>
+
 namespace slam {
+
+const char* to_string(LoopCorrection::Kind kind) {
+  switch (kind) {
+    case LoopCorrection::Kind::kLoop: return "loop";
+    case LoopCorrection::Kind::kRelocalization: return "relocalization";
+    case LoopCorrection::Kind::kMapLocalized: return "map_localized";
+  }
+  return "unknown";
+}
+
+Eigen::Isometry3d apply_loop_correction(const LoopCorrection& correction, api::Time t,
+                                        const Eigen::Isometry3d& T_world_x, const Eigen::Isometry3d& T_world_odom_then) {
+  const auto& kfs = correction.keyframes;
+  const Eigen::Isometry3d* now = &correction.T_world_odom;
+  if (!kfs.empty()) {
+    // The last keyframe at or before t (the first one for poses before it).
+    auto it = std::upper_bound(kfs.begin(), kfs.end(), t,
+                               [](api::Time a, const std::pair<api::Time, Eigen::Isometry3d>& k) { return a < k.first; });
+    now = it == kfs.begin() ? &kfs.front().second : &std::prev(it)->second;
+  }
+  return *now * T_world_odom_then.inverse() * T_world_x;
+}
+
+void System::save_map(const std::string&) const {
+  throw std::runtime_error("the " + name() + " pipeline has no map to save (loop closure off or not supported)");
+}
 
 const char* to_string(TrackingState state) {
   switch (state) {

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 #include <stdexcept>
@@ -111,6 +112,26 @@ std::optional<LoopCandidate> LoopDetector::process(const LoopKeyFrame& keyframe)
   return std::nullopt;
 }
 
+void LoopDetector::insert(const LoopKeyFrame& keyframe, BowVector bow) {
+  if (!keyframes_.empty() && keyframe.id <= keyframes_.back().id) {
+    throw std::invalid_argument("loop detector: keyframe id " + std::to_string(keyframe.id) +
+                                " not above the previous " + std::to_string(keyframes_.back().id));
+  }
+  if (bow.empty() && keyframe.features) bow = vocabulary_->transform(keyframe.features->point_descriptors);
+  database_.add(keyframe.id, keyframe.t, std::move(bow));
+  const double path_m =
+      keyframes_.empty() ? 0.0
+                         : keyframes_.back().path_m +
+                               (keyframe.T_world_camera.translation() - keyframes_.back().T_world_camera.translation()).norm();
+  keyframes_.push_back({keyframe.id, keyframe.T_world_camera, path_m, keyframe.features});
+}
+
+void LoopDetector::set_pose(map::Id id, const Eigen::Isometry3d& T_world_camera) {
+  const auto it = std::lower_bound(keyframes_.begin(), keyframes_.end(), id,
+                                   [](const Stored& s, map::Id key) { return s.id < key; });
+  if (it != keyframes_.end() && it->id == id) it->T_world_camera = T_world_camera;
+}
+
 const LoopDetector::Stored* LoopDetector::find(map::Id id) const {
   const auto it = std::lower_bound(keyframes_.begin(), keyframes_.end(), id,
                                    [](const Stored& s, map::Id key) { return s.id < key; });
@@ -118,8 +139,15 @@ const LoopDetector::Stored* LoopDetector::find(map::Id id) const {
 }
 
 std::optional<LoopCandidate> LoopDetector::relocalize(const LoopKeyFrame& frame) const {
+  return relocalize(frame, 0, std::numeric_limits<map::Id>::max());
+}
+
+std::optional<LoopCandidate> LoopDetector::relocalize(const LoopKeyFrame& frame, map::Id min_id, map::Id max_id) const {
   if (!frame.features) return std::nullopt;
-  const auto candidates = database_.query(vocabulary_->transform(frame.features->point_descriptors));
+  auto candidates = database_.query(vocabulary_->transform(frame.features->point_descriptors));
+  candidates.erase(std::remove_if(candidates.begin(), candidates.end(),
+                                  [&](const Candidate& c) { return c.id < min_id || c.id > max_id; }),
+                   candidates.end());
   std::optional<LoopCandidate> best;
   for (std::size_t i = 0; i < candidates.size() && i < options_.relocalization_candidates; ++i) {
     const Stored* match = find(candidates[i].id);

@@ -281,6 +281,20 @@ std::size_t Vocabulary::size() const { return impl_->node_of_word.size(); }
 std::size_t Vocabulary::node_count() const { return impl_->child_count.size(); }
 float Vocabulary::weight(WordId word) const { return word < impl_->weights.size() ? impl_->weights[word] : 0.0f; }
 
+std::uint64_t Vocabulary::fingerprint() const {
+  std::uint64_t h = 1469598103934665603ull;
+  const auto mix = [&h](const void* data, std::size_t n) {
+    const auto* p = static_cast<const std::uint8_t*>(data);
+    for (std::size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 1099511628211ull;
+  };
+  const std::int32_t shape[2] = {impl_->branching, impl_->levels};
+  mix(shape, sizeof shape);
+  mix(impl_->child_count.data(), impl_->child_count.size());
+  mix(impl_->descriptors.data(), impl_->descriptors.size() * sizeof(Descriptor));
+  mix(impl_->weights.data(), impl_->weights.size() * sizeof(float));
+  return h;
+}
+
 double l1_score(const BowVector& a, const BowVector& b) {
   double s = 0.0;
   auto i = a.begin();

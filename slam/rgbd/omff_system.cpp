@@ -13,6 +13,7 @@
 
 #include "frame.hpp"
 #include "local_mapper.hpp"
+#include "slam/loop/loop_closer.hpp"
 #include "slam/odometry/wheel_odometry.hpp"
 #include "slam/planes/manhattan.hpp"
 #include "slam/rgbd/pose_optimizer.hpp"
@@ -111,8 +112,22 @@ class OmffSystem final : public System {
         }()),
         odometry_track_(2.0, options.wheel_max_extrapolation_s) {
     T_camera_body_ = calibration.T_body_camera.inverse();
+    if (options_.loop_closure) {
+      loop::LoopCloserOptions lo;
+      lo.synchronous = options_.synchronous;
+      // The world is the first keyframe's camera; the body stands level there.
+      lo.T_level_world = calibration.T_body_camera;
+      lo.orb_features = options_.orb.num_features;
+      loop_ = std::make_unique<loop::LoopCloser>(loop::shared_default_vocabulary(), calibration, lo);
+      if (!options_.load_map.empty()) loop_->load_map(options_.load_map);
+    } else if (!options_.load_map.empty()) {
+      throw std::invalid_argument("omff: a map to load needs loop closure");
+    }
   }
-  ~OmffSystem() override { mapper_.finish(); }
+  ~OmffSystem() override {
+    mapper_.finish();
+    if (loop_) loop_->finish();
+  }
 
   void push(const api::ImageFrame& frame) override;
   void push(const api::ImuSample& imu) override {
@@ -121,8 +136,15 @@ class OmffSystem final : public System {
   void push(const api::WheelSample& wheels) override {
     if (options_.use_wheel_prior) odometry_track_.push(odometry_.push(wheels));
   }
-  void finish() override { mapper_.finish(); }
+  void finish() override {
+    mapper_.finish();
+    if (loop_) loop_->finish();
+  }
   std::string name() const override { return "omff"; }
+  void save_map(const std::string& path) const override {
+    if (!loop_) System::save_map(path);
+    loop_->save_map(path);
+  }
   std::map<std::string, double> counters() const override {
     std::map<std::string, double> c;
     map_->read([&](const map::MapData& m) {
@@ -132,6 +154,7 @@ class OmffSystem final : public System {
       c["map_planes"] = static_cast<double>(m.planes().size());
     });
     c["map_points_triangulated"] = static_cast<double>(mapper_.triangulated());
+    if (loop_) c.merge(loop::to_counters(loop_->stats()));
     return c;
   }
 
@@ -150,6 +173,8 @@ class OmffSystem final : public System {
   TrackResult track(const Frame& f, const Eigen::Isometry3d& T_cw_guess, const std::optional<PosePrior>& prior,
                     bool wheel_prior, std::vector<StageTime>* stages);
   std::optional<Eigen::Isometry3d> relocalize(const Frame& f);
+  /// Relocalization against every keyframe of the run through the loop closer's database.
+  std::optional<loop::LoopRelocalization> relocalize_in_run(const Frame& f);
   bool need_keyframe(const Frame& f, const TrackResult& r, const LocalMap& lm) const;
   /// Inserts the keyframe and its new landmarks; returns its id (handed to local mapping by the
   /// caller once the frame's estimate is out, so that its time is not the frame's).
@@ -180,6 +205,7 @@ class OmffSystem final : public System {
   long frame_index_ = 0;
   long last_keyframe_frame_ = 0;
   std::optional<Eigen::Matrix3d> R_world_manhattan_;
+  std::unique_ptr<loop::LoopCloser> loop_;  // null: loop closure off
 };
 
 void OmffSystem::emit(Estimate e, const Eigen::Isometry3d& T_cw) {
@@ -190,8 +216,15 @@ void OmffSystem::emit(Estimate e, const Eigen::Isometry3d& T_cw) {
     if (dt > 0.0) e.v_world_body_mps = (e.T_world_body.translation() - T_wb_last_->translation()) / dt;
   }
   if (e.state == TrackingState::kTracking || e.state == TrackingState::kLost) {
-    T_wb_last_ = e.T_world_body;
+    T_wb_last_ = e.T_world_body;  // the tracker's own frame: a loop correction is no motion
     T_wb_last_t_ = e.t;
+  }
+  if (loop_) {
+    e.T_world_odom = loop_->correction();
+    e.T_world_camera = e.T_world_odom * e.T_world_camera;
+    e.T_world_body = e.T_world_odom * e.T_world_body;
+    e.v_world_body_mps = e.T_world_odom.linear() * e.v_world_body_mps;
+    e.loop = loop_->take_correction();
   }
   for (const auto& s : e.stages) e.frame_ms += s.ms;
   if (on_estimate_) on_estimate_(e);
@@ -567,6 +600,15 @@ std::optional<Eigen::Isometry3d> OmffSystem::relocalize(const Frame& f) {
   return std::nullopt;
 }
 
+std::optional<loop::LoopRelocalization> OmffSystem::relocalize_in_run(const Frame& f) {
+  auto found = loop_->relocalize(f.t, f.features);
+  if (!found) return std::nullopt;
+  bool known = false;
+  map_->read([&](const map::MapData& m) { known = m.keyframe(found->match_source_id) != nullptr; });
+  if (!known) return std::nullopt;  // culled since
+  return found;
+}
+
 bool OmffSystem::need_keyframe(const Frame& f, const TrackResult& r, const LocalMap& lm) const {
   if (!f.has_depth) return false;  // nothing new to put in the map
   const long since = frame_index_ - last_keyframe_frame_;
@@ -780,6 +822,21 @@ void OmffSystem::push(const api::ImageFrame& image) {
         from_relocalization = true;
       }
     }
+    if (!from_relocalization && loop_) {
+      // Not near the newest keyframes: anywhere in the run.
+      if (auto found = relocalize_in_run(f)) {
+        const map::Id reference = reference_kf_;
+        reference_kf_ = found->match_source_id;  // the local map around the place found
+        TrackResult rr = track(f, found->T_world_camera.inverse(), std::nullopt, false, &e.stages);
+        if (rr.tracked && rr.pose.point_inliers >= options_.relocalization_min_inliers) {
+          r = std::move(rr);
+          from_relocalization = true;
+          loop_->accept_relocalization(*found, f.t, r.pose.T_camera_world.inverse());
+        } else {
+          reference_kf_ = reference;
+        }
+      }
+    }
     e.stages.push_back({"relocalization", ms_since(t0)});
   }
   e.features.point_matches = r.pose.point_inliers;
@@ -815,7 +872,17 @@ void OmffSystem::push(const api::ImageFrame& image) {
   T_cw_last_ = T_cw;
   e.state = state_;
   emit(e, T_cw);
-  if (new_keyframe != map::kNoId) mapper_.insert(new_keyframe);
+  if (new_keyframe != map::kNoId) {
+    mapper_.insert(new_keyframe);
+    if (loop_) {
+      loop::LoopKeyFrameInput kf;
+      kf.t = f.t;
+      kf.T_world_camera = T_cw.inverse();
+      kf.features = f.features;
+      kf.source_id = new_keyframe;
+      loop_->add_keyframe(std::move(kf));
+    }
+  }
 }
 
 }  // namespace

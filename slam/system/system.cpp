@@ -11,6 +11,7 @@ namespace slam {
 std::unique_ptr<System> create_system(const SystemOptions& options, const api::Calibration& calibration,
                                       EstimateCallback on_estimate) {
   if (options.pipeline == "odometry" || options.pipeline == "wheels") {
+    if (!options.load_map.empty()) throw std::invalid_argument("the " + options.pipeline + " pipeline cannot load a map");
     auto o = odometry::WheelOdometryOptions::from_calibration(calibration);
     o.use_gyro = options.pipeline == "odometry";
     o.keep_trajectory = false;  // the estimates carry every pose
@@ -20,12 +21,16 @@ std::unique_ptr<System> create_system(const SystemOptions& options, const api::C
     vio::ImsOptions o;
     o.encoder_weight = options.encoder_weight;
     o.synchronous = options.synchronous;
+    o.loop_closure = options.loop;
+    o.load_map = options.load_map;
     return vio::create_ims_system(o, calibration, std::move(on_estimate));
   }
   if (options.pipeline == "omff") {
     rgbd::OmffOptions o = rgbd::OmffOptions::from_feature_set(options.features);
     o.synchronous = options.synchronous;
     o.use_wheel_prior = options.wheel_prior;
+    o.loop_closure = options.loop;
+    o.load_map = options.load_map;
     return rgbd::create_omff_system(o, calibration, std::move(on_estimate));
   }
   throw std::invalid_argument("unknown pipeline '" + options.pipeline + "' (odometry, wheels, ims, omff)");

@@ -5,7 +5,17 @@
 //   slam_run --dataset DIR [--pipeline omff|ims|odometry|wheels] [--out TRAJ.txt]
 //            [--stats STATS.json] [--features points|points,lines|points,lines,planes|all]
 //            [--slip-out SLIP.txt] [--encoder-weight slip|fixed|off] [--synchronous]
-//            [--estimates-out ESTIMATES.csv] [--wheel-prior on|off]
+//            [--estimates-out ESTIMATES.csv] [--wheel-prior on|off] [--loop on|off]
+//            [--save-map FILE] [--load-map FILE] [--loops-out LOOPS.txt]
+//            [--online-out TRAJ.txt]
+//
+// --loop (default on) runs loop closure in the visual pipelines (docs/loop.md). The trajectory
+// written to --out is then the final one: every pose re-expressed with the last correction of
+// its keyframe, as the run ends (what the map now says the robot did). --online-out writes the
+// poses as they were published, each with the correction known at its time. --loops-out lists
+// the loop corrections, one line each: "t match_t kind inliers" (stamps in s; kind loop,
+// relocalization or map_localized). --save-map writes the map after the run; --load-map
+// localizes the run in a saved map (its poses are then in the map's frame once localized).
 //
 // --wheel-prior off runs OMFF from the camera alone (the wheel and IMU samples are not handed
 // to it): the ablation that shows what the wheels carry on a bare floor.
@@ -46,7 +56,8 @@ constexpr const char* kUsage =
     "usage: slam_run --dataset DIR [--pipeline omff|ims|odometry|wheels] [--out TRAJ.txt]\n"
     "                [--stats STATS.json] [--features points|points,lines|points,lines,planes|all]\n"
     "                [--slip-out SLIP.txt] [--encoder-weight slip|fixed|off] [--synchronous]\n"
-    "                [--estimates-out ESTIMATES.csv] [--wheel-prior on|off]\n";
+    "                [--estimates-out ESTIMATES.csv] [--wheel-prior on|off] [--loop on|off]\n"
+    "                [--save-map FILE] [--load-map FILE] [--loops-out LOOPS.txt] [--online-out TRAJ.txt]\n";
 
 struct UsageError : std::runtime_error {
   using std::runtime_error::runtime_error;
@@ -59,7 +70,15 @@ struct Args {
   std::filesystem::path stats;
   std::filesystem::path slip_out;
   std::filesystem::path estimates_out;
+  std::filesystem::path save_map;
+  std::filesystem::path loops_out;
+  std::filesystem::path online_out;
 };
+
+bool on_off(const std::string& option, const std::string& v) {
+  if (v != "on" && v != "off") throw UsageError(option + " takes on or off, not '" + v + "'");
+  return v == "on";
+}
 
 Args parse(int argc, char** argv) {
   Args a;
@@ -84,16 +103,20 @@ Args parse(int argc, char** argv) {
     else if (arg == "--encoder-weight") a.system.encoder_weight = value();
     else if (arg == "--synchronous") a.system.synchronous = true;
     else if (arg == "--estimates-out") a.estimates_out = value();
-    else if (arg == "--wheel-prior") {
-      const std::string v = value();
-      if (v != "on" && v != "off") throw UsageError("--wheel-prior takes on or off, not '" + v + "'");
-      a.system.wheel_prior = v == "on";
-    }
+    else if (arg == "--wheel-prior") a.system.wheel_prior = on_off(arg, value());
+    else if (arg == "--loop") a.system.loop = on_off(arg, value());
+    else if (arg == "--save-map") a.save_map = value();
+    else if (arg == "--load-map") a.system.load_map = value();
+    else if (arg == "--loops-out") a.loops_out = value();
+    else if (arg == "--online-out") a.online_out = value();
     else if (arg == "--help" || arg == "-h") throw UsageError("help");
     else if (!arg.empty() && arg[0] == '-') throw UsageError("unknown option '" + arg + "'");
     else set_dataset(arg);
   }
   if (!have_dataset) throw UsageError("no dataset folder given (--dataset DIR)");
+  if (!a.system.loop && (!a.save_map.empty() || !a.system.load_map.empty())) {
+    throw UsageError("--save-map and --load-map need --loop on");
+  }
   return a;
 }
 
@@ -138,14 +161,31 @@ int run(const Args& a) {
     throw std::runtime_error(a.dataset.string() + ": the " + a.system.pipeline + " pipeline needs wheels.txt");
   }
   const bool camera_poses = is_visual(a.system.pipeline);
-  std::vector<api::StampedPose> trajectory;
+  // Published poses with the correction in them, re-expressed with the last one at the end.
+  struct Published {
+    api::Time t;
+    Eigen::Isometry3d T_world_x, T_world_odom;
+  };
+  std::vector<Published> published;
+  std::shared_ptr<const slam::LoopCorrection> last_correction;
+  std::string loops_text = "# t match_t kind inliers\n";
   slam::RunStats stats;
   std::string estimates_csv = kEstimatesHeader;
   const bool want_estimates = !a.estimates_out.empty();
+  if (!a.save_map.empty() && !is_visual(a.system.pipeline)) {
+    throw std::runtime_error("--save-map: the " + a.system.pipeline + " pipeline has no map");
+  }
   auto system = slam::create_system(a.system, player.calibration(), [&](const slam::Estimate& e) {
     // Poses before initialization are not estimates of anything: they stay out of the file.
     if (e.state == slam::TrackingState::kTracking || e.state == slam::TrackingState::kLost) {
-      trajectory.push_back(slam::geometry::to_stamped_pose(e.t, camera_poses ? e.T_world_camera : e.T_world_body));
+      published.push_back({e.t, camera_poses ? e.T_world_camera : e.T_world_body, e.T_world_odom});
+    }
+    if (e.loop) {
+      last_correction = e.loop;
+      char line[160];
+      std::snprintf(line, sizeof line, "%s %s %s %d\n", e.loop->t.to_string().c_str(),
+                    e.loop->match_t.to_string().c_str(), slam::to_string(e.loop->kind), e.loop->inliers);
+      loops_text += line;
     }
     stats.add(e);
     if (want_estimates) estimates_csv += estimate_csv_line(e, camera_poses);
@@ -160,12 +200,24 @@ int run(const Args& a) {
   }
   system->finish();
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::vector<api::StampedPose> trajectory, online;
+  trajectory.reserve(published.size());
+  for (const auto& p : published) {
+    online.push_back(slam::geometry::to_stamped_pose(p.t, p.T_world_x));
+    trajectory.push_back(slam::geometry::to_stamped_pose(
+        p.t, last_correction ? slam::apply_loop_correction(*last_correction, p.t, p.T_world_x, p.T_world_odom)
+                             : p.T_world_x));
+  }
   slam::io::write_tum_trajectory(a.out, trajectory);
+  if (!a.online_out.empty()) slam::io::write_tum_trajectory(a.online_out, online);
+  if (!a.loops_out.empty()) write_text(a.loops_out, loops_text);
+  if (!a.save_map.empty()) system->save_map(a.save_map.string());
   if (!a.stats.empty()) {
     write_text(a.stats, stats.to_json({{"pipeline", system->name()},
                                        {"feature_set", a.system.features},
                                        {"encoder_weight", a.system.encoder_weight},
                                        {"wheel_prior", a.system.wheel_prior ? "on" : "off"},
+                                       {"loop", a.system.loop && camera_poses ? "on" : "off"},
                                        {"dataset", a.dataset.string()},
                                        {"trajectory_frame", camera_poses ? "T_world_camera" : "T_world_body"}},
                                       system->counters()));
@@ -180,9 +232,9 @@ int run(const Args& a) {
   }
   for (const auto& w : player.report().warnings) std::fprintf(stderr, "slam_run: warning: %s\n", w.c_str());
   std::printf("slam_run: %s on %s: %zu frames, %zu wheel, %zu IMU samples in %.2f s; %zu/%zu estimates "
-              "tracked -> %s (%zu poses, %s)\n",
+              "tracked, %zu loops -> %s (%zu poses, %s)\n",
               system->name().c_str(), a.dataset.c_str(), frames, wheels, imu, wall, stats.frames_tracked(),
-              stats.frames(), a.out.c_str(), trajectory.size(), camera_poses ? "T_world_camera" : "T_world_body");
+              stats.frames(), stats.loops_accepted(), a.out.c_str(), trajectory.size(), camera_poses ? "T_world_camera" : "T_world_body");
   return 0;
 }
 

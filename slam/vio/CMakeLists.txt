@@ -4,4 +4,4 @@
 robot_add_library(slam_vio ALIAS slam_vio
   SOURCES preintegration.cpp factors.cpp initializer.cpp estimator.cpp ims_system.cpp
   DEPS robot::api robot::slam_core robot::slam_geometry Eigen3::Eigen
-  PRIVATE_DEPS robot::slam_klt robot::slam_odometry Ceres::ceres Threads::Threads opencv_core opencv_calib3d)
+  PRIVATE_DEPS robot::slam_klt robot::slam_odometry robot::slam_loop Ceres::ceres Threads::Threads opencv_core opencv_calib3d)

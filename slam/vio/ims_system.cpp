@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "estimator.hpp"
+#include "slam/loop/loop_closer.hpp"
 #include "slam/klt/tracker.hpp"
 #include "slam/odometry/encoder_twist.hpp"
 #include "slam/odometry/slip_detector.hpp"
@@ -58,10 +59,21 @@ class ImsSystem final : public System {
     if (options.window_keyframes < 2) throw std::invalid_argument("ims: window_keyframes must be >= 2");
     imu_options_ = eo.imu;
     estimator_ = std::make_unique<Estimator>(eo);
+    if (options.loop_closure) {
+      loop::LoopCloserOptions lo;
+      lo.synchronous = options.synchronous;  // the world's z is already vertical (gravity)
+      loop_ = std::make_unique<loop::LoopCloser>(loop::shared_default_vocabulary(), calibration, lo);
+      if (!options.load_map.empty()) loop_->load_map(options.load_map);
+    } else if (!options.load_map.empty()) {
+      throw std::invalid_argument("ims: a map to load needs loop closure");
+    }
     if (!options.synchronous) worker_ = std::thread([this] { run_window(); });
   }
 
-  ~ImsSystem() override { stop_worker(); }
+  ~ImsSystem() override {
+    stop_worker();
+    if (loop_) loop_->finish();
+  }
 
   void push(const api::ImageFrame& frame) override {
     if (finished_) return;
@@ -123,7 +135,17 @@ class ImsSystem final : public System {
     }
     detector_.finish();
     stop_worker();
+    if (loop_) loop_->finish();
     finished_ = true;
+  }
+
+  std::map<std::string, double> counters() const override {
+    return loop_ ? loop::to_counters(loop_->stats()) : std::map<std::string, double>{};
+  }
+
+  void save_map(const std::string& path) const override {
+    if (!loop_) System::save_map(path);
+    loop_->save_map(path);
   }
 
   std::vector<SlipEvent> slip_events() const override {
@@ -329,7 +351,8 @@ class ImsSystem final : public System {
       detector_.set_gyro_bias(state.gyro_bias_radps);
     }
     last_good_ = e;
-    if (on_estimate_) on_estimate_(e);
+    if (loop_) feed_loop_closure(frame, e);
+    publish(std::move(e));
   }
 
   void emit_repeat(api::Time t, std::uint32_t issues) {
@@ -338,6 +361,44 @@ class ImsSystem final : public System {
     e.issues = issues;
     e.stages.clear();
     e.frame_ms = 0.0;
+    publish(std::move(e));
+  }
+
+  // Keyframes for loop closure: a tracked frame once the camera moved or turned enough since
+  // the last one (the window's own keyframes are chosen for parallax and leave it
+  // unannounced). Lost frames ask for relocalization, every tenth.
+  void feed_loop_closure(const api::ImageFrame& frame, const Estimate& e) {
+    if (e.state == TrackingState::kTracking) {
+      lost_frames_ = 0;
+      const bool first = !last_loop_keyframe_;
+      const Eigen::Isometry3d d = first ? Eigen::Isometry3d::Identity() : last_loop_keyframe_->inverse() * e.T_world_camera;
+      if (first || d.translation().norm() >= kLoopKeyframeDistanceM ||
+          Eigen::AngleAxisd(d.linear()).angle() >= kLoopKeyframeAngleRad) {
+        loop::LoopKeyFrameInput kf;
+        kf.t = frame.t;
+        kf.T_world_camera = e.T_world_camera;
+        kf.image = frame;  // shares the pixels; ORB runs on the loop thread
+        loop_->add_keyframe(std::move(kf));
+        last_loop_keyframe_ = e.T_world_camera;
+      }
+    } else if (e.state == TrackingState::kLost && lost_frames_++ % 10 == 0) {
+      loop::LoopKeyFrameInput probe;
+      probe.t = frame.t;
+      probe.T_world_camera = e.T_world_camera;
+      probe.image = frame;
+      loop_->relocalize_async(std::move(probe));
+    }
+  }
+
+  // Out with the loop closure's correction (the window keeps its own frame).
+  void publish(Estimate e) {
+    if (loop_) {
+      e.T_world_odom = loop_->correction();
+      e.T_world_body = e.T_world_odom * e.T_world_body;
+      e.T_world_camera = e.T_world_odom * e.T_world_camera;
+      e.v_world_body_mps = e.T_world_odom.linear() * e.v_world_body_mps;
+      e.loop = loop_->take_correction();
+    }
     if (on_estimate_) on_estimate_(e);
   }
 
@@ -390,8 +451,13 @@ class ImsSystem final : public System {
   std::deque<api::ImageFrame> pending_frames_;
   std::optional<api::Time> last_frame_t_;
   std::uint32_t pending_issues_ = kIssueNone;
-  Estimate last_good_;
+  Estimate last_good_;  // without the loop correction
   bool finished_ = false;
+  std::unique_ptr<loop::LoopCloser> loop_;  // null: loop closure off
+  std::optional<Eigen::Isometry3d> last_loop_keyframe_;
+  int lost_frames_ = 0;
+  static constexpr double kLoopKeyframeDistanceM = 0.25;
+  static constexpr double kLoopKeyframeAngleRad = 0.26;  // 15 degrees
 
   // Shared with the window thread.
   std::mutex mutex_;

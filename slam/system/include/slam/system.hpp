@@ -25,6 +25,13 @@ struct SystemOptions {
   /// OMFF only: predict with the wheel odometry and let it carry the directions the camera leaves
   /// free; false: the camera alone (wheel and IMU samples are ignored). (default: true)
   bool wheel_prior = true;
+  /// OMFF and IMS: loop closure (slam/loop): revisits detected from keyframes, the drift
+  /// corrected by the 4-DoF pose graph, lost tracking relocalized in the whole run.
+  /// (default: true)
+  bool loop = true;
+  /// OMFF and IMS: a map file written by System::save_map() to localize in; empty: none.
+  /// (default: none)
+  std::string load_map;
   /// Run the background stages (local mapping, sliding window) in step with the frames instead
   /// of on their own threads, so that runs are repeatable (tests). (default: false)
   bool synchronous = false;
@@ -33,7 +40,8 @@ struct SystemOptions {
 };
 
 /// Builds the named pipeline; throws std::invalid_argument naming the choices for an unknown
-/// pipeline, feature set or encoder weight.
+/// pipeline, feature set or encoder weight, std::runtime_error for a map file that cannot be
+/// loaded (or the vocabulary).
 std::unique_ptr<System> create_system(const SystemOptions& options,
                                       const api::Calibration& calibration,
                                       EstimateCallback on_estimate);

@@ -26,8 +26,11 @@ class RunStats {
   std::size_t frames() const { return frames_; }
   std::size_t frames_tracked() const { return tracked_; }
   std::size_t relocalizations() const { return relocalizations_; }
+  /// Estimates that carried a loop correction of kind kLoop.
+  std::size_t loops_accepted() const { return loops_accepted_; }
   Percentiles frame_time_ms() const { return percentiles(frame_ms_); }
   /// The summary as JSON text (keys: frames, frames_tracked, tracked_fraction, relocalizations,
+  /// loops_accepted,
   /// keyframes, frame_time_ms {median, p90, p99, mean, max}, stage_time_ms {stage: {...}},
   /// features {points, lines, planes, ...: mean per frame}; extra_strings are added as top-level
   /// keys (they must not be one of those above), issues {name: count}).
@@ -36,7 +39,7 @@ class RunStats {
                       const std::map<std::string, double>& counters = {}) const;
 
  private:
-  std::size_t frames_ = 0, tracked_ = 0, relocalizations_ = 0, keyframes_ = 0;
+  std::size_t frames_ = 0, tracked_ = 0, relocalizations_ = 0, keyframes_ = 0, loops_accepted_ = 0;
   std::size_t manhattan_frames_ = 0;
   std::vector<double> frame_ms_;
   std::map<std::string, std::vector<double>> stage_ms_;

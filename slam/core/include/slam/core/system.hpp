@@ -14,7 +14,9 @@
 #include <cstdint>
 #include <functional>
 #include <map>
+#include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "api/samples.hpp"
@@ -70,6 +72,34 @@ struct FeatureCounts {
   bool manhattan = false;  ///< a Manhattan frame was seen in this frame
 };
 
+/// A correction of the estimated trajectory by loop closure (issue 9, docs/loop.md): a verified
+/// loop moved the past keyframes through the 4-DoF pose graph, a relocalization re-anchored a
+/// lost pipeline in its map, or the pipeline localized itself in a map loaded from a file.
+///
+/// Poses are in the pipeline's world frame. A pipeline keeps estimating in its own frame (its
+/// "odometry" frame); what it publishes is T_world_odom * its own pose. The correction event
+/// says how each past keyframe's pose is corrected now, so that a consumer that kept the
+/// published poses can redraw them (apply_loop_correction()).
+struct LoopCorrection {
+  enum class Kind : std::uint8_t {
+    kLoop,            ///< a verified loop and a pose-graph optimization
+    kRelocalization,  ///< tracking was lost and was re-anchored on a mapped place
+    kMapLocalized,    ///< the first anchor in a map loaded from a file (--load-map)
+  };
+  Kind kind = Kind::kLoop;
+  api::Time t;        ///< stamp of the keyframe (or frame) that found the place
+  api::Time match_t;  ///< stamp of the matched keyframe (a loaded map's: its own run's clock)
+  int inliers = 0;    ///< geometric verification inliers
+  /// The correction now in force for the live estimate (and for every keyframe after the last
+  /// one listed): T_world_odom.
+  Eigen::Isometry3d T_world_odom = Eigen::Isometry3d::Identity();
+  /// This run's keyframes, oldest first: stamp and the correction T_world_odom now applied to
+  /// it. A pose estimated at time t is corrected by the correction of the last keyframe at or
+  /// before t.
+  std::vector<std::pair<api::Time, Eigen::Isometry3d>> keyframes;
+};
+const char* to_string(LoopCorrection::Kind kind);
+
 /// The engine's output for one processed sample.
 struct Estimate {
   api::Time t;
@@ -88,7 +118,20 @@ struct Estimate {
   FeatureCounts features;
   double frame_ms = 0.0;              ///< tracking time of this frame, one thread (ms)
   std::vector<StageTime> stages;      ///< breakdown of frame_ms
+  /// The loop closure's drift correction included in T_world_body and T_world_camera: the pose
+  /// the pipeline estimated in its own frame is T_world_odom^-1 * T_world_body. Identity
+  /// without loop closure or before the first loop.
+  Eigen::Isometry3d T_world_odom = Eigen::Isometry3d::Identity();
+  /// Set on the first estimate after a loop correction (null otherwise): what moved.
+  std::shared_ptr<const LoopCorrection> loop;
 };
+
+/// `T_world_x`, a pose published at time `t` with the correction `T_world_odom_then` in it
+/// (Estimate::T_world_odom), re-expressed with the keyframe corrections of `correction`: what
+/// the pose is now believed to have been. Poses before the first listed keyframe take its
+/// correction; with no keyframes listed, correction.T_world_odom.
+Eigen::Isometry3d apply_loop_correction(const LoopCorrection& correction, api::Time t,
+                                        const Eigen::Isometry3d& T_world_x, const Eigen::Isometry3d& T_world_odom_then);
 
 using EstimateCallback = std::function<void(const Estimate&)>;
 
@@ -113,6 +156,10 @@ class System {
   /// The pipeline's own counters by name (OMFF: the map's keyframes and landmarks, points made by
   /// triangulation); none by default. Any thread; a snapshot.
   virtual std::map<std::string, double> counters() const { return {}; }
+  /// Writes the pipeline's map (loop closure's keyframes and pose graph) to `path`; throws
+  /// std::runtime_error when the pipeline has no loop closure or the file cannot be written.
+  /// After finish().
+  virtual void save_map(const std::string& path) const;
   /// The pipeline's name as slam_run's --pipeline takes it.
   virtual std::string name() const = 0;
 };

@@ -112,6 +112,17 @@ class LoopDetector {
   /// T_world_match * T_match_query in the map. Beware look-alike places: only the inlier count
   /// stands between a repeated texture and a wrong anchor (docs/loop.md).
   std::optional<LoopCandidate> relocalize(const LoopKeyFrame& frame) const;
+  /// As above, among the keyframes with ids in [min_id, max_id] only (a loaded map's, or this
+  /// run's).
+  std::optional<LoopCandidate> relocalize(const LoopKeyFrame& frame, map::Id min_id, map::Id max_id) const;
+
+  /// Adds a keyframe to the database without querying (a map loaded from a file), with its
+  /// BowVector when known (empty: computed from the features). Throws std::invalid_argument for
+  /// an id not above the previous one's.
+  void insert(const LoopKeyFrame& keyframe, BowVector bow = {});
+  /// Moves a stored keyframe (the pose graph corrected it), so that the drift-plausibility check
+  /// compares corrected poses; unknown ids are ignored.
+  void set_pose(map::Id id, const Eigen::Isometry3d& T_world_camera);
 
   /// Why the last process() gave what it gave.
   LoopRejection last_rejection() const { return last_rejection_; }

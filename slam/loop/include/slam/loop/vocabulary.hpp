@@ -81,6 +81,9 @@ class Vocabulary {
   std::size_t node_count() const;  ///< nodes, root included
   /// Inverse document frequency weight of a word, log(images / images containing it).
   float weight(WordId word) const;
+  /// FNV-1a over the tree and the weights: two vocabularies with the same fingerprint give the
+  /// same words (a map file records it, so that its word ids are not read with another tree).
+  std::uint64_t fingerprint() const;
 
  private:
   struct Impl;

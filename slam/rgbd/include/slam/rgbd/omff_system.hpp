@@ -126,11 +126,20 @@ struct OmffOptions {
   int relocalization_keyframes = 30;
   int relocalization_min_inliers = 30;
 
+  // --- loop closure (slam/loop, docs/loop.md) -------------------------------------------------
+  /// Keyframes go to a loop-closure thread (bag of words, verification, 4-DoF pose graph); the
+  /// estimates carry its drift correction, and a lost frame is relocalized against every
+  /// keyframe of the run. (default: false here; slam::SystemOptions turns it on)
+  bool loop_closure = false;
+  /// A map file (slam_run --save-map) to localize in; empty: none. Needs loop_closure.
+  std::string load_map;
+
   /// Run local mapping in step with the frames (repeatable results, tests). (default: false)
   bool synchronous = false;
 };
 
-/// Builds the pipeline. Throws std::invalid_argument for an unusable calibration.
+/// Builds the pipeline. Throws std::invalid_argument for an unusable calibration, and
+/// std::runtime_error for a vocabulary or map file that cannot be read.
 std::unique_ptr<System> create_omff_system(const OmffOptions& options, const api::Calibration& calibration,
                                            EstimateCallback on_estimate);
 

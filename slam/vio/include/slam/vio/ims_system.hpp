@@ -30,6 +30,12 @@ struct ImsOptions {
   double pixel_sigma_px = 1.5;
   /// Encoder velocity noise per axis of the IMU frame (m/s). (default: 0.02)
   double encoder_sigma_mps = 0.02;
+  /// Loop closure (slam/loop, docs/loop.md): keyframes every 0.25 m or 15 degrees go to a
+  /// loop-closure thread; estimates carry its drift correction. (default: false here;
+  /// slam::SystemOptions turns it on)
+  bool loop_closure = false;
+  /// A map file (slam_run --save-map) to localize in; empty: none. Needs loop_closure.
+  std::string load_map;
 };
 
 /// Throws std::invalid_argument for an unknown encoder_weight or a window below 2 keyframes.

@@ -1,0 +1,175 @@
+#pragma once
+/// @file
+/// Loop closure for a pipeline (paper section 3.2; docs/loop.md, "Loop closer"): keyframes go
+/// in from the tracking thread, a loop-closure thread detects revisits (LoopDetector), adds the
+/// verified loops to the 4-DoF pose graph of all keyframes and optimizes it, and the pipeline
+/// reads back the drift correction T_world_odom to apply to what it publishes, plus a
+/// LoopCorrection event per change for the dashboard. Also relocalization of a lost pipeline in
+/// the whole map, and the map file (save_map / load_map).
+///
+/// Frames: the pipeline keeps estimating in its own world frame ("odometry" frame: it is never
+/// moved); the loop closer's world is the same frame corrected by the graph. The pose graph
+/// needs a frame whose z axis is vertical: `T_level_world` gives the pipeline's world in one
+/// (IMS: identity, gravity is its z; OMFF: its world is its first camera frame, so
+/// T_body_camera, with the body level at the start).
+///
+/// Threads: add_keyframe(), correction(), take_correction(), relocalize(),
+/// accept_relocalization() and stats() may be called from the tracking thread while the
+/// loop-closure thread works; add_keyframe() never waits for the loop thread (a full queue drops
+/// its oldest keyframe, counted). relocalize() only tries when the loop thread is not using the
+/// detector (it returns nothing otherwise, so tracking is never held up). With `synchronous`,
+/// keyframes are processed inside add_keyframe() (repeatable runs, tests).
+
+#include <Eigen/Geometry>
+#include <cstddef>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "api/calibration.hpp"
+#include "api/samples.hpp"
+#include "api/time.hpp"
+#include "slam/core/system.hpp"
+#include "slam/loop/loop_detector.hpp"
+#include "slam/loop/pose_graph.hpp"
+#include "slam/loop/vocabulary.hpp"
+#include "slam/map/map.hpp"
+
+namespace slam::loop {
+
+struct LoopCloserOptions {
+  /// The detector's options, but every consistent candidate is verified (relative_score 0): on
+  /// a floor whose tiles repeat, a look-alike place often outscores the right one, which the
+  /// drift-plausibility check then refuses; the right one must still get its turn.
+  LoopDetectorOptions detector = [] {
+    LoopDetectorOptions o;
+    o.relative_score = 0.0;
+    return o;
+  }();
+  PoseGraphOptions graph;
+  /// Sequential edges link each keyframe to this many before it (VINS-Mono: 4). (default: 4)
+  int sequential_neighbours = 4;
+  /// Keyframes waiting for the loop thread at most; beyond, the oldest is dropped. (default: 10)
+  std::size_t queue_capacity = 10;
+  /// Process keyframes inside add_keyframe() (no thread). (default: false)
+  bool synchronous = false;
+  /// The pipeline's world frame in a frame with a vertical z axis (see the file comment).
+  Eigen::Isometry3d T_level_world = Eigen::Isometry3d::Identity();
+  /// Keyframes given as images (IMS): ORB features extracted on the loop thread, this many.
+  /// (default: 1000, OMFF's)
+  int orb_features = 1000;
+  /// After a map is loaded, this run is anchored in it when this many consecutive keyframes
+  /// relocalize in the loaded keyframes with corrections that agree within the tolerances
+  /// below (a look-alike place rarely agrees twice). (default: 2, 0.2 m, 0.1 rad)
+  int map_anchor_consistency = 2;
+  double map_anchor_tolerance_m = 0.2;
+  double map_anchor_tolerance_rad = 0.1;
+};
+
+/// A keyframe for loop closure.
+struct LoopKeyFrameInput {
+  api::Time t;
+  /// The pipeline's own estimate (its odometry frame, without any loop correction).
+  Eigen::Isometry3d T_world_camera = Eigen::Isometry3d::Identity();
+  /// ORB features (undistorted pixels, depth where known, descriptors), when the pipeline has
+  /// them (OMFF); null: extracted from `image` on the loop thread (IMS).
+  std::shared_ptr<const map::FrameFeatures> features;
+  api::ImageFrame image;
+  /// Tracking was lost since the previous keyframe and the pipeline's pose jumped (it
+  /// re-initialized): no sequential edge links this keyframe to the ones before.
+  bool after_loss = false;
+  /// The pipeline's own id of the keyframe (OMFF: its map's), returned by relocalize().
+  map::Id source_id = map::kNoId;
+};
+
+/// Where relocalization put a lost frame.
+struct LoopRelocalization {
+  /// The camera in the pipeline's odometry frame, consistent with the matched keyframe's own
+  /// estimate (so that a pipeline can track on against the landmarks it made there).
+  Eigen::Isometry3d T_world_camera = Eigen::Isometry3d::Identity();
+  std::size_t match = 0;  ///< the matched node
+  map::Id match_source_id = map::kNoId;  ///< the matched keyframe's LoopKeyFrameInput::source_id
+  api::Time match_t;
+  int inliers = 0;
+  /// The frame's camera in the matched keyframe's camera frame, as PnP measured it.
+  Eigen::Isometry3d T_match_camera = Eigen::Isometry3d::Identity();
+};
+
+struct LoopCloserStats {
+  std::size_t keyframes = 0;            ///< processed by the loop thread (this run)
+  std::size_t keyframes_dropped = 0;    ///< dropped from a full queue
+  std::size_t loops_accepted = 0;       ///< verified loops added to the graph
+  std::size_t relocalizations = 0;      ///< accepted relocalizations
+  std::size_t graph_optimizations = 0;
+  double last_graph_ms = 0.0, max_graph_ms = 0.0;  ///< pose-graph solve time (wall, ms)
+  double max_keyframe_ms = 0.0;         ///< detection time of the slowest keyframe (wall, ms)
+  /// Keyframes by how far their best candidate got (LoopDetector::last_rejection()).
+  std::size_t no_candidate = 0, not_consistent = 0, too_few_matches = 0, geometry = 0, implausible = 0;
+  std::size_t map_keyframes = 0;        ///< keyframes loaded from a map file
+  bool localized_in_map = false;        ///< anchored in the loaded map (false: no map loaded)
+};
+
+class LoopCloser {
+ public:
+  /// Throws std::invalid_argument for a null or empty vocabulary, bad intrinsics or options.
+  LoopCloser(std::shared_ptr<const Vocabulary> vocabulary, const api::Calibration& calibration,
+             const LoopCloserOptions& options = {});
+  ~LoopCloser();
+  LoopCloser(const LoopCloser&) = delete;
+  LoopCloser& operator=(const LoopCloser&) = delete;
+
+  /// Queues a keyframe (see the file comment). Stamps must increase; an older one is ignored.
+  void add_keyframe(LoopKeyFrameInput keyframe);
+  /// The drift correction to apply now: published pose = correction() * the pipeline's pose.
+  Eigen::Isometry3d correction() const;
+  /// The correction event made since the last call, or null.
+  std::shared_ptr<const LoopCorrection> take_correction();
+
+  /// A lost frame's place in the map, from the whole keyframe database (any keyframe, including
+  /// a loaded map's), or nothing (no place verified, or the loop thread busy). Does not change
+  /// anything: the pipeline calls accept_relocalization() once it tracks again from there.
+  std::optional<LoopRelocalization> relocalize(api::Time t, std::shared_ptr<const map::FrameFeatures> features) const;
+  /// The pipeline tracks again at `T_world_camera` (its odometry frame) after `found`: the
+  /// correction becomes the one that puts this frame where the match says, and the next
+  /// keyframe is linked to the matched one. Emits a kRelocalization event.
+  void accept_relocalization(const LoopRelocalization& found, api::Time t, const Eigen::Isometry3d& T_world_camera);
+
+  /// For a pipeline that keeps its own pose while lost (IMS: the IMU's prediction): relocalizes
+  /// `frame` (features, or the image to extract them from) on the loop thread and, when a place
+  /// is verified, accepts it with the frame's own pose (frame.T_world_camera). Queued as
+  /// keyframes are; does not add the frame to the map.
+  void relocalize_async(LoopKeyFrameInput frame);
+
+  /// Processes what is queued and joins the loop thread; add_keyframe() after it is ignored.
+  void finish();
+  LoopCloserStats stats() const;
+
+  /// Writes keyframes (pose, keypoints with depth and descriptors, BoW words), the pose graph's
+  /// edges and the vocabulary's fingerprint to `path` (versioned, checksummed; docs/loop.md
+  /// "Map file"), through a temporary file. Throws std::runtime_error when it cannot write.
+  void save_map(const std::filesystem::path& path) const;
+  /// Reads a map before the first keyframe: its keyframes join the database and the graph, held
+  /// fixed, and this run localizes itself in it (LoopCorrection kMapLocalized). Throws
+  /// std::runtime_error naming the file and the fault (not a map, another version, truncated,
+  /// corrupt, another vocabulary or camera) and leaves the loop closer as it was;
+  /// std::logic_error after keyframes were added.
+  void load_map(const std::filesystem::path& path);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// The stats as System::counters() entries: loop_keyframes, loop_keyframes_dropped,
+/// loops_accepted, loop_relocalizations, loop_graph_optimizations, loop_graph_max_ms,
+/// loop_keyframe_max_ms, map_keyframes_loaded, localized_in_map (0/1), and the rejections
+/// loop_rejected_{no_candidate,not_consistent,too_few_matches,geometry,implausible}.
+std::map<std::string, double> to_counters(const LoopCloserStats& stats);
+
+/// The shipped vocabulary (default_vocabulary_path()), loaded once per process and shared.
+/// Throws std::runtime_error as Vocabulary::load does.
+std::shared_ptr<const Vocabulary> shared_default_vocabulary();
+
+}  // namespace slam::loop

@@ -1,0 +1,678 @@
+// Loop closure for a pipeline (loop_closer.hpp, docs/loop.md "Loop closer").
+//
+// State: one node per keyframe, with the pipeline's own pose (P_odom, body, levelled frame) and
+// the corrected one (P_corr); the correction of a node is C = P_corr * P_odom^-1. The live
+// correction is the newest node's (or a relocalization's). Nodes and edges change on the loop
+// thread only, under mutex_; the detector is used under detector_mutex_ (the loop thread, and
+// relocalize() from the tracking thread when it is free).
+
+#include "slam/loop/loop_closer.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <cstring>
+#include <deque>
+#include <mutex>
+#include <numeric>
+#include <stdexcept>
+#include <thread>
+#include <vector>
+
+#include "map_file.hpp"
+#include "slam/features/gray_image.hpp"
+#include "slam/features/orb.hpp"
+#include "slam/geometry/camera.hpp"
+
+namespace slam::loop {
+
+namespace {
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// Loaded keyframes enter the database with stamps moved this far before this run's, so that the
+// database's "near in time" rule never hides them.
+constexpr std::int64_t kLoadedStampOffsetNs = 1'000'000'000'000'000;  // ~11.6 days
+// This run's keyframes enter the database with ids this far above the loaded ones, so that its
+// "near in id" rule never hides the end of a loaded map.
+constexpr map::Id kRunIdGap = 1000;
+
+// Union-find over node indices: the components of the pose graph.
+struct Components {
+  explicit Components(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), std::size_t{0}); }
+  std::size_t find(std::size_t i) {
+    while (parent[i] != i) i = parent[i] = parent[parent[i]];
+    return i;
+  }
+  void join(std::size_t a, std::size_t b) { parent[find(a)] = find(b); }
+  std::vector<std::size_t> parent;
+};
+
+}  // namespace
+
+struct LoopCloser::Impl {
+  struct Node {
+    api::Time t;
+    bool loaded = false;
+    api::Time file_t;  // loaded: the stamp in the file (t is moved back, see kLoadedStampOffsetNs)
+    map::Id source_id = map::kNoId;
+    Eigen::Isometry3d P_odom = Eigen::Isometry3d::Identity();  // levelled frame, body
+    Eigen::Isometry3d P_corr = Eigen::Isometry3d::Identity();
+    std::shared_ptr<const map::FrameFeatures> features;
+    BowVector bow;
+    Eigen::Isometry3d correction() const { return P_corr * P_odom.inverse(); }
+  };
+  struct PendingRelocalization {
+    std::size_t match = 0;
+    Eigen::Isometry3d T_match_frame = Eigen::Isometry3d::Identity();  // bodies
+    Eigen::Isometry3d P_odom_frame = Eigen::Isometry3d::Identity();
+  };
+  struct Queued {
+    LoopKeyFrameInput keyframe;
+    bool relocalize_only = false;
+  };
+
+  Impl(std::shared_ptr<const Vocabulary> vocabulary, const api::Calibration& calibration, const LoopCloserOptions& o)
+      : vocabulary(std::move(vocabulary)),
+        calibration(calibration),
+        options(o),
+        camera([&] {
+          api::CameraIntrinsics k = calibration.camera;
+          k.distortion.clear();
+          return k;
+        }()),
+        distorted(calibration.camera),
+        detector(this->vocabulary, camera, o.detector),
+        orb([&] {
+          features::OrbOptions oo;
+          oo.num_features = o.orb_features;
+          return oo;
+        }()) {
+    if (options.sequential_neighbours < 1 || options.queue_capacity < 1 || options.map_anchor_consistency < 1) {
+      throw std::invalid_argument("loop closer: options out of range");
+    }
+    T_body_camera = calibration.T_body_camera;
+    T_camera_body = T_body_camera.inverse();
+    T_level_world = options.T_level_world;
+    T_world_level = T_level_world.inverse();
+    if (!options.synchronous) worker = std::thread([this] { run(); });
+  }
+
+  // Node index <-> detector id.
+  map::Id detector_id(std::size_t n) const {
+    const auto id = static_cast<map::Id>(n);
+    return n < loaded_nodes ? id : id + kRunIdGap;
+  }
+  std::size_t node_of(map::Id id) const {
+    const auto n = static_cast<std::size_t>(id);
+    return n < loaded_nodes ? n : n - static_cast<std::size_t>(kRunIdGap);
+  }
+
+  // Frames: pipeline world camera <-> levelled body.
+  Eigen::Isometry3d level_body(const Eigen::Isometry3d& T_world_camera) const {
+    return T_level_world * T_world_camera * T_camera_body;
+  }
+  Eigen::Isometry3d level_camera(const Eigen::Isometry3d& P_body) const { return P_body * T_body_camera; }
+  Eigen::Isometry3d to_world(const Eigen::Isometry3d& C_level) const { return T_world_level * C_level * T_level_world; }
+
+  std::shared_ptr<const map::FrameFeatures> extract(const api::ImageFrame& image) {
+    auto f = std::make_shared<map::FrameFeatures>();
+    if (image.color.empty() || !image.color.data) return f;
+    features::to_gray(image.color, &gray);
+    if (gray.width <= 0) return f;
+    orb.extract(gray, &orb_out);
+    const auto& K = calibration.camera;
+    const api::Image& depth = image.depth;
+    const bool has_depth = !depth.empty() && depth.data && depth.width == K.width && depth.height == K.height &&
+                           (depth.format == api::PixelFormat::kDepthU16 || depth.format == api::PixelFormat::kDepthF32) &&
+                           depth.data->size() >= depth.step * static_cast<std::size_t>(depth.height);
+    const auto& pyr = orb.pyramid();
+    f->points.reserve(orb_out.keypoints.size());
+    for (const auto& kp : orb_out.keypoints) {
+      map::KeyPointObs o;
+      o.octave = kp.octave;
+      o.scale = pyr.scale_factors[static_cast<std::size_t>(std::clamp(kp.octave, 0, pyr.num_levels - 1))];
+      const int u = static_cast<int>(std::lround(kp.uv.x())), v = static_cast<int>(std::lround(kp.uv.y()));
+      if (has_depth && u >= 0 && v >= 0 && u < depth.width && v < depth.height) {
+        const std::uint8_t* row = depth.data->data() + static_cast<std::size_t>(v) * depth.step;
+        double z = 0.0;
+        if (depth.format == api::PixelFormat::kDepthU16) {
+          std::uint16_t raw;
+          std::memcpy(&raw, row + 2 * static_cast<std::size_t>(u), 2);
+          z = raw / depth.depth_scale;
+        } else {
+          float raw;
+          std::memcpy(&raw, row + 4 * static_cast<std::size_t>(u), 4);
+          z = std::isfinite(raw) ? raw : 0.0;
+        }
+        o.depth_m = z > 0.0 ? z : 0.0;
+      }
+      Eigen::Vector2d uv = kp.uv.cast<double>();
+      if (distorted.has_distortion()) {
+        const Eigen::Vector2d xn = distorted.undistort(Eigen::Vector2d((uv.x() - K.cx) / K.fx, (uv.y() - K.cy) / K.fy));
+        uv = Eigen::Vector2d(K.fx * xn.x() + K.cx, K.fy * xn.y() + K.cy);
+      }
+      o.uv_px = uv;
+      f->points.push_back(o);
+    }
+    f->point_descriptors = orb_out.descriptors;
+    return f;
+  }
+
+  // --- the loop thread ------------------------------------------------------------------------
+
+  void run() {
+    for (;;) {
+      Queued q;
+      {
+        std::unique_lock<std::mutex> lock(mutex);
+        work.wait(lock, [&] { return stop || !queue.empty(); });
+        if (queue.empty()) return;
+        q = std::move(queue.front());
+        queue.pop_front();
+        busy = true;
+      }
+      if (q.relocalize_only) {
+        relocalize_frame(std::move(q.keyframe));
+      } else {
+        process(std::move(q.keyframe));
+      }
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        busy = false;
+      }
+      idle.notify_all();
+    }
+  }
+
+  void process(LoopKeyFrameInput in) {
+    const auto t0 = std::chrono::steady_clock::now();
+    if (!in.features) in.features = extract(in.image);
+    in.image = {};
+    const Eigen::Isometry3d P_odom = level_body(in.T_world_camera);
+    std::size_t n = 0;
+    Eigen::Isometry3d P_corr;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      n = nodes.size();
+      // A new node carries the live correction (a relocalization's, if one came since).
+      P_corr = C_live * P_odom;
+      Node node;
+      node.t = in.t;
+      node.source_id = in.source_id;
+      node.P_odom = P_odom;
+      node.P_corr = P_corr;
+      node.features = in.features;
+      nodes.push_back(std::move(node));
+      if (in.after_loss) segment_start = n;
+      for (std::size_t i = std::max(segment_start, n >= static_cast<std::size_t>(options.sequential_neighbours)
+                                                       ? n - static_cast<std::size_t>(options.sequential_neighbours)
+                                                       : std::size_t{0});
+           i < n; ++i) {
+        edges.push_back({i, n, nodes[i].P_odom.inverse() * P_odom, EdgeKind::kSequential});
+      }
+      if (pending) {
+        // The relocalized frame's place, carried to this keyframe by the odometry since.
+        edges.push_back({pending->match, n, pending->T_match_frame * pending->P_odom_frame.inverse() * P_odom,
+                         EdgeKind::kLoop});
+        pending.reset();
+      }
+      ++stats.keyframes;
+    }
+
+    LoopKeyFrame lk;
+    lk.id = detector_id(n);
+    lk.t = in.t;
+    lk.T_world_camera = level_camera(P_corr);
+    lk.features = in.features;
+    std::optional<LoopCandidate> loop;
+    std::optional<LoopCandidate> anchor;
+    BowVector bow;
+    LoopRejection rejection = LoopRejection::kNone;
+    {
+      std::lock_guard<std::mutex> lock(detector_mutex);
+      loop = detector.process(lk);
+      rejection = detector.last_rejection();
+      if (const BowVector* b = detector.database().bow(lk.id)) bow = *b;
+      if (loaded_nodes > 0 && !localized && !loop) {
+        LoopKeyFrame probe = lk;
+        anchor = detector.relocalize(probe, 0, static_cast<map::Id>(loaded_nodes) - 1);
+      }
+    }
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      nodes[n].bow = std::move(bow);
+      switch (rejection) {
+        case LoopRejection::kNone: break;
+        case LoopRejection::kNoCandidate: ++stats.no_candidate; break;
+        case LoopRejection::kNotConsistent: ++stats.not_consistent; break;
+        case LoopRejection::kTooFewMatches: ++stats.too_few_matches; break;
+        case LoopRejection::kGeometry: ++stats.geometry; break;
+        case LoopRejection::kImplausible: ++stats.implausible; break;
+      }
+    }
+    if (loop) {
+      close_loop(n, *loop, LoopCorrection::Kind::kLoop);
+    } else if (anchor) {
+      try_anchor(n, *anchor);
+    } else if (loaded_nodes > 0 && !localized) {
+      anchor_run = 0;
+    }
+    std::lock_guard<std::mutex> lock(mutex);
+    stats.max_keyframe_ms = std::max(stats.max_keyframe_ms, ms_since(t0));
+  }
+
+  void relocalize_frame(LoopKeyFrameInput in);
+
+  Eigen::Isometry3d body_edge(const LoopCandidate& c) const { return T_body_camera * c.T_match_query * T_camera_body; }
+
+  // A verified loop from node n to c.match_id: add the edge, optimize, publish.
+  void close_loop(std::size_t n, const LoopCandidate& c, LoopCorrection::Kind kind) {
+    const std::size_t m = node_of(c.match_id);
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      edges.push_back({m, n, body_edge(c), EdgeKind::kLoop});
+      if (kind == LoopCorrection::Kind::kLoop) ++stats.loops_accepted;
+    }
+    optimize();
+    publish(kind, nodes_t(n), nodes_t(m), c.inliers);
+  }
+
+  api::Time nodes_t(std::size_t i) {
+    std::lock_guard<std::mutex> lock(mutex);
+    return nodes[i].t;
+  }
+
+  // Map anchoring: node n relocalized in the loaded map; accepted once consecutive keyframes
+  // agree on the correction.
+  void try_anchor(std::size_t n, const LoopCandidate& c) {
+    Eigen::Isometry3d C;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      const std::size_t m = node_of(c.match_id);
+      C = nodes[m].P_corr * body_edge(c) * nodes[n].P_odom.inverse();
+    }
+    const bool agrees = anchor_run > 0 &&
+                        (C.translation() - anchor_C.translation()).norm() <= options.map_anchor_tolerance_m &&
+                        Eigen::AngleAxisd(C.linear() * anchor_C.linear().transpose()).angle() <=
+                            options.map_anchor_tolerance_rad;
+    anchor_run = agrees ? anchor_run + 1 : 1;
+    anchor_C = C;
+    if (anchor_run < options.map_anchor_consistency) return;
+    {
+      // This run's nodes move rigidly into the map first, so that the graph starts near its
+      // solution.
+      std::lock_guard<std::mutex> lock(mutex);
+      for (std::size_t i = loaded_nodes; i < nodes.size(); ++i) nodes[i].P_corr = C * nodes[i].P_odom;
+      C_live = C;
+      localized = true;
+      stats.localized_in_map = true;
+    }
+    close_loop(n, c, LoopCorrection::Kind::kMapLocalized);
+  }
+
+  void optimize() {
+    std::vector<Eigen::Isometry3d> poses;
+    std::vector<PoseGraphEdge> graph_edges;
+    std::vector<std::size_t> fixed;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      poses.reserve(nodes.size());
+      for (const Node& node : nodes) poses.push_back(node.P_corr);
+      graph_edges = edges;
+      Components comp(nodes.size());
+      for (const auto& e : edges) comp.join(e.from, e.to);
+      std::vector<bool> anchored(nodes.size(), false);
+      // The loaded map is the reference; without one, the first keyframe is.
+      for (std::size_t i = 0; i < loaded_nodes; ++i) {
+        fixed.push_back(i);
+        anchored[comp.find(i)] = true;
+      }
+      // Every other component keeps its first node where it is.
+      for (std::size_t i = 0; i < nodes.size(); ++i) {
+        const std::size_t r = comp.find(i);
+        if (!anchored[r]) {
+          fixed.push_back(i);
+          anchored[r] = true;
+        }
+      }
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    const PoseGraphResult result = optimize_pose_graph(poses, graph_edges, fixed, options.graph);
+    const double ms = ms_since(t0);
+    std::vector<std::pair<map::Id, Eigen::Isometry3d>> moved;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      for (std::size_t i = 0; i < result.T_world_body.size(); ++i) {
+        if (!result.T_world_body[i].matrix().allFinite()) continue;
+        nodes[i].P_corr = result.T_world_body[i];
+        moved.emplace_back(detector_id(i), level_camera(nodes[i].P_corr));
+      }
+      if (pending) {
+        C_live = nodes[pending->match].P_corr * pending->T_match_frame * pending->P_odom_frame.inverse();
+      } else {
+        C_live = nodes.back().correction();
+      }
+      ++stats.graph_optimizations;
+      stats.last_graph_ms = ms;
+      stats.max_graph_ms = std::max(stats.max_graph_ms, ms);
+    }
+    std::lock_guard<std::mutex> lock(detector_mutex);
+    for (const auto& [id, T] : moved) detector.set_pose(id, T);
+  }
+
+  // Under no lock: builds the event from the current state.
+  void publish(LoopCorrection::Kind kind, api::Time t, api::Time match_t, int inliers) {
+    auto event = std::make_shared<LoopCorrection>();
+    event->kind = kind;
+    event->t = t;
+    event->match_t = match_t;
+    event->inliers = inliers;
+    std::lock_guard<std::mutex> lock(mutex);
+    event->T_world_odom = to_world(C_live);
+    event->keyframes.reserve(nodes.size() - loaded_nodes);
+    for (std::size_t i = loaded_nodes; i < nodes.size(); ++i) {
+      event->keyframes.emplace_back(nodes[i].t, to_world(nodes[i].correction()));
+    }
+    latest_event = std::move(event);
+  }
+
+  void drain() {
+    std::unique_lock<std::mutex> lock(mutex);
+    idle.wait(lock, [&] { return queue.empty() && !busy; });
+  }
+
+  std::shared_ptr<const Vocabulary> vocabulary;
+  api::Calibration calibration;
+  LoopCloserOptions options;
+  api::CameraIntrinsics camera;  // the undistorted keypoints' pinhole
+  geometry::PinholeCamera distorted;
+  Eigen::Isometry3d T_body_camera, T_camera_body, T_level_world, T_world_level;
+
+  // Loop thread only (or under detector_mutex).
+  mutable std::mutex detector_mutex;
+  LoopDetector detector;
+  features::OrbExtractor orb;
+  features::GrayImage gray;
+  features::OrbFeatures orb_out;
+  int anchor_run = 0;
+  Eigen::Isometry3d anchor_C = Eigen::Isometry3d::Identity();
+
+  // Under mutex.
+  mutable std::mutex mutex;
+  std::condition_variable work, idle;
+  std::deque<Queued> queue;
+  bool busy = false, stop = false, finished = false;
+  std::vector<Node> nodes;
+  std::vector<PoseGraphEdge> edges;
+  std::size_t segment_start = 0;
+  std::size_t loaded_nodes = 0;
+  bool localized = false;
+  Eigen::Isometry3d C_live = Eigen::Isometry3d::Identity();  // levelled frame
+  std::optional<PendingRelocalization> pending;
+  std::shared_ptr<const LoopCorrection> latest_event;
+  std::optional<api::Time> last_t;
+  LoopCloserStats stats;
+  LoopCloser* owner = nullptr;
+  std::thread worker;
+};
+
+void LoopCloser::Impl::relocalize_frame(LoopKeyFrameInput in) {
+  if (!in.features) in.features = extract(in.image);
+  const api::Time t = in.t;
+  const Eigen::Isometry3d T_world_camera = in.T_world_camera;
+  // The loop thread itself: relocalize() never finds the detector busy here.
+  if (auto found = owner->relocalize(t, std::move(in.features))) owner->accept_relocalization(*found, t, T_world_camera);
+}
+
+LoopCloser::LoopCloser(std::shared_ptr<const Vocabulary> vocabulary, const api::Calibration& calibration,
+                       const LoopCloserOptions& options)
+    : impl_(std::make_unique<Impl>(std::move(vocabulary), calibration, options)) {
+  impl_->owner = this;
+}
+
+LoopCloser::~LoopCloser() { finish(); }
+
+void LoopCloser::add_keyframe(LoopKeyFrameInput keyframe) {
+  Impl& s = *impl_;
+  {
+    std::lock_guard<std::mutex> lock(s.mutex);
+    if (s.finished || (s.last_t && keyframe.t <= *s.last_t)) return;
+    s.last_t = keyframe.t;
+    if (!s.options.synchronous) {
+      if (s.queue.size() >= s.options.queue_capacity) {
+        // Never hold tracking up: the oldest waiting keyframe goes (its successor will carry
+        // the sequence on, without an edge to it).
+        s.queue.pop_front();
+        ++s.stats.keyframes_dropped;
+      }
+      s.queue.push_back({std::move(keyframe)});
+    }
+  }
+  if (s.options.synchronous) {
+    s.process(std::move(keyframe));
+  } else {
+    s.work.notify_one();
+  }
+}
+
+Eigen::Isometry3d LoopCloser::correction() const {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->to_world(impl_->C_live);
+}
+
+std::shared_ptr<const LoopCorrection> LoopCloser::take_correction() {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  return std::exchange(impl_->latest_event, nullptr);
+}
+
+std::optional<LoopRelocalization> LoopCloser::relocalize(api::Time t,
+                                                         std::shared_ptr<const map::FrameFeatures> features) const {
+  Impl& s = *impl_;
+  if (!features) return std::nullopt;
+  std::size_t first = 0, count = 0;
+  {
+    std::lock_guard<std::mutex> lock(s.mutex);
+    first = s.loaded_nodes;
+    count = s.nodes.size();
+  }
+  if (count <= first) return std::nullopt;
+  LoopKeyFrame frame;
+  frame.id = s.detector_id(count);
+  frame.t = t;
+  frame.features = std::move(features);
+  std::optional<LoopCandidate> found;
+  {
+    std::unique_lock<std::mutex> lock(s.detector_mutex, std::try_to_lock);
+    if (!lock.owns_lock()) return std::nullopt;  // the loop thread is at work: try the next frame
+    found = s.detector.relocalize(frame, s.detector_id(first), s.detector_id(count - 1));
+  }
+  if (!found) return std::nullopt;
+  LoopRelocalization r;
+  r.match = s.node_of(found->match_id);
+  r.inliers = found->inliers;
+  r.T_match_camera = found->T_match_query;
+  std::lock_guard<std::mutex> lock(s.mutex);
+  if (r.match >= s.nodes.size()) return std::nullopt;
+  r.match_t = s.nodes[r.match].t;
+  r.match_source_id = s.nodes[r.match].source_id;
+  // Where the pipeline's own frame had the matched keyframe.
+  r.T_world_camera = s.T_world_level * s.level_camera(s.nodes[r.match].P_odom) * found->T_match_query;
+  return r;
+}
+
+void LoopCloser::accept_relocalization(const LoopRelocalization& found, api::Time t,
+                                       const Eigen::Isometry3d& T_world_camera) {
+  Impl& s = *impl_;
+  {
+    std::lock_guard<std::mutex> lock(s.mutex);
+    if (found.match >= s.nodes.size()) return;
+    Impl::PendingRelocalization p;
+    p.match = found.match;
+    p.T_match_frame = s.T_body_camera * found.T_match_camera * s.T_camera_body;
+    p.P_odom_frame = s.level_body(T_world_camera);
+    s.C_live = s.nodes[p.match].P_corr * p.T_match_frame * p.P_odom_frame.inverse();
+    s.pending = p;
+    // The next keyframe starts a new sequence, linked to the match by the relocalization.
+    s.segment_start = s.nodes.size();
+    ++s.stats.relocalizations;
+  }
+  s.publish(LoopCorrection::Kind::kRelocalization, t, found.match_t, found.inliers);
+}
+
+void LoopCloser::relocalize_async(LoopKeyFrameInput frame) {
+  Impl& s = *impl_;
+  {
+    std::lock_guard<std::mutex> lock(s.mutex);
+    if (s.finished) return;
+    if (!s.options.synchronous) {
+      if (s.queue.size() >= s.options.queue_capacity) {
+        s.queue.pop_front();
+        ++s.stats.keyframes_dropped;
+      }
+      s.queue.push_back({std::move(frame), true});
+    }
+  }
+  if (s.options.synchronous) {
+    s.relocalize_frame(std::move(frame));
+  } else {
+    s.work.notify_one();
+  }
+}
+
+void LoopCloser::finish() {
+  Impl& s = *impl_;
+  {
+    std::lock_guard<std::mutex> lock(s.mutex);
+    if (s.finished) return;
+    s.finished = true;
+  }
+  if (s.worker.joinable()) {
+    s.drain();
+    {
+      std::lock_guard<std::mutex> lock(s.mutex);
+      s.stop = true;
+    }
+    s.work.notify_all();
+    s.worker.join();
+  }
+}
+
+LoopCloserStats LoopCloser::stats() const {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  LoopCloserStats st = impl_->stats;
+  st.map_keyframes = impl_->loaded_nodes;
+  return st;
+}
+
+void LoopCloser::save_map(const std::filesystem::path& path) const {
+  const Impl& s = *impl_;
+  internal::MapContents map;
+  map.vocabulary_fingerprint = s.vocabulary->fingerprint();
+  map.camera = s.camera;
+  map.T_body_camera = s.T_body_camera;
+  {
+    std::lock_guard<std::mutex> lock(s.mutex);
+    map.nodes.reserve(s.nodes.size());
+    for (const auto& n : s.nodes) {
+      // Loaded keyframes keep the stamps of their own run.
+      map.nodes.push_back({n.loaded ? n.file_t : n.t, n.P_corr, n.features, n.bow});
+    }
+    map.edges = s.edges;
+  }
+  // A map saved after a map was loaded holds both runs; their stamps need not increase.
+  for (std::size_t i = 1; i < map.nodes.size(); ++i) {
+    if (map.nodes[i].t <= map.nodes[i - 1].t) map.nodes[i].t = api::Time::from_ns(map.nodes[i - 1].t.ns() + 1);
+  }
+  internal::write_map_file(path, map);
+}
+
+void LoopCloser::load_map(const std::filesystem::path& path) {
+  Impl& s = *impl_;
+  {
+    std::lock_guard<std::mutex> lock(s.mutex);
+    if (!s.nodes.empty() || !s.queue.empty() || s.busy) {
+      throw std::logic_error("loop closer: load_map() after keyframes were added");
+    }
+  }
+  internal::MapContents map = internal::read_map_file(path);
+  const auto fail = [&](const std::string& what) {
+    throw std::runtime_error("map file " + path.string() + ": " + what);
+  };
+  if (map.vocabulary_fingerprint != s.vocabulary->fingerprint()) {
+    fail("made with another vocabulary (its word ids mean nothing with this one)");
+  }
+  const auto& k = s.camera;
+  if (std::abs(map.camera.fx - k.fx) > 1e-6 * k.fx || std::abs(map.camera.fy - k.fy) > 1e-6 * k.fy ||
+      std::abs(map.camera.cx - k.cx) > 1e-3 || std::abs(map.camera.cy - k.cy) > 1e-3 || map.camera.width != k.width ||
+      map.camera.height != k.height) {
+    fail("made with another camera (" + std::to_string(map.camera.width) + "x" + std::to_string(map.camera.height) +
+         ", fx " + std::to_string(map.camera.fx) + ")");
+  }
+  for (const auto& n : map.nodes) {
+    for (const auto& [word, weight] : n.bow) {
+      if (word >= s.vocabulary->size()) fail("corrupt (word id " + std::to_string(word) + " beyond the vocabulary)");
+    }
+  }
+  std::vector<Impl::Node> nodes;
+  nodes.reserve(map.nodes.size());
+  const std::int64_t last_ns = map.nodes.empty() ? 0 : map.nodes.back().t.ns();
+  {
+    std::lock_guard<std::mutex> lock(s.detector_mutex);
+    for (std::size_t i = 0; i < map.nodes.size(); ++i) {
+      auto& mn = map.nodes[i];
+      Impl::Node n;
+      n.t = api::Time::from_ns(mn.t.ns() - last_ns - kLoadedStampOffsetNs);
+      n.loaded = true;
+      n.file_t = mn.t;
+      n.P_odom = n.P_corr = mn.T_world_body;
+      n.features = mn.features;
+      n.bow = mn.bow;
+      LoopKeyFrame lk;
+      lk.id = static_cast<map::Id>(i);
+      lk.t = n.t;
+      lk.T_world_camera = s.level_camera(n.P_corr);
+      lk.features = n.features;
+      s.detector.insert(lk, n.bow);
+      nodes.push_back(std::move(n));
+    }
+  }
+  std::lock_guard<std::mutex> lock(s.mutex);
+  s.nodes = std::move(nodes);
+  s.edges = std::move(map.edges);
+  s.loaded_nodes = s.nodes.size();
+  s.segment_start = s.nodes.size();
+  s.localized = s.loaded_nodes == 0;
+}
+
+std::map<std::string, double> to_counters(const LoopCloserStats& s) {
+  return {{"loop_keyframes", static_cast<double>(s.keyframes)},
+          {"loop_keyframes_dropped", static_cast<double>(s.keyframes_dropped)},
+          {"loops_accepted", static_cast<double>(s.loops_accepted)},
+          {"loop_relocalizations", static_cast<double>(s.relocalizations)},
+          {"loop_graph_optimizations", static_cast<double>(s.graph_optimizations)},
+          {"loop_graph_max_ms", s.max_graph_ms},
+          {"loop_keyframe_max_ms", s.max_keyframe_ms},
+          {"map_keyframes_loaded", static_cast<double>(s.map_keyframes)},
+          {"localized_in_map", s.localized_in_map ? 1.0 : 0.0},
+          {"loop_rejected_no_candidate", static_cast<double>(s.no_candidate)},
+          {"loop_rejected_not_consistent", static_cast<double>(s.not_consistent)},
+          {"loop_rejected_too_few_matches", static_cast<double>(s.too_few_matches)},
+          {"loop_rejected_geometry", static_cast<double>(s.geometry)},
+          {"loop_rejected_implausible", static_cast<double>(s.implausible)}};
+}
+
+std::shared_ptr<const Vocabulary> shared_default_vocabulary() {
+  static std::mutex mutex;
+  static std::weak_ptr<const Vocabulary> cached;
+  std::lock_guard<std::mutex> lock(mutex);
+  if (auto v = cached.lock()) return v;
+  auto v = std::make_shared<const Vocabulary>(Vocabulary::load(default_vocabulary_path()));
+  cached = v;
+  return v;
+}
+
+}  // namespace slam::loop
