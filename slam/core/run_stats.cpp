@@ -55,9 +55,15 @@ nlohmann::json to_json(const Percentiles& p) {
 }  // namespace
 
 std::string RunStats::to_json(const std::map<std::string, std::string>& extra_strings,
-                              const std::map<std::string, double>& counters) const {
+                              const std::map<std::string, double>& counters,
+                              const std::map<std::string, std::map<std::string, double>>& extra_objects) const {
   nlohmann::json j;
   for (const auto& [k, v] : extra_strings) j[k] = v;
+  for (const auto& [k, fields] : extra_objects) {
+    nlohmann::json o = nlohmann::json::object();
+    for (const auto& [name, value] : fields) o[name] = std::isfinite(value) ? nlohmann::json(value) : nlohmann::json();
+    j[k] = o;
+  }
   const double n = frames_ > 0 ? static_cast<double>(frames_) : 1.0;
   j["frames"] = frames_;
   j["frames_tracked"] = tracked_;

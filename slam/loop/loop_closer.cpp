@@ -278,7 +278,7 @@ struct LoopCloser::Impl {
       if (kind == LoopCorrection::Kind::kLoop) ++stats.loops_accepted;
     }
     optimize();
-    publish(kind, nodes_t(n), nodes_t(m), c.inliers);
+    publish(kind, nodes_t(n), nodes_t(m), c.inliers, c.T_match_query);
   }
 
   api::Time nodes_t(std::size_t i) {
@@ -365,9 +365,11 @@ struct LoopCloser::Impl {
   }
 
   // Under no lock: builds the event from the current state.
-  void publish(LoopCorrection::Kind kind, api::Time t, api::Time match_t, int inliers) {
+  void publish(LoopCorrection::Kind kind, api::Time t, api::Time match_t, int inliers,
+               const Eigen::Isometry3d& T_match_camera) {
     auto event = std::make_shared<LoopCorrection>();
     event->kind = kind;
+    event->T_match_camera = T_match_camera;
     event->t = t;
     event->match_t = match_t;
     event->inliers = inliers;
@@ -520,7 +522,7 @@ void LoopCloser::accept_relocalization(const LoopRelocalization& found, api::Tim
     s.segment_start = s.nodes.size();
     ++s.stats.relocalizations;
   }
-  s.publish(LoopCorrection::Kind::kRelocalization, t, found.match_t, found.inliers);
+  s.publish(LoopCorrection::Kind::kRelocalization, t, found.match_t, found.inliers, found.T_match_camera);
 }
 
 void LoopCloser::relocalize_async(LoopKeyFrameInput frame) {
@@ -598,6 +600,7 @@ void LoopCloser::load_map(const std::filesystem::path& path) {
       throw std::logic_error("loop closer: load_map() after keyframes were added");
     }
   }
+  const auto t0 = std::chrono::steady_clock::now();
   internal::MapContents map = internal::read_map_file(path);
   const auto fail = [&](const std::string& what) {
     throw std::runtime_error("map file " + path.string() + ": " + what);
@@ -646,6 +649,7 @@ void LoopCloser::load_map(const std::filesystem::path& path) {
   s.loaded_nodes = s.nodes.size();
   s.segment_start = s.nodes.size();
   s.localized = s.loaded_nodes == 0;
+  s.stats.map_load_ms = ms_since(t0);
 }
 
 std::map<std::string, double> to_counters(const LoopCloserStats& s) {
@@ -657,6 +661,7 @@ std::map<std::string, double> to_counters(const LoopCloserStats& s) {
           {"loop_graph_max_ms", s.max_graph_ms},
           {"loop_keyframe_max_ms", s.max_keyframe_ms},
           {"map_keyframes_loaded", static_cast<double>(s.map_keyframes)},
+          {"map_load_ms", s.map_load_ms},
           {"localized_in_map", s.localized_in_map ? 1.0 : 0.0},
           {"loop_rejected_no_candidate", static_cast<double>(s.no_candidate)},
           {"loop_rejected_not_consistent", static_cast<double>(s.not_consistent)},

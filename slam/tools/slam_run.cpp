@@ -7,14 +7,20 @@
 //            [--slip-out SLIP.txt] [--encoder-weight slip|fixed|off] [--synchronous]
 //            [--estimates-out ESTIMATES.csv] [--wheel-prior on|off] [--loop on|off]
 //            [--save-map FILE] [--load-map FILE] [--loops-out LOOPS.txt]
-//            [--online-out TRAJ.txt]
+//            [--online-out TRAJ.txt] [--gap T0:T1]
+//
+// --gap T0:T1 withholds every sample stamped strictly between T0 and T1 (s): the robot is
+// carried away unseen (a forced tracking loss). The stats then say when tracking came back:
+// "gap" {"from_s", "to_s", "first_tracking_after_s", "first_relocalized_after_s"} (seconds after
+// T1; null: never).
 //
 // --loop (default on) runs loop closure in the visual pipelines (docs/loop.md). The trajectory
 // written to --out is then the final one: every pose re-expressed with the last correction of
 // its keyframe, as the run ends (what the map now says the robot did). --online-out writes the
 // poses as they were published, each with the correction known at its time. --loops-out lists
-// the loop corrections, one line each: "t match_t kind inliers" (stamps in s; kind loop,
-// relocalization or map_localized). --save-map writes the map after the run; --load-map
+// the loop corrections, one line each: "t match_t kind inliers tx ty tz qx qy qz qw" (stamps
+// in s; kind loop, relocalization or map_localized; then the camera at t in the matched
+// keyframe's camera frame as verification measured it). --save-map writes the map after the run; --load-map
 // localizes the run in a saved map (its poses are then in the map's frame once localized).
 //
 // --wheel-prior off runs OMFF from the camera alone (the wheel and IMU samples are not handed
@@ -39,6 +45,9 @@
 #include <exception>
 #include <filesystem>
 #include <fstream>
+#include <limits>
+#include <map>
+#include <optional>
 #include <string>
 #include <variant>
 #include <vector>
@@ -57,7 +66,8 @@ constexpr const char* kUsage =
     "                [--stats STATS.json] [--features points|points,lines|points,lines,planes|all]\n"
     "                [--slip-out SLIP.txt] [--encoder-weight slip|fixed|off] [--synchronous]\n"
     "                [--estimates-out ESTIMATES.csv] [--wheel-prior on|off] [--loop on|off]\n"
-    "                [--save-map FILE] [--load-map FILE] [--loops-out LOOPS.txt] [--online-out TRAJ.txt]\n";
+    "                [--save-map FILE] [--load-map FILE] [--loops-out LOOPS.txt] [--online-out TRAJ.txt]\n"
+    "                [--gap T0:T1]\n";
 
 struct UsageError : std::runtime_error {
   using std::runtime_error::runtime_error;
@@ -73,7 +83,21 @@ struct Args {
   std::filesystem::path save_map;
   std::filesystem::path loops_out;
   std::filesystem::path online_out;
+  std::optional<std::pair<double, double>> gap;  // s
 };
+
+std::pair<double, double> parse_gap(const std::string& v) {
+  const auto colon = v.find(':');
+  try {
+    if (colon == std::string::npos) throw std::invalid_argument("no colon");
+    std::size_t n0 = 0, n1 = 0;
+    const double t0 = std::stod(v.substr(0, colon), &n0), t1 = std::stod(v.substr(colon + 1), &n1);
+    if (n0 != colon || n1 != v.size() - colon - 1 || !(t1 > t0)) throw std::invalid_argument("order");
+    return {t0, t1};
+  } catch (const std::exception&) {
+    throw UsageError("--gap takes T0:T1 in seconds with T0 < T1, not '" + v + "'");
+  }
+}
 
 bool on_off(const std::string& option, const std::string& v) {
   if (v != "on" && v != "off") throw UsageError(option + " takes on or off, not '" + v + "'");
@@ -109,6 +133,7 @@ Args parse(int argc, char** argv) {
     else if (arg == "--load-map") a.system.load_map = value();
     else if (arg == "--loops-out") a.loops_out = value();
     else if (arg == "--online-out") a.online_out = value();
+    else if (arg == "--gap") a.gap = parse_gap(value());
     else if (arg == "--help" || arg == "-h") throw UsageError("help");
     else if (!arg.empty() && arg[0] == '-') throw UsageError("unknown option '" + arg + "'");
     else set_dataset(arg);
@@ -167,8 +192,9 @@ int run(const Args& a) {
     Eigen::Isometry3d T_world_x, T_world_odom;
   };
   std::vector<Published> published;
+  std::optional<double> gap_tracking, gap_relocalized;  // s after the gap
   std::shared_ptr<const slam::LoopCorrection> last_correction;
-  std::string loops_text = "# t match_t kind inliers\n";
+  std::string loops_text = "# t match_t kind inliers tx ty tz qx qy qz qw\n";
   slam::RunStats stats;
   std::string estimates_csv = kEstimatesHeader;
   const bool want_estimates = !a.estimates_out.empty();
@@ -182,17 +208,29 @@ int run(const Args& a) {
     }
     if (e.loop) {
       last_correction = e.loop;
-      char line[160];
-      std::snprintf(line, sizeof line, "%s %s %s %d\n", e.loop->t.to_string().c_str(),
-                    e.loop->match_t.to_string().c_str(), slam::to_string(e.loop->kind), e.loop->inliers);
+      const Eigen::Vector3d p = e.loop->T_match_camera.translation();
+      const Eigen::Quaterniond q(e.loop->T_match_camera.linear());
+      char line[320];
+      std::snprintf(line, sizeof line, "%s %s %s %d %.6f %.6f %.6f %.9f %.9f %.9f %.9f\n", e.loop->t.to_string().c_str(),
+                    e.loop->match_t.to_string().c_str(), slam::to_string(e.loop->kind), e.loop->inliers, p.x(), p.y(),
+                    p.z(), q.x(), q.y(), q.z(), q.w());
       loops_text += line;
     }
     stats.add(e);
+    if (a.gap && e.t.seconds() >= a.gap->second) {
+      const double after = e.t.seconds() - a.gap->second;
+      if (e.state == slam::TrackingState::kTracking && !gap_tracking) gap_tracking = after;
+      if (e.relocalized && !gap_relocalized) gap_relocalized = after;
+    }
     if (want_estimates) estimates_csv += estimate_csv_line(e, camera_poses);
   });
   const auto t0 = std::chrono::steady_clock::now();
   std::size_t imu = 0, wheels = 0, frames = 0;
   while (auto sample = player.next()) {
+    if (a.gap) {
+      const double t = std::visit([](const auto& s) { return s.t.seconds(); }, *sample);
+      if (t > a.gap->first && t < a.gap->second) continue;
+    }
     std::visit([&](const auto& s) { system->push(s); }, *sample);
     if (std::holds_alternative<api::ImuSample>(*sample)) ++imu;
     else if (std::holds_alternative<api::WheelSample>(*sample)) ++wheels;
@@ -212,6 +250,15 @@ int run(const Args& a) {
   if (!a.online_out.empty()) slam::io::write_tum_trajectory(a.online_out, online);
   if (!a.loops_out.empty()) write_text(a.loops_out, loops_text);
   if (!a.save_map.empty()) system->save_map(a.save_map.string());
+  const auto gap_json = [&]() -> std::map<std::string, std::map<std::string, double>> {
+    if (!a.gap) return {};
+    const double never = std::numeric_limits<double>::quiet_NaN();
+    return {{"gap",
+             {{"from_s", a.gap->first},
+              {"to_s", a.gap->second},
+              {"first_tracking_after_s", gap_tracking.value_or(never)},
+              {"first_relocalized_after_s", gap_relocalized.value_or(never)}}}};
+  };
   if (!a.stats.empty()) {
     write_text(a.stats, stats.to_json({{"pipeline", system->name()},
                                        {"feature_set", a.system.features},
@@ -220,7 +267,7 @@ int run(const Args& a) {
                                        {"loop", a.system.loop && camera_poses ? "on" : "off"},
                                        {"dataset", a.dataset.string()},
                                        {"trajectory_frame", camera_poses ? "T_world_camera" : "T_world_body"}},
-                                      system->counters()));
+                                      system->counters(), gap_json()));
   }
   if (want_estimates) write_text(a.estimates_out, estimates_csv);
   if (!a.slip_out.empty()) {

@@ -34,9 +34,11 @@ class RunStats {
   /// keyframes, frame_time_ms {median, p90, p99, mean, max}, stage_time_ms {stage: {...}},
   /// features {points, lines, planes, ...: mean per frame}; extra_strings are added as top-level
   /// keys (they must not be one of those above), issues {name: count}).
-  /// `counters` (System::counters()) go under "pipeline_counters".
+  /// `counters` (System::counters()) go under "pipeline_counters"; `extra_objects` become
+  /// top-level objects of numbers (a non-finite number is written as null).
   std::string to_json(const std::map<std::string, std::string>& extra_strings = {},
-                      const std::map<std::string, double>& counters = {}) const;
+                      const std::map<std::string, double>& counters = {},
+                      const std::map<std::string, std::map<std::string, double>>& extra_objects = {}) const;
 
  private:
   std::size_t frames_ = 0, tracked_ = 0, relocalizations_ = 0, keyframes_ = 0, loops_accepted_ = 0;

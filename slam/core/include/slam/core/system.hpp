@@ -90,6 +90,9 @@ struct LoopCorrection {
   api::Time t;        ///< stamp of the keyframe (or frame) that found the place
   api::Time match_t;  ///< stamp of the matched keyframe (a loaded map's: its own run's clock)
   int inliers = 0;    ///< geometric verification inliers
+  /// The camera at `t` in the matched keyframe's camera frame, as verification measured it (a
+  /// benchmark checks it against ground truth to count false loops).
+  Eigen::Isometry3d T_match_camera = Eigen::Isometry3d::Identity();
   /// The correction now in force for the live estimate (and for every keyframe after the last
   /// one listed): T_world_odom.
   Eigen::Isometry3d T_world_odom = Eigen::Isometry3d::Identity();

@@ -40,12 +40,13 @@
 namespace slam::loop {
 
 struct LoopCloserOptions {
-  /// The detector's options, but every consistent candidate is verified (relative_score 0): on
-  /// a floor whose tiles repeat, a look-alike place often outscores the right one, which the
-  /// drift-plausibility check then refuses; the right one must still get its turn.
+  /// The detector's options, but candidates down to 0.3 of the best score are verified (the
+  /// detector's default is 0.75): on a floor whose tiles repeat, a look-alike place often
+  /// outscores the right one (on in_ge_quad's return to the start: 0.172 against 0.073), and the
+  /// drift-plausibility check refuses it; the right one must still get its turn.
   LoopDetectorOptions detector = [] {
     LoopDetectorOptions o;
-    o.relative_score = 0.0;
+    o.relative_score = 0.3;
     return o;
   }();
   PoseGraphOptions graph;
@@ -108,6 +109,7 @@ struct LoopCloserStats {
   /// Keyframes by how far their best candidate got (LoopDetector::last_rejection()).
   std::size_t no_candidate = 0, not_consistent = 0, too_few_matches = 0, geometry = 0, implausible = 0;
   std::size_t map_keyframes = 0;        ///< keyframes loaded from a map file
+  double map_load_ms = 0.0;             ///< load_map(): reading, checking and indexing (wall, ms)
   bool localized_in_map = false;        ///< anchored in the loaded map (false: no map loaded)
 };
 
@@ -164,7 +166,8 @@ class LoopCloser {
 
 /// The stats as System::counters() entries: loop_keyframes, loop_keyframes_dropped,
 /// loops_accepted, loop_relocalizations, loop_graph_optimizations, loop_graph_max_ms,
-/// loop_keyframe_max_ms, map_keyframes_loaded, localized_in_map (0/1), and the rejections
+/// loop_keyframe_max_ms, map_keyframes_loaded, map_load_ms, localized_in_map (0/1), and the
+/// rejections
 /// loop_rejected_{no_candidate,not_consistent,too_few_matches,geometry,implausible}.
 std::map<std::string, double> to_counters(const LoopCloserStats& stats);
 
