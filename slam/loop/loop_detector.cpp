@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
@@ -20,6 +21,47 @@ struct LoopDetector::Stored {
   double path_m = 0.0;  // camera path length from the first keyframe (m)
   std::shared_ptr<const map::FrameFeatures> features;
 };
+
+namespace {
+
+// Points further than `off_m` from the plane that holds most of them (3-point RANSAC with
+// `threshold_m`, deterministic samples): the structure that breaks a floor's symmetry.
+int off_plane_count(const std::vector<Eigen::Vector3d>& points, double threshold_m, double off_m) {
+  const std::size_t n = points.size();
+  if (n < 3) return 0;
+  std::size_t best_support = 0;
+  Eigen::Vector3d best_normal = Eigen::Vector3d::UnitZ();
+  double best_d = 0.0;
+  std::uint64_t state = 0x9E3779B97F4A7C15ull;
+  const auto next = [&state, n] {
+    state ^= state << 13;
+    state ^= state >> 7;
+    state ^= state << 17;
+    return static_cast<std::size_t>(state % n);
+  };
+  for (int it = 0; it < 100; ++it) {
+    const Eigen::Vector3d& a = points[next()];
+    const Eigen::Vector3d& b = points[next()];
+    const Eigen::Vector3d& c = points[next()];
+    Eigen::Vector3d normal = (b - a).cross(c - a);
+    if (normal.norm() < 1e-9) continue;
+    normal.normalize();
+    const double d = -normal.dot(a);
+    std::size_t support = 0;
+    for (const auto& p : points) support += std::abs(normal.dot(p) + d) <= threshold_m ? 1 : 0;
+    if (support > best_support) {
+      best_support = support;
+      best_normal = normal;
+      best_d = d;
+    }
+  }
+  if (best_support == 0) return static_cast<int>(n);  // degenerate samples only: no plane found
+  int off = 0;
+  for (const auto& p : points) off += std::abs(best_normal.dot(p) + best_d) > off_m ? 1 : 0;
+  return off;
+}
+
+}  // namespace
 
 LoopDetector::LoopDetector(std::shared_ptr<const Vocabulary> vocabulary, const api::CameraIntrinsics& camera,
                            const LoopDetectorOptions& options)
@@ -88,7 +130,7 @@ std::optional<LoopCandidate> LoopDetector::process(const LoopKeyFrame& keyframe)
     const Stored* it = find(c->id);
     if (!it) continue;
     LoopRejection reason = LoopRejection::kNone;
-    auto loop = verify(keyframe, *it, c->score, options_.min_inliers, &reason);
+    auto loop = verify(keyframe, *it, c->score, options_.min_inliers, options_.min_off_plane_inliers, &reason);
     if (!loop) {
       note(reason);
       continue;
@@ -153,14 +195,15 @@ std::optional<LoopCandidate> LoopDetector::relocalize(const LoopKeyFrame& frame,
     const Stored* match = find(candidates[i].id);
     if (!match) continue;
     LoopRejection why = LoopRejection::kNone;
-    auto found = verify(frame, *match, candidates[i].score, options_.relocalization_min_inliers, &why);
+    auto found = verify(frame, *match, candidates[i].score, options_.relocalization_min_inliers,
+                        options_.relocalization_min_off_plane_inliers, &why);
     if (found && (!best || found->inliers > best->inliers)) best = found;
   }
   return best;
 }
 
 std::optional<LoopCandidate> LoopDetector::verify(const LoopKeyFrame& query, const Stored& match, double score,
-                                                 int min_inliers, LoopRejection* why) const {
+                                                 int min_inliers, int min_off_plane, LoopRejection* why) const {
   *why = LoopRejection::kTooFewMatches;
   if (!query.features || !match.features) return std::nullopt;
   const map::FrameFeatures& q = *query.features;
@@ -213,6 +256,7 @@ std::optional<LoopCandidate> LoopDetector::verify(const LoopKeyFrame& query, con
   }
   if (!T_query_match.matrix().allFinite()) return std::nullopt;
   int count = 0;
+  std::vector<Eigen::Vector3d> inlier_points;  // in the match's camera frame
   double u_min = 1e9, u_max = -1e9, v_min = 1e9, v_max = -1e9;
   const double th2 = options_.ransac_reprojection_px * options_.ransac_reprojection_px;
   for (std::size_t i = 0; i < object.size(); ++i) {
@@ -222,6 +266,7 @@ std::optional<LoopCandidate> LoopDetector::verify(const LoopKeyFrame& query, con
     const double dv = camera_.fy * X.y() / X.z() + camera_.cy - image[i].y;
     if (du * du + dv * dv > th2) continue;
     ++count;
+    inlier_points.emplace_back(object[i].x, object[i].y, object[i].z);
     u_min = std::min(u_min, image[i].x);
     u_max = std::max(u_max, image[i].x);
     v_min = std::min(v_min, image[i].y);
@@ -230,6 +275,10 @@ std::optional<LoopCandidate> LoopDetector::verify(const LoopKeyFrame& query, con
   if (count < min_inliers) return std::nullopt;
   const double area = (u_max - u_min) * (v_max - v_min);
   if (area < options_.min_inlier_area_fraction * camera_.width * camera_.height) return std::nullopt;
+  if (min_off_plane > 0 &&
+      off_plane_count(inlier_points, options_.plane_threshold_m, options_.off_plane_distance_m) < min_off_plane) {
+    return std::nullopt;  // one plane only: its texture may repeat (tiles), the pose is ambiguous
+  }
 
   LoopCandidate loop;
   loop.query_id = query.id;

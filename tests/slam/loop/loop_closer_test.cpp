@@ -161,59 +161,125 @@ TEST_F(LoopCloserOnSim, TheFirstPassAloneClosesNoLoop) {
   EXPECT_TRUE(closer.correction().isApprox(Eigen::Isometry3d::Identity()));
 }
 
-TEST_F(LoopCloserOnSim, RelocalizationPutsALostFrameWhereItIs) {
-  LoopCloser closer(shared_default_vocabulary(), calibration_for(first_->camera), synchronous());
-  EXPECT_FALSE(closer.relocalize(api::Time::from_seconds(1.0), second_->keyframes[5].features))
-      << "an empty database relocalizes nothing";
-  run_passes(*first_, Pass{}, &closer);
-  const LoopKeyFrame& lost = second_->keyframes[5];
-  const auto found = closer.relocalize(lost.t, lost.features);
+// A made-up scene with depth structure (points in a box, not on one plane), seen by cameras
+// driving along x: every point has its own descriptor, seen with a few bits flipped.
+struct Scene {
+  std::vector<Eigen::Vector3d> points;  // world
+  std::vector<Descriptor> descriptors;
+  api::CameraIntrinsics camera;
+  bool planar = false;
+
+  explicit Scene(bool on_one_plane) : planar(on_one_plane) {
+    camera.width = 640;
+    camera.height = 480;
+    camera.fx = camera.fy = 500.0;
+    camera.cx = 320.0;
+    camera.cy = 240.0;
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<double> x(-3.0, 6.0), y(-1.5, 1.5), z(2.0, 6.0);
+    for (int i = 0; i < 1500; ++i) {
+      // The plane: z = 4 m in front of the cameras (a wall; the floor case is the same).
+      points.emplace_back(x(rng), y(rng), planar ? 4.0 : z(rng));
+      Descriptor d;
+      for (auto& b : d) b = static_cast<std::uint8_t>(rng());
+      descriptors.push_back(d);
+    }
+  }
+  static Eigen::Isometry3d pose(double x_m) {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();  // camera looking along world z
+    T.translation() = Eigen::Vector3d(x_m, 0.0, 0.0);
+    return T;
+  }
+  std::shared_ptr<const map::FrameFeatures> view(const Eigen::Isometry3d& T_world_camera, unsigned seed) const {
+    auto f = std::make_shared<map::FrameFeatures>();
+    std::mt19937 rng(seed);
+    const Eigen::Isometry3d T_cw = T_world_camera.inverse();
+    for (std::size_t i = 0; i < points.size(); ++i) {
+      const Eigen::Vector3d p = T_cw * points[i];
+      if (p.z() < 0.5) continue;
+      const Eigen::Vector2d uv(camera.fx * p.x() / p.z() + camera.cx, camera.fy * p.y() / p.z() + camera.cy);
+      if (uv.x() < 0 || uv.y() < 0 || uv.x() >= camera.width || uv.y() >= camera.height) continue;
+      map::KeyPointObs o;
+      o.uv_px = uv;
+      o.depth_m = p.z();
+      f->points.push_back(o);
+      Descriptor d = descriptors[i];
+      for (int k = 0; k < 3; ++k) d[rng() % 32] ^= static_cast<std::uint8_t>(1u << (rng() % 8));
+      f->point_descriptors.push_back(d);
+      if (f->points.size() >= 1000) break;
+    }
+    return f;
+  }
+  // Keyframes every 0.2 m from x = 0, stamps from t0 (s).
+  void drive(LoopCloser* closer, int n, double t0_s, const Eigen::Isometry3d& T_run_world = Eigen::Isometry3d::Identity(),
+             std::shared_ptr<const LoopCorrection>* first_event = nullptr) const {
+    for (int k = 0; k < n; ++k) {
+      LoopKeyFrameInput in;
+      in.t = api::Time::from_seconds(t0_s + 0.5 * k);
+      in.T_world_camera = T_run_world * pose(0.2 * k);
+      in.features = view(pose(0.2 * k), static_cast<unsigned>(k));
+      closer->add_keyframe(std::move(in));
+      if (first_event && !*first_event) *first_event = closer->take_correction();
+    }
+  }
+};
+
+TEST(LoopCloserRelocalization, PutsALostFrameWhereItIsAndMovesTheCorrection) {
+  const Scene scene(false);
+  LoopCloser closer(shared_default_vocabulary(), calibration_for(scene.camera), synchronous());
+  const Eigen::Isometry3d truth = Scene::pose(0.5);
+  const auto lost = scene.view(truth, 99);
+  EXPECT_FALSE(closer.relocalize(api::Time::from_seconds(30.0), lost)) << "an empty database relocalizes nothing";
+  scene.drive(&closer, 25, 1.0);
+  const auto found = closer.relocalize(api::Time::from_seconds(30.0), lost);
   ASSERT_TRUE(found);
-  EXPECT_LT((found->T_world_camera.translation() - lost.T_world_camera.translation()).norm(), 0.1);
+  EXPECT_LT((found->T_world_camera.translation() - truth.translation()).norm(), 0.02);
   // Accepted while the pipeline believes it is 2 m away: the correction moves it back.
-  Eigen::Isometry3d believed = lost.T_world_camera;
+  Eigen::Isometry3d believed = truth;
   believed.translation() += Eigen::Vector3d(2.0, 0.0, 0.0);
-  closer.accept_relocalization(*found, lost.t, believed);
+  closer.accept_relocalization(*found, api::Time::from_seconds(30.0), believed);
   const auto event = closer.take_correction();
   ASSERT_TRUE(event);
   EXPECT_EQ(event->kind, LoopCorrection::Kind::kRelocalization);
-  EXPECT_LT(((closer.correction() * believed).translation() - lost.T_world_camera.translation()).norm(), 0.1);
+  EXPECT_LT(((closer.correction() * believed).translation() - truth.translation()).norm(), 0.02);
   EXPECT_EQ(closer.stats().relocalizations, 1u);
 }
 
-TEST_F(LoopCloserOnSim, ARestartedRunLocalizesInTheSavedMap) {
+TEST(LoopCloserRelocalization, RefusesAViewOfOnePlaneOnly) {
+  // All inliers on one plane fix the pose only up to the symmetries of its texture (tiles
+  // repeat): no relocalization, however many inliers.
+  const Scene scene(true);
+  LoopCloser closer(shared_default_vocabulary(), calibration_for(scene.camera), synchronous());
+  scene.drive(&closer, 25, 1.0);
+  EXPECT_FALSE(closer.relocalize(api::Time::from_seconds(30.0), scene.view(Scene::pose(0.5), 99)));
+}
+
+TEST(LoopCloserRelocalization, ARestartedRunLocalizesInTheSavedMap) {
+  const Scene scene(false);
   const fs::path file = fs::temp_directory_path() / ("robotd_loop_closer_map_" + std::to_string(::getpid()) + ".map");
   {
-    LoopCloser closer(shared_default_vocabulary(), calibration_for(first_->camera), synchronous());
-    run_passes(*first_, Pass{}, &closer);
+    LoopCloser closer(shared_default_vocabulary(), calibration_for(scene.camera), synchronous());
+    scene.drive(&closer, 25, 1.0);
     closer.save_map(file);
   }
-  LoopCloser closer(shared_default_vocabulary(), calibration_for(first_->camera), synchronous());
+  LoopCloser closer(shared_default_vocabulary(), calibration_for(scene.camera), synchronous());
   closer.load_map(file);
   fs::remove(file);
-  // The restarted run estimates in its own frame: turned and moved from the map's.
+  EXPECT_FALSE(closer.stats().localized_in_map);
+  // The restarted run estimates in its own frame, turned and moved from the map's, on its own
+  // clock (which starts again at 1 s).
   Eigen::Isometry3d T_run_map = Eigen::Isometry3d::Identity();
   T_run_map.linear() = Eigen::AngleAxisd(1.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
   T_run_map.translation() = Eigen::Vector3d(3.0, -2.0, 0.0);
   std::shared_ptr<const LoopCorrection> localized;
-  std::size_t at = 0;
-  for (std::size_t i = 0; i < second_->keyframes.size() && !localized; ++i) {
-    const LoopKeyFrame& kf = second_->keyframes[i];
-    LoopKeyFrameInput in;
-    in.t = api::Time::from_ns(kf.t.ns() - 100'000'000'000);  // a new run's clock
-    in.T_world_camera = T_run_map * kf.T_world_camera;
-    in.features = kf.features;
-    closer.add_keyframe(std::move(in));
-    localized = closer.take_correction();
-    at = i;
-  }
+  scene.drive(&closer, 5, 1.0, T_run_map, &localized);
   ASSERT_TRUE(localized) << "never localized in the loaded map";
   EXPECT_EQ(localized->kind, LoopCorrection::Kind::kMapLocalized);
   EXPECT_TRUE(closer.stats().localized_in_map);
-  EXPECT_LE(at, 5u);
-  const LoopKeyFrame& kf = second_->keyframes[at];
-  const Eigen::Isometry3d in_map = closer.correction() * T_run_map * kf.T_world_camera;
-  EXPECT_LT((in_map.translation() - kf.T_world_camera.translation()).norm(), 0.05);
+  // Published poses are now in the map's frame.
+  const Eigen::Isometry3d in_map = closer.correction() * T_run_map * Scene::pose(0.8);
+  EXPECT_LT((in_map.translation() - Scene::pose(0.8).translation()).norm(), 0.02);
+  EXPECT_LT(Eigen::AngleAxisd(in_map.linear()).angle(), 0.01);
 }
 
 // --- the map file --------------------------------------------------------------------------

@@ -119,7 +119,11 @@ TEST_F(LoopDetectorOnSim, SecondPassClosesALoopWithTheTruePose) {
 }
 
 TEST_F(LoopDetectorOnSim, RelocalizesInTheMapOfTheFirstPass) {
-  LoopDetector detector(shipped_vocabulary(), first_->camera);
+  // These frames see the tiled floor alone, which the off-plane rule refuses for relocalization
+  // (LoopCloserRelocalization.RefusesAViewOfOnePlaneOnly); here the PnP itself is under test.
+  LoopDetectorOptions o;
+  o.relocalization_min_off_plane_inliers = 0;
+  LoopDetector detector(shipped_vocabulary(), first_->camera, o);
   for (const auto& kf : first_->keyframes) detector.process(kf);
   const std::size_t size = detector.database().size();
   int found = 0;

@@ -55,6 +55,17 @@ struct LoopDetectorOptions {
   /// The inliers' bounding box in the query image must cover this fraction of the image: a
   /// handful of clustered points is degenerate. (default: 0.05)
   double min_inlier_area_fraction = 0.05;
+  /// ... and at least this many of them must lie off the plane that holds most of them (further
+  /// than off_plane_distance_m; the plane fitted with plane_threshold_m): inliers on one plane
+  /// only (a floor seen by a tilted camera) fix the pose up to the symmetries of the plane's
+  /// texture, and real floors repeat (tiles, carpets; the simulator's floor every 1.2 m): PnP then
+  /// verifies a look-alike place with hundreds of inliers. For loops, where the drift check
+  /// refuses look-alikes beyond the plausible drift, and the tilted camera often sees the floor
+  /// alone, off by default (0); for relocalization, which has no drift check, 10. (0.03 m, 0.10 m)
+  int min_off_plane_inliers = 0;
+  int relocalization_min_off_plane_inliers = 10;
+  double plane_threshold_m = 0.03;
+  double off_plane_distance_m = 0.10;
   /// Plausible drift: the loop's correction (where PnP puts the query camera relative to the
   /// match, against where tracking put it) must stay within floor + fraction * the path the
   /// camera travelled between the two keyframes. Geometry alone cannot refuse a place that looks
@@ -135,6 +146,7 @@ class LoopDetector {
     int count = 0;
   };
   std::optional<LoopCandidate> verify(const LoopKeyFrame& query, const Stored& match, double score, int min_inliers,
+                                     int min_off_plane,
                                      LoopRejection* why) const;
   const Stored* find(map::Id id) const;
 
