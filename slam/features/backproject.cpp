@@ -6,13 +6,22 @@
 #include <stdexcept>
 #include <string>
 
+#include "slam/features/depth.hpp"
 #include "slam/features/lines.hpp"
 #include "slam/geometry/camera.hpp"
 
 namespace slam::features {
 namespace {
 
-// Depth (m) at integer pixel (x, y), or 0 when missing / out of range.
+// Squared distance of p to the line through a with unit direction d.
+double line_distance2(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                      const Eigen::Vector3d& d) {
+  const Eigen::Vector3d v = p - a;
+  return (v - v.dot(d) * d).squaredNorm();
+}
+
+}  // namespace
+
 double depth_at(const api::Image& depth, int x, int y, double min_m, double max_m) {
   if (x < 0 || y < 0 || x >= depth.width || y >= depth.height) return 0.0;
   const std::uint8_t* row = depth.data->data() + depth.step * static_cast<std::size_t>(y);
@@ -28,15 +37,6 @@ double depth_at(const api::Image& depth, int x, int y, double min_m, double max_
   }
   return (z >= min_m && z <= max_m) ? z : 0.0;
 }
-
-// Squared distance of p to the line through a with unit direction d.
-double line_distance2(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
-                      const Eigen::Vector3d& d) {
-  const Eigen::Vector3d v = p - a;
-  return (v - v.dot(d) * d).squaredNorm();
-}
-
-}  // namespace
 
 std::optional<LineSegment3d> backproject_line(const LineSegment& segment, const api::Image& depth,
                                               const api::CameraIntrinsics& intrinsics,

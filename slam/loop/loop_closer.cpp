@@ -12,7 +12,6 @@
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
-#include <cstring>
 #include <deque>
 #include <mutex>
 #include <numeric>
@@ -21,6 +20,7 @@
 #include <vector>
 
 #include "map_file.hpp"
+#include "slam/features/depth.hpp"
 #include "slam/features/gray_image.hpp"
 #include "slam/features/orb.hpp"
 #include "slam/geometry/camera.hpp"
@@ -136,20 +136,7 @@ struct LoopCloser::Impl {
       o.octave = kp.octave;
       o.scale = pyr.scale_factors[static_cast<std::size_t>(std::clamp(kp.octave, 0, pyr.num_levels - 1))];
       const int u = static_cast<int>(std::lround(kp.uv.x())), v = static_cast<int>(std::lround(kp.uv.y()));
-      if (has_depth && u >= 0 && v >= 0 && u < depth.width && v < depth.height) {
-        const std::uint8_t* row = depth.data->data() + static_cast<std::size_t>(v) * depth.step;
-        double z = 0.0;
-        if (depth.format == api::PixelFormat::kDepthU16) {
-          std::uint16_t raw;
-          std::memcpy(&raw, row + 2 * static_cast<std::size_t>(u), 2);
-          z = raw / depth.depth_scale;
-        } else {
-          float raw;
-          std::memcpy(&raw, row + 4 * static_cast<std::size_t>(u), 4);
-          z = std::isfinite(raw) ? raw : 0.0;
-        }
-        o.depth_m = z > 0.0 ? z : 0.0;
-      }
+      if (has_depth) o.depth_m = features::depth_at(depth, u, v, 1e-6, 1e9);  // the detector takes its range
       Eigen::Vector2d uv = kp.uv.cast<double>();
       if (distorted.has_distortion()) {
         const Eigen::Vector2d xn = distorted.undistort(Eigen::Vector2d((uv.x() - K.cx) / K.fx, (uv.y() - K.cy) / K.fy));
@@ -469,6 +456,14 @@ Eigen::Isometry3d LoopCloser::correction() const {
 std::shared_ptr<const LoopCorrection> LoopCloser::take_correction() {
   std::lock_guard<std::mutex> lock(impl_->mutex);
   return std::exchange(impl_->latest_event, nullptr);
+}
+
+void LoopCloser::correct(Estimate* e) {
+  e->T_world_odom = correction();
+  e->T_world_camera = e->T_world_odom * e->T_world_camera;
+  e->T_world_body = e->T_world_odom * e->T_world_body;
+  e->v_world_body_mps = e->T_world_odom.linear() * e->v_world_body_mps;
+  e->loop = take_correction();
 }
 
 std::optional<LoopRelocalization> LoopCloser::relocalize(api::Time t,

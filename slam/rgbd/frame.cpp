@@ -1,9 +1,10 @@
 #include "frame.hpp"
 
+#include "slam/features/depth.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <cstring>
 #include <ctime>
 
 namespace slam::rgbd::internal {
@@ -43,19 +44,7 @@ FrameBuilder::FrameBuilder(const OmffOptions& options, const api::Calibration& c
 }
 
 double FrameBuilder::depth_at(const api::Image& depth, int u, int v) const {
-  if (u < 0 || v < 0 || u >= depth.width || v >= depth.height) return 0.0;
-  const std::uint8_t* row = depth.data->data() + static_cast<std::size_t>(v) * depth.step;
-  double z = 0.0;
-  if (depth.format == api::PixelFormat::kDepthU16) {
-    std::uint16_t raw;
-    std::memcpy(&raw, row + 2 * static_cast<std::size_t>(u), 2);
-    z = raw / depth.depth_scale;
-  } else if (depth.format == api::PixelFormat::kDepthF32) {
-    float raw;
-    std::memcpy(&raw, row + 4 * static_cast<std::size_t>(u), 4);
-    z = std::isfinite(raw) ? raw : 0.0;
-  }
-  return (z >= options_.min_depth_m && z <= options_.max_depth_m) ? z : 0.0;
+  return features::depth_at(depth, u, v, options_.min_depth_m, options_.max_depth_m);
 }
 
 Frame FrameBuilder::build(const api::ImageFrame& image, std::vector<StageTime>* stages) {

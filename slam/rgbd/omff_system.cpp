@@ -219,13 +219,7 @@ void OmffSystem::emit(Estimate e, const Eigen::Isometry3d& T_cw) {
     T_wb_last_ = e.T_world_body;  // the tracker's own frame: a loop correction is no motion
     T_wb_last_t_ = e.t;
   }
-  if (loop_) {
-    e.T_world_odom = loop_->correction();
-    e.T_world_camera = e.T_world_odom * e.T_world_camera;
-    e.T_world_body = e.T_world_odom * e.T_world_body;
-    e.v_world_body_mps = e.T_world_odom.linear() * e.v_world_body_mps;
-    e.loop = loop_->take_correction();
-  }
+  if (loop_) loop_->correct(&e);
   for (const auto& s : e.stages) e.frame_ms += s.ms;
   if (on_estimate_) on_estimate_(e);
 }

@@ -392,13 +392,7 @@ class ImsSystem final : public System {
 
   // Out with the loop closure's correction (the window keeps its own frame).
   void publish(Estimate e) {
-    if (loop_) {
-      e.T_world_odom = loop_->correction();
-      e.T_world_body = e.T_world_odom * e.T_world_body;
-      e.T_world_camera = e.T_world_odom * e.T_world_camera;
-      e.v_world_body_mps = e.T_world_odom.linear() * e.v_world_body_mps;
-      e.loop = loop_->take_correction();
-    }
+    if (loop_) loop_->correct(&e);
     if (on_estimate_) on_estimate_(e);
   }
 

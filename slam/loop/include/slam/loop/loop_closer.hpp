@@ -128,6 +128,9 @@ class LoopCloser {
   Eigen::Isometry3d correction() const;
   /// The correction event made since the last call, or null.
   std::shared_ptr<const LoopCorrection> take_correction();
+  /// What a pipeline does to each estimate it publishes: the poses (and velocity) corrected by
+  /// correction(), Estimate::T_world_odom set, Estimate::loop = take_correction().
+  void correct(Estimate* estimate);
 
   /// A lost frame's place in the map, from the whole keyframe database (any keyframe, including
   /// a loaded map's), or nothing (no place verified, or the loop thread busy). Does not change
