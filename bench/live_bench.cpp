@@ -9,10 +9,16 @@
 // (deserialization, the one copy, pairing); the publisher's dds_write time is printed too. Also
 // times convert_image alone (the one copy per image).
 //
-//   live_bench [--frames N] [--rate-hz 30] [--best-effort] [--dds-domain N] [--config URI]
+//   live_bench [--frames N] [--rate-hz 30] [--best-effort | --best-effort-reader] [--dds-domain N]
+//              [--config URI] [--glibc-default-allocator]
+//
+// --best-effort: best-effort writers and readers; --best-effort-reader: a reliable writer with a
+// best-effort reader. Both processes apply robotd's allocator setting (keep_image_memory) unless
+// --glibc-default-allocator. The JSON has the receiving process's minor page faults.
 //
 // Prints one JSON object.
 
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -29,6 +35,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "server/live/allocator.hpp"
 #include "server/live/detail/sensor_publisher.hpp"
 #include "server/live/image_encoding.hpp"
 #include "server/live/source.hpp"
@@ -46,9 +53,11 @@ std::int64_t unix_ns() {
 struct Args {
   int frames = 600;
   double rate_hz = 30.0;
-  bool reliable = true;
+  bool reliable = true;         // the reader's QoS
+  bool writer_reliable = true;  // the publisher's (a reliable writer also matches a best-effort reader)
   std::uint32_t domain = 0;
   std::string config = std::string("file://") + ROBOT_DDS_LOOPBACK_XML;
+  bool keep_image_memory = true;  // as robotd with a live source (server/live/allocator.hpp)
 };
 
 // The non-zero rejection / drop counts of a stream, by reason.
@@ -89,7 +98,7 @@ server::live::detail::SensorPublisherOptions topics(const Args& a, const std::st
   o.ros_namespace = ns;
   for (std::string* t : {&o.color_topic, &o.depth_topic, &o.camera_info_topic, &o.imu_topic, &o.wheels_topic}) *t = t->substr(1);
   o.wheels_topic.clear();
-  o.reliable = a.reliable;
+  o.reliable = a.writer_reliable;
   return o;
 }
 
@@ -151,11 +160,13 @@ int main(int argc, char** argv) {
     auto value = [&] { return i + 1 < argc ? std::string(argv[++i]) : std::string(); };
     if (f == "--frames") a.frames = std::stoi(value());
     else if (f == "--rate-hz") a.rate_hz = std::stod(value());
-    else if (f == "--best-effort") a.reliable = false;
+    else if (f == "--best-effort") a.reliable = a.writer_reliable = false;
+    else if (f == "--best-effort-reader") a.reliable = false;
     else if (f == "--dds-domain") a.domain = static_cast<std::uint32_t>(std::stoul(value()));
     else if (f == "--config") a.config = value();
+    else if (f == "--glibc-default-allocator") a.keep_image_memory = false;
     else {
-      std::fprintf(stderr, "usage: live_bench [--frames N] [--rate-hz 30] [--best-effort] [--dds-domain N] [--config URI]\n");
+      std::fprintf(stderr, "usage: live_bench [--frames N] [--rate-hz 30] [--best-effort | --best-effort-reader] [--dds-domain N] [--config URI] [--glibc-default-allocator]\n");
       return 2;
     }
   }
@@ -201,6 +212,12 @@ int main(int argc, char** argv) {
   // would inherit its locks without its threads); the child waits for the reader to match.
   const pid_t child = ::fork();
   if (child == 0) _exit(publish(a, ns));
+  // This process only: the publisher stands for the camera driver, another program.
+  const server::live::AllocatorSetting allocator =
+      a.keep_image_memory ? server::live::keep_image_memory() : server::live::AllocatorSetting{};
+  std::fprintf(stderr, "%s\n", allocator.describe().c_str());
+  rusage usage0{};
+  getrusage(RUSAGE_SELF, &usage0);
   auto src = server::live::create_ros2_source(o, sink, [] { return api::Time::from_ns(steady_ns()); });
   if (const std::string why = src->start(); !why.empty()) {
     std::fprintf(stderr, "%s\n", why.c_str());
@@ -211,6 +228,8 @@ int main(int argc, char** argv) {
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   const server::live::HealthSnapshot h = src->health();
   src->stop();
+  rusage usage1{};
+  getrusage(RUSAGE_SELF, &usage1);
 
   std::vector<double> steady, steady_depth;  // without the first second (discovery, first allocations)
   {
@@ -222,7 +241,7 @@ int main(int argc, char** argv) {
   nlohmann::json out = {
       {"frames_published", a.frames},
       {"frames_handed_over", latency_s.size()},
-      {"qos", a.reliable ? "reliable" : "best_effort"},
+      {"qos", a.reliable ? "reliable" : a.writer_reliable ? "reliable_writer_best_effort_reader" : "best_effort"},
       {"rate_hz", a.rate_hz},
       {"image", "640x480 bgr8 + 16UC1 + CameraInfo, IMU 200 Hz"},
       {"write_to_handover", quantiles_ms(steady)},
@@ -230,6 +249,9 @@ int main(int argc, char** argv) {
       {"convert_color_and_depth", quantiles_ms(convert_s)},
       {"color_not_handed_over", reasons(h.streams[0])},
       {"depth_not_handed_over", reasons(h.streams[1])},
+      {"allocator", allocator.describe()},
+      {"receiver_minor_faults_per_frame",
+       static_cast<double>(usage1.ru_minflt - usage0.ru_minflt) / static_cast<double>(std::max(1, a.frames))},
       {"publisher_exit", WIFEXITED(status) ? WEXITSTATUS(status) : -1},
   };
   std::printf("%s\n", out.dump().c_str());

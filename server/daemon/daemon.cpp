@@ -20,6 +20,7 @@
 #include "api/messages_json.hpp"
 #include "drive/sim/cia402_node.hpp"
 #include "nav/navigator.hpp"
+#include "server/live/allocator.hpp"
 #include "server/live/source.hpp"
 #include "sim/live_world.hpp"
 #include "slam/geometry/stamped_pose.hpp"
@@ -751,6 +752,9 @@ std::string Daemon::start() {
   m.slam->start();
   if (m.live) m.live->start();
   if (m.live_source) {
+    // Camera images at 30 Hz: keep freed image buffers in the process (server/live/allocator.hpp;
+    // without it the best-effort path lost 7-10 ms a frame to page faults, bench/RESULTS.md).
+    m.log.info(live::keep_image_memory().describe());
     const std::string why = m.live_source->start();
     if (!why.empty()) {
       m.running = true;
