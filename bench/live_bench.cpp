@@ -10,11 +10,13 @@
 // times convert_image alone (the one copy per image).
 //
 //   live_bench [--frames N] [--rate-hz 30] [--best-effort | --best-effort-reader] [--dds-domain N]
-//              [--config URI] [--glibc-default-allocator]
+//              [--config URI] [--glibc-default-allocator] [--sink-delay-ms MS]
 //
 // --best-effort: best-effort writers and readers; --best-effort-reader: a reliable writer with a
 // best-effort reader. Both processes apply robotd's allocator setting (keep_image_memory) unless
 // --glibc-default-allocator. The JSON has the receiving process's minor page faults.
+// --sink-delay-ms: the sink sleeps this long per frame (a listener slower than the camera: where
+// the frames it cannot take go, in the per-stream drop counts and the UDP receive-buffer errors).
 //
 // Prints one JSON object.
 
@@ -58,6 +60,7 @@ struct Args {
   std::uint32_t domain = 0;
   std::string config = std::string("file://") + ROBOT_DDS_LOOPBACK_XML;
   bool keep_image_memory = true;  // as robotd with a live source (server/live/allocator.hpp)
+  double sink_delay_ms = 0.0;     // a sink (hence the listener) this slow: where does a flood go?
 };
 
 // The non-zero rejection / drop counts of a stream, by reason.
@@ -89,6 +92,28 @@ api::Image image(api::PixelFormat f) {
   for (std::size_t k = 0; k < d->size(); ++k) d->at(k) = static_cast<std::uint8_t>(k * 7);
   i.data = d;
   return i;
+}
+
+// The host's UDP RcvbufErrors (datagrams dropped on a full socket receive buffer), -1 if unknown.
+long udp_rcvbuf_errors() {
+  std::FILE* f = std::fopen("/proc/net/snmp", "r");
+  if (!f) return -1;
+  char line[1024];
+  long v = -1;
+  bool header_seen = false;
+  while (std::fgets(line, sizeof line, f)) {
+    if (std::strncmp(line, "Udp: ", 5) != 0) continue;
+    if (!header_seen) {
+      header_seen = true;
+      continue;
+    }
+    long fields[6] = {};
+    if (std::sscanf(line + 5, "%ld %ld %ld %ld %ld", &fields[0], &fields[1], &fields[2], &fields[3], &fields[4]) == 5)
+      v = fields[4];  // InDatagrams NoPorts InErrors OutDatagrams RcvbufErrors
+    break;
+  }
+  std::fclose(f);
+  return v;
 }
 
 server::live::detail::SensorPublisherOptions topics(const Args& a, const std::string& ns) {
@@ -165,8 +190,9 @@ int main(int argc, char** argv) {
     else if (f == "--dds-domain") a.domain = static_cast<std::uint32_t>(std::stoul(value()));
     else if (f == "--config") a.config = value();
     else if (f == "--glibc-default-allocator") a.keep_image_memory = false;
+    else if (f == "--sink-delay-ms") a.sink_delay_ms = std::stod(value());
     else {
-      std::fprintf(stderr, "usage: live_bench [--frames N] [--rate-hz 30] [--best-effort | --best-effort-reader] [--dds-domain N] [--config URI] [--glibc-default-allocator]\n");
+      std::fprintf(stderr, "usage: live_bench [--frames N] [--rate-hz 30] [--best-effort | --best-effort-reader] [--dds-domain N] [--config URI] [--glibc-default-allocator] [--sink-delay-ms MS]\n");
       return 2;
     }
   }
@@ -197,9 +223,12 @@ int main(int argc, char** argv) {
     std::int64_t w = 0, wd = 0;
     std::memcpy(&w, f.color.data->data(), sizeof w);
     std::memcpy(&wd, f.depth.data->data(), sizeof wd);
-    std::lock_guard l(m);
-    latency_s.push_back(static_cast<double>(now - w) * 1e-9);
-    depth_latency_s.push_back(static_cast<double>(now - wd) * 1e-9);
+    {
+      std::lock_guard l(m);
+      latency_s.push_back(static_cast<double>(now - w) * 1e-9);
+      depth_latency_s.push_back(static_cast<double>(now - wd) * 1e-9);
+    }
+    if (a.sink_delay_ms > 0) std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(a.sink_delay_ms));
   };
   server::live::Ros2SourceOptions o;
   o.domain_id = a.domain;
@@ -218,6 +247,7 @@ int main(int argc, char** argv) {
   std::fprintf(stderr, "%s\n", allocator.describe().c_str());
   rusage usage0{};
   getrusage(RUSAGE_SELF, &usage0);
+  const long rcvbuf_errors0 = udp_rcvbuf_errors();
   auto src = server::live::create_ros2_source(o, sink, [] { return api::Time::from_ns(steady_ns()); });
   if (const std::string why = src->start(); !why.empty()) {
     std::fprintf(stderr, "%s\n", why.c_str());
@@ -230,6 +260,7 @@ int main(int argc, char** argv) {
   src->stop();
   rusage usage1{};
   getrusage(RUSAGE_SELF, &usage1);
+  const long rcvbuf_errors = udp_rcvbuf_errors() - rcvbuf_errors0;
 
   std::vector<double> steady, steady_depth;  // without the first second (discovery, first allocations)
   {
@@ -250,6 +281,9 @@ int main(int argc, char** argv) {
       {"color_not_handed_over", reasons(h.streams[0])},
       {"depth_not_handed_over", reasons(h.streams[1])},
       {"allocator", allocator.describe()},
+      {"color_received", h.streams[0].received},
+      {"depth_received", h.streams[1].received},
+      {"udp_rcvbuf_errors", rcvbuf_errors},
       {"receiver_minor_faults_per_frame",
        static_cast<double>(usage1.ru_minflt - usage0.ru_minflt) / static_cast<double>(std::max(1, a.frames))},
       {"publisher_exit", WIFEXITED(status) ? WEXITSTATUS(status) : -1},

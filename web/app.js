@@ -669,19 +669,24 @@ $('token-form').addEventListener('submit', (e) => {
 // ---------------------------------------------------------------- live input health
 
 // A live source (ros2 / v4l2, docs/config.md "Health of live input") shows its streams from
-// /metrics every 2 s: up or stopped, rate, rejected and dropped counts. Hidden for sim/dataset.
+// /metrics every 2 s: up or stopped, rate, rejected and dropped counts (drops by reason: unpaired,
+// overflow, missing, engine behind). Hidden for sim/dataset.
 function parseSourceMetrics(text) {
   const streams = new Map();
   const re = /^robotd_source_(up|rate_hz|rejected_total|dropped_total)\{([^}]*)\} (\S+)$/gm;
   for (const m of text.matchAll(re)) {
     const stream = /stream="([^"]+)"/.exec(m[2])?.[1];
     if (!stream) continue;
-    const s = streams.get(stream) ?? { up: 0, rate: 0, rejected: 0, dropped: 0 };
+    const s = streams.get(stream) ?? { up: 0, rate: 0, rejected: 0, dropped: 0, drops: {} };
     const v = Number(m[3]);
     if (m[1] === 'up') s.up = v;
     else if (m[1] === 'rate_hz') s.rate = v;
     else if (m[1] === 'rejected_total') s.rejected += v;
-    else s.dropped += v;
+    else {
+      s.dropped += v;
+      const reason = /reason="([^"]+)"/.exec(m[2])?.[1];
+      if (reason && v > 0) s.drops[reason] = v;
+    }
     streams.set(stream, s);
   }
   return streams;
@@ -695,7 +700,8 @@ async function pollLiveInput() {
     $('live').replaceChildren(...[...streams].map(([name, s]) => {
       const li = document.createElement('li');
       li.textContent = `${name}: ${s.up ? 'up' : 'STOPPED'} ${fmt(s.rate, 1)} Hz` +
-        (s.rejected || s.dropped ? `, ${s.rejected} rejected, ${s.dropped} dropped` : '');
+        (s.rejected || s.dropped ? `, ${s.rejected} rejected, ${s.dropped} dropped` : '') +
+        (s.dropped ? ` (${Object.entries(s.drops).map(([r, n]) => `${r.replaceAll('_', ' ')} ${n}`).join(', ')})` : '');
       li.className = s.up ? 'ok' : 'bad';
       return li;
     }));

@@ -902,7 +902,16 @@ std::string Daemon::metrics_text() const {
   counter("late_samples", "Samples older than one already processed, dropped.", sc.late_samples);
   counter("estimates", "Estimates out of the pipeline.", sc.estimates);
   counter("resets", "Pipeline resets (POST /slam/reset, new camera intrinsics).", sc.resets);
-  if (m.live_source) o << live::metrics_text(m.live_source->health(), m.live_source->type());
+  if (m.live_source) {
+    // The frames the SLAM thread dropped because the tracker was behind (every frame of a live
+    // source goes there) are counted on the source's image streams too.
+    live::HealthSnapshot h = m.live_source->health();
+    for (live::Stream s : {live::Stream::kColor, live::Stream::kDepth}) {
+      live::StreamSnapshot& x = h.streams[static_cast<std::size_t>(s)];
+      if (x.expected) x.by_reason[static_cast<std::size_t>(live::Reason::kEngineBehind)] += sc.frames_dropped;
+    }
+    o << live::metrics_text(h, m.live_source->type());
+  }
   return o.str();
 }
 

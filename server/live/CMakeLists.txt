@@ -5,7 +5,7 @@
 # both privately.
 find_package(OpenCV 4.6 REQUIRED COMPONENTS core videoio)
 robot_add_library(server_live ALIAS server_live
-  SOURCES allocator.cpp health.cpp clock_mapper.cpp frame_pairer.cpp image_encoding.cpp input_core.cpp ros2_source.cpp v4l2_source.cpp
+  SOURCES allocator.cpp health.cpp clock_mapper.cpp stamp_gaps.cpp frame_pairer.cpp image_encoding.cpp input_core.cpp ros2_source.cpp v4l2_source.cpp
   DEPS robot::api Threads::Threads
   PRIVATE_DEPS robot::server_dds_types opencv_core opencv_videoio)
 

@@ -34,6 +34,8 @@ const char* to_string(Reason r) {
     case Reason::kOutOfOrder: return "out_of_order";
     case Reason::kUnpaired: return "unpaired";
     case Reason::kOverflow: return "overflow";
+    case Reason::kMissing: return "missing";
+    case Reason::kEngineBehind: return "engine_behind";
   }
   return "?";
 }

@@ -8,7 +8,8 @@ InputCore::InputCore(double stream_timeout_s, ClockMapperOptions clock, FramePai
       now_(std::move(now)),
       health_(stream_timeout_s),
       mapper_(clock),
-      pairer_(pairing, [this](bool color) { health_.count(color ? Stream::kColor : Stream::kDepth, Reason::kUnpaired); }) {
+      pairer_(pairing, [this](bool color) { health_.count(color ? Stream::kColor : Stream::kDepth, Reason::kUnpaired); }),
+      gaps_{StampGaps({stream_timeout_s, 8}), StampGaps({stream_timeout_s, 8})} {
   last_stamp_ns_.fill(INT64_MIN);
 }
 
@@ -19,6 +20,10 @@ std::optional<ClockMapper::Result> InputCore::admit(Stream s, api::Time stamp, a
     health_.count(s, Reason::kOutOfOrder);
     return std::nullopt;
   }
+  // Every image in stamp order counts towards the gaps, also one rejected below (it arrived).
+  if (s == Stream::kColor || s == Stream::kDepth)
+    if (const std::uint64_t missing = gaps_[static_cast<std::size_t>(s)].add(stamp.ns()))
+      health_.count(s, Reason::kMissing, missing);
   ClockMapper::Result m = mapper_.map(stamp, arrival);
   if (!m.t) {
     health_.count(s, m.reason);

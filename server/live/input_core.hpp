@@ -12,6 +12,7 @@
 #include "server/live/frame_pairer.hpp"
 #include "server/live/health.hpp"
 #include "server/live/source.hpp"
+#include "server/live/stamp_gaps.hpp"
 
 namespace server::live {
 
@@ -25,9 +26,10 @@ class InputCore {
   Health& health() { return health_; }
   api::Time now() const { return now_(); }
 
-  /// Counts the sample received and checks its stamp: after the stream's previous one (the
-  /// source's stamp, so that the offset's creep never reorders a stream), then the clock mapping.
-  /// nullopt: rejected, counted.
+  /// Checks a received sample's stamp: after the stream's previous one (the source's stamp, so
+  /// that the offset's creep never reorders a stream), then the clock mapping. nullopt: rejected,
+  /// counted. For color and depth, the images missing before this one (a gap in the stamps) are
+  /// counted kMissing.
   std::optional<ClockMapper::Result> admit(Stream s, api::Time stamp, api::Time arrival);
   /// A converted image at its admitted stamp: paired, and the frame it completes handed to the
   /// sink (its streams counted accepted with their latencies).
@@ -44,6 +46,7 @@ class InputCore {
   std::mutex mutex_;  // below
   FramePairer pairer_;
   std::array<std::int64_t, kStreamCount> last_stamp_ns_;
+  std::array<StampGaps, 2> gaps_;  // color, depth
   std::array<double, 2> latency_{};  // of the latest color / depth image
 };
 

@@ -1,7 +1,7 @@
 # Live sensor input (issue 11): the Cyclone-free parts (encodings, pairing, clock, health), the
 # ros2 source over real Cyclone participants on loopback, the v4l2 source's error paths, and the
 # end-to-end run (dds_play -> robotd's ros2 source vs the dataset source).
-robot_add_test(server_live_test SOURCES allocator_test.cpp image_encoding_test.cpp pairing_clock_test.cpp DEPS robot::server_live)
+robot_add_test(server_live_test SOURCES allocator_test.cpp image_encoding_test.cpp pairing_clock_test.cpp stamp_gaps_test.cpp DEPS robot::server_live)
 
 robot_add_test(server_live_dds_test SOURCES ros2_source_test.cpp v4l2_source_test.cpp
   DEPS robot::server_live robot::server_live_publisher robot::server_dds)

@@ -158,6 +158,41 @@ TEST(Ros2EndToEndTest, DdsPlayIntoTheRos2SourceTracksAsTheDatasetSourceDoes) {
   EXPECT_LT(ate.error_m.rmse, 0.01);
 }
 
+// A flood faster than the engine: dds_play at 8x (as fast as it decodes the PNGs, several times
+// what OMFF takes on this machine). The frames the tracker cannot take are dropped, counted, and
+// shown with the image streams' health in /metrics (reason "engine_behind"), as many as the SLAM
+// thread counted; nothing is lost before robotd (reliable loopback: "missing" stays 0).
+TEST(Ros2EndToEndTest, AFloodFasterThanTheEngineShowsDroppedFramesOnTheImageStreams) {
+  const fs::path dir = live_test::record("robotd_live_e2e_in_ge_quad", kSeconds);
+  const std::string name = "flood_" + std::to_string(::getpid());
+  Config c = live_test::ros2_config(dir, name, live_test::test_domain(13));
+  c.pipeline = server::daemon::Pipeline::kOmff;
+  c.nav_enabled = false;
+  c.source.max_stamp_lead_s = 60.0;  // at 8x the stamps (the recorded spacing) run ahead of the clock
+  Daemon d(c, live_test::stderr_logger());
+  ASSERT_EQ(d.start(), "");
+  const fs::path log = fs::temp_directory_path() / ("robotd_live_flood_dds_play_" + std::to_string(::getpid()) + ".log");
+  const int status = run({DDS_PLAY_BIN, dir.string(), "--rate", "8", "--robot-name", name, "--dds-domain",
+                          std::to_string(live_test::test_domain(13)), "--config", loopback_uri(), "--wait-subscriber", "10"},
+                         log);
+  EXPECT_EQ(status, 0) << slurp(log);
+  std::this_thread::sleep_for(1000ms);  // the SLAM thread drains
+  const std::string m = d.metrics_text();
+  d.stop();
+  const double behind_color =
+      metric(m, R"(robotd_source_dropped_total{source="ros2",stream="color",reason="engine_behind"})");
+  const double behind_depth =
+      metric(m, R"(robotd_source_dropped_total{source="ros2",stream="depth",reason="engine_behind"})");
+  const double dropped = metric(m, "robotd_slam_frames_dropped_total");
+  const double accepted = metric(m, R"(robotd_source_accepted_total{source="ros2",stream="color"})");
+  std::fprintf(stderr, "flood: %g frames handed to the SLAM thread, %g dropped there (engine behind)\n", accepted, dropped);
+  EXPECT_GT(behind_color, 0.0) << m;
+  EXPECT_EQ(behind_color, dropped);
+  EXPECT_EQ(behind_depth, dropped);
+  EXPECT_EQ(metric(m, R"(robotd_source_dropped_total{source="ros2",stream="color",reason="missing"})"), 0.0);
+  EXPECT_GT(accepted, behind_color);  // the tracker took some
+}
+
 }  // namespace
 
 namespace {

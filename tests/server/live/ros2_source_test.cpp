@@ -284,6 +284,36 @@ TEST_F(Ros2SourceTest, BadInputIsRejectedWithItsReasonNeverDelivered) {
   EXPECT_TRUE(got.wheels.empty());
 }
 
+// Images that never reach robotd (replaced in the reader's history, lost on the way, skipped by
+// the driver) are counted from the gaps in the stamps: here the publisher skips them.
+TEST_F(Ros2SourceTest, ImagesMissingFromTheStampSequenceAreCountedDropped) {
+  Collected got;
+  auto src = create_ros2_source(source_options(6), got.sink(), steady_now);
+  ASSERT_EQ(src->start(), "");
+  detail::SensorPublisher pub(publisher_options(6));
+  ASSERT_TRUE(pub.wait_for_subscriber(5.0));
+  std::this_thread::sleep_for(300ms);
+  api::ImageFrame f;
+  f.color = solid(8, 6, api::PixelFormat::kBgr8, 1);
+  f.depth = solid(8, 6, api::PixelFormat::kDepthU16, 1);
+  const std::int64_t t0 = unix_now_ns();
+  int published = 0;
+  for (int i = 0; i < 40; ++i) {
+    if (i == 15 || i == 25 || i == 26) continue;  // the driver's (or the network's) losses
+    ASSERT_TRUE(pub.publish_frame(f, small_camera(), t0 + i * 33'333'333LL));
+    ++published;
+  }
+  ASSERT_TRUE(eventually([&] { return got.n_frames() == static_cast<std::size_t>(published); }));
+  const HealthSnapshot h = src->health();
+  for (Stream s : {Stream::kColor, Stream::kDepth}) {
+    const StreamSnapshot& x = h.streams[static_cast<std::size_t>(s)];
+    EXPECT_EQ(x.by_reason[static_cast<std::size_t>(Reason::kMissing)], 3u) << to_string(s);
+    EXPECT_EQ(x.accepted, static_cast<std::uint64_t>(published));
+  }
+  const std::string m = metrics_text(h, "ros2");
+  EXPECT_NE(m.find(R"(robotd_source_dropped_total{source="ros2",stream="color",reason="missing"} 3)"), std::string::npos) << m;
+}
+
 TEST_F(Ros2SourceTest, AFloodIsTakenOrCountedNeverACrash) {
   Collected got;
   Ros2SourceOptions so = source_options(3);

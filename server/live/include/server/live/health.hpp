@@ -34,12 +34,16 @@ enum class Reason : std::uint8_t {
   kOutOfOrder,     ///< stamp not after the stream's previous one
   // drops
   kUnpaired,       ///< no color/depth partner within the pairing tolerance
-  kOverflow,       ///< the source's own queue was full (a flood faster than it is read)
+  kOverflow,       ///< lost or refused by DDS before robotd saw it (SAMPLE_LOST / SAMPLE_REJECTED)
+  kMissing,        ///< an image that never arrived: a gap in the stream's stamps (StampGaps)
+  kEngineBehind,   ///< handed over, then dropped before the tracker because it was behind
 };
-inline constexpr std::size_t kReasonCount = 11;
+inline constexpr std::size_t kReasonCount = 13;
 const char* to_string(Reason reason);
 /// True for the reasons that drop a valid sample rather than reject an invalid one.
-constexpr bool is_drop(Reason r) { return r == Reason::kUnpaired || r == Reason::kOverflow; }
+constexpr bool is_drop(Reason r) {
+  return r == Reason::kUnpaired || r == Reason::kOverflow || r == Reason::kMissing || r == Reason::kEngineBehind;
+}
 
 /// One stream's figures at one moment.
 struct StreamSnapshot {
