@@ -20,18 +20,28 @@ COPY . .
 ARG ROBOT_JOBS=2
 ENV ROBOT_JOBS=${ROBOT_JOBS}
 RUN rm -rf build && ./scripts/build
+# The runtime stage's packages: those holding the libraries robotd and dds_play link (readelf -d,
+# ldd, dpkg -S), from this very build, so the two stages cannot disagree.
+RUN ./scripts/runtime-packages build/server/daemon/robotd build/server/live/dds_play > /tmp/runtime-packages.txt \
+ && cat /tmp/runtime-packages.txt
 
 FROM debian:12 AS runtime
 ARG SRC
-# robotd's NEEDED libraries (readelf -d): libopencv_{core,imgproc,imgcodecs}.so.406, libstdc++6,
-# libgcc_s1, libc6/libm; dpkg -S maps them to these packages (libc6, libgcc-s1 and libstdc++6
-# are in debian:12 already). ca-certificates is not needed: robotd makes no outgoing TLS calls.
+# What robotd and dds_play link (scripts/runtime-packages, written by the build stage). On the
+# build this was checked on (Debian 12, 2026-12-12): libatlas3-base (Ceres's LAPACK/BLAS),
+# libc6, libcholmod3, libcxsparse3, libddsc0debian (Cyclone DDS), libgcc-s1, libgoogle-glog0v6,
+# libopencv-{calib3d,contrib,core,features2d,imgcodecs,imgproc,video,videoio}406, libstdc++6.
+# Ceres itself is linked statically (libceres-dev's libceres.a). apt brings their dependencies
+# (e.g. ffmpeg/gstreamer for videoio, iceoryx for Cyclone). ca-certificates is not needed: robotd
+# makes no outgoing TLS calls.
+COPY --from=build /tmp/runtime-packages.txt /tmp/runtime-packages.txt
 RUN apt-get update \
- && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends \
-      libopencv-core406 libopencv-imgproc406 libopencv-imgcodecs406 libstdc++6 libgcc-s1 \
- && rm -rf /var/lib/apt/lists/*
+ && DEBIAN_FRONTEND=noninteractive xargs -a /tmp/runtime-packages.txt apt-get install -y --no-install-recommends \
+ && rm -rf /var/lib/apt/lists/* /tmp/runtime-packages.txt
 RUN useradd --system --uid 10001 --home-dir /nonexistent --shell /usr/sbin/nologin robotd
 COPY --from=build ${SRC}/build/server/daemon/robotd /usr/local/bin/robotd
+# dds_play: a recorded dataset published as the RealSense driver's topics (docs/hardware.md).
+COPY --from=build ${SRC}/build/server/live/dds_play /usr/local/bin/dds_play
 COPY --from=build ${SRC}/web ${SRC}/web
 COPY --from=build ${SRC}/api/openapi.yaml ${SRC}/api/openapi.yaml
 COPY docker/robotd.json /etc/robotd/robotd.json
