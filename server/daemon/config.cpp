@@ -214,7 +214,8 @@ void read_source(Reader& r, SourceConfig& s) {
   for (const char* key : {"color_topic", "depth_topic", "camera_info_topic", "imu_topic", "wheels_topic",
                           "left_wheel_joint", "right_wheel_joint", "reliable", "max_stamp_age_s", "max_stamp_lead_s"})
     only(key, ros2, "\"ros2\"");
-  for (const char* key : {"color_device", "depth_device", "width", "height", "fps", "depth_scale"}) only(key, v4l2, "\"v4l2\"");
+  for (const char* key : {"color_device", "depth_device", "width", "height", "fps", "depth_scale", "depth_registered"})
+    only(key, v4l2, "\"v4l2\"");
   r.string("calibration_path", s.calibration_path);
   r.number("pair_tolerance_s", s.pair_tolerance_s, true);
   r.number("stream_timeout_s", s.stream_timeout_s, true);
@@ -234,6 +235,7 @@ void read_source(Reader& r, SourceConfig& s) {
   r.integer("height", s.height, 1, 8192);
   r.number("fps", s.fps, true);
   r.number("depth_scale", s.depth_scale, true);
+  r.boolean("depth_registered", s.depth_registered);
   r.finish();
   if (s.kind == SourceKind::kCamera)
     Reader::fail("source.kind", "is \"camera\": use \"ros2\" (ROS 2 topics, e.g. the RealSense driver) or \"v4l2\" "
@@ -251,6 +253,12 @@ void read_source(Reader& r, SourceConfig& s) {
     if (s.color_device.empty()) Reader::fail("source.color_device", "cannot be empty");
     if (s.calibration_path.empty())
       Reader::fail("source.calibration_path", "is required for source type \"v4l2\" (V4L2 carries no intrinsics)");
+    if (!s.depth_device.empty() && !s.depth_registered)
+      Reader::fail("source.depth_device",
+                   "needs source.depth_registered true: robotd uses V4L2 depth as registered to color and does not "
+                   "register it, and a RealSense's Z16 node is in the depth imager's frame (other view, other "
+                   "intrinsics). For a RealSense use the ros2 source with the driver's align_depth.enable:=true, or "
+                   "leave depth_device out (docs/hardware.md)");
   }
 }
 
@@ -531,6 +539,7 @@ std::vector<std::string> describe(const Config& c) {
     add("source.height", std::to_string(src.height) + " px");
     add("source.fps", num(src.fps) + " Hz");
     add("source.depth_scale", num(src.depth_scale) + " units/m");
+    add("source.depth_registered", src.depth_registered ? "true" : "false");
   }
   add("pipeline", to_string(c.pipeline));
   add("drive.transport", to_string(c.drive.transport));

@@ -380,6 +380,7 @@ struct Daemon::Impl {
         live::V4l2SourceOptions o;
         o.color_device = s.color_device;
         o.depth_device = s.depth_device;
+        o.depth_registered = s.depth_registered;
         o.width = s.width;
         o.height = s.height;
         o.fps = s.fps;

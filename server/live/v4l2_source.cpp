@@ -45,6 +45,10 @@ class V4l2Source final : public Source {
       throw std::invalid_argument("v4l2 source: the requested size " + std::to_string(o_.width) + "x" +
                                   std::to_string(o_.height) + " is not the calibration's " +
                                   std::to_string(o_.intrinsics.width) + "x" + std::to_string(o_.intrinsics.height));
+    if (!o_.depth_device.empty() && !o_.depth_registered)
+      throw std::invalid_argument("v4l2 source: depth from " + o_.depth_device +
+                                  " would be used as registered to color, which it is not said to be "
+                                  "(depth_registered; docs/hardware.md)");
     core_.health().expect(Stream::kColor);
     if (!o_.depth_device.empty()) core_.health().expect(Stream::kDepth);
   }

@@ -115,9 +115,17 @@ TEST(DaemonConfigTest, TheLiveSourcesTakeTypeOrKindAndTheirOwnKeys) {
   EXPECT_DOUBLE_EQ(b.source.stream_timeout_s, 1.0);
   const Config v = server::daemon::parse_config(
       R"({"source": {"type": "v4l2", "color_device": "/dev/video4", "depth_device": "/dev/video2",
+                     "depth_registered": true,
                      "calibration_path": "/etc/robotd/calibration.json", "width": 848, "height": 480, "fps": 15}})");
   EXPECT_EQ(v.source.kind, SourceKind::kV4l2);
   EXPECT_EQ(v.source.depth_device, "/dev/video2");
+  EXPECT_TRUE(v.source.depth_registered);
+  // V4L2 depth is used as registered to color: a depth node without depth_registered is refused.
+  EXPECT_NE(error_of(R"({"source": {"type": "v4l2", "depth_device": "/dev/video2", "calibration_path": "/c.json"}})")
+                .find("source.depth_device needs source.depth_registered true"),
+            std::string::npos);
+  EXPECT_NE(error_of(R"({"source": {"type": "ros2", "depth_registered": true}})").find("source.depth_registered applies"),
+            std::string::npos);
   EXPECT_EQ(v.source.width, 848);
 
   EXPECT_NE(error_of(R"({"source": {"kind": "sim", "type": "ros2"}})").find("source.type is \"ros2\" but source.kind is \"sim\""),

@@ -48,6 +48,17 @@ TEST(V4l2SourceTest, ASizeThatIsNotTheCalibrationsIsRefused) {
   EXPECT_THROW(create_v4l2_source(o, {}, steady_now), std::invalid_argument);
 }
 
+// Depth is used as registered to color (the source does not register it): a depth node is taken
+// only when it is said to be registered.
+TEST(V4l2SourceTest, ADepthNodeNotSaidToBeRegisteredIsRefused) {
+  V4l2SourceOptions o;
+  o.color_device = "/dev/null";
+  o.depth_device = "/dev/null";
+  EXPECT_THROW(create_v4l2_source(o, {}, steady_now), std::invalid_argument);
+  o.depth_registered = true;
+  EXPECT_NO_THROW(create_v4l2_source(o, {}, steady_now));
+}
+
 TEST(V4l2SourceTest, CapturesFromARealCamera) {
   const char* enabled = std::getenv("ROBOT_V4L2_TEST");
   if (!enabled || std::string(enabled) != "1" || !std::filesystem::exists("/dev/video0"))

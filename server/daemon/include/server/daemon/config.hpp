@@ -71,6 +71,10 @@ struct SourceConfig {
   int height = 480;           ///< v4l2: (px) (default: 480)
   double fps = 30.0;          ///< v4l2: frame rate (Hz), > 0 (default: 30)
   double depth_scale = 1000.0;  ///< v4l2: Z16 units per metre, > 0 (default: 1000, RealSense mm)
+  /// v4l2: the depth node's image is registered to the color camera (pixel for pixel, as a camera
+  /// that registers in hardware gives it). Required with a depth_device: robotd uses depth as
+  /// registered and does not register it; a RealSense's Z16 node never is (default: false).
+  bool depth_registered = false;
 };
 
 struct DriveSection {

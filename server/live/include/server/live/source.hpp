@@ -60,6 +60,9 @@ struct V4l2SourceOptions {
   int height = 480;
   double fps = 30.0;
   double depth_scale = 1000.0;  ///< Z16 units per metre (RealSense: 1 mm units -> 1000)
+  /// The depth node's image is registered to color pixel for pixel (the source does not register
+  /// it). Required with a depth_device: a RealSense's Z16 node is not (docs/hardware.md).
+  bool depth_registered = false;
   double pair_tolerance_s = 0.02;
   double stream_timeout_s = 0.5;
   api::CameraIntrinsics intrinsics;  ///< from the calibration file (V4L2 carries none)
