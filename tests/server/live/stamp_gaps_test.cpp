@@ -27,11 +27,18 @@ TEST(StampGapsTest, GapsCountTheImagesBetween) {
   int frame = 0;
   for (; frame < 20; ++frame) missing += g.add(frame * kPeriod + jitter(frame));
   EXPECT_EQ(missing, 0u);
-  frame += 1;  // one lost
+  frame += 1;  // one lost: reported with the next image
+  EXPECT_EQ(g.add(frame * kPeriod + jitter(frame)), 0u);
+  ++frame;
   EXPECT_EQ(g.add(frame * kPeriod + jitter(frame)), 1u);
   ++frame;
   frame += 3;  // three lost
-  EXPECT_EQ(g.add(frame * kPeriod + jitter(frame)), 3u);
+  EXPECT_EQ(g.add(frame * kPeriod + jitter(frame)), 0u);
+  ++frame;
+  frame += 2;  // and two more right after
+  EXPECT_EQ(g.add(frame * kPeriod + jitter(frame)), 5u);
+  ++frame;
+  EXPECT_EQ(g.add(frame * kPeriod + jitter(frame)), 0u);
   ++frame;
   // Half of them lost (a flood), irregularly: every one counted (a third of the spacings are
   // single periods).
@@ -43,6 +50,7 @@ TEST(StampGapsTest, GapsCountTheImagesBetween) {
     missing += g.add(frame * kPeriod + jitter(frame));
     ++frame;
   }
+  missing += g.add(frame * kPeriod + jitter(frame));  // the last gap is reported with the next image
   EXPECT_GT(lost, 100u);
   EXPECT_EQ(missing, lost);
 }
@@ -66,7 +74,21 @@ TEST(StampGapsTest, AStoppedStreamIsNotLostImagesAndItsNewRateIsLearnt) {
   EXPECT_EQ(missing, 0u);
   EXPECT_NEAR(static_cast<double>(g.period_ns()), 2.0 * kPeriod, 1e6);
   EXPECT_EQ(g.add(t += 2 * kPeriod), 0u);
-  EXPECT_EQ(g.add(t += 4 * kPeriod), 1u);
+  EXPECT_EQ(g.add(t += 4 * kPeriod), 0u);
+  EXPECT_EQ(g.add(t += 2 * kPeriod), 1u);
+}
+
+// A publisher that stamps when it writes, late once and on time again (the next image early):
+// no image is missing.
+TEST(StampGapsTest, ALateImageFollowedByAnEarlyOneIsNoLoss) {
+  StampGaps g;
+  std::int64_t t = 0;
+  std::uint64_t missing = 0;
+  for (int i = 0; i < 20; ++i) missing += g.add(t += kPeriod);
+  missing += g.add(t + kPeriod + 22'000'000);  // 1.66 periods late
+  missing += g.add(t += 2 * kPeriod);          // on schedule: 0.34 periods after it
+  for (int i = 0; i < 5; ++i) missing += g.add(t += kPeriod);
+  EXPECT_EQ(missing, 0u);
 }
 
 TEST(StampGapsTest, RepeatedOrOlderStampsAreNotGaps) {
