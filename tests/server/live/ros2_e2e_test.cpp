@@ -161,7 +161,7 @@ TEST(Ros2EndToEndTest, DdsPlayIntoTheRos2SourceTracksAsTheDatasetSourceDoes) {
 // A flood faster than the engine: dds_play at 8x (as fast as it decodes the PNGs, several times
 // what OMFF takes on this machine). The frames the tracker cannot take are dropped, counted, and
 // shown with the image streams' health in /metrics (reason "engine_behind"), as many as the SLAM
-// thread counted; nothing is lost before robotd (reliable loopback: "missing" stays 0).
+// thread counted.
 TEST(Ros2EndToEndTest, AFloodFasterThanTheEngineShowsDroppedFramesOnTheImageStreams) {
   const fs::path dir = live_test::record("robotd_live_e2e_in_ge_quad", kSeconds);
   const std::string name = "flood_" + std::to_string(::getpid());
@@ -189,8 +189,19 @@ TEST(Ros2EndToEndTest, AFloodFasterThanTheEngineShowsDroppedFramesOnTheImageStre
   EXPECT_GT(behind_color, 0.0) << m;
   EXPECT_EQ(behind_color, dropped);
   EXPECT_EQ(behind_depth, dropped);
-  EXPECT_EQ(metric(m, R"(robotd_source_dropped_total{source="ros2",stream="color",reason="missing"})"), 0.0);
   EXPECT_GT(accepted, behind_color);  // the tracker took some
+  // What did not reach robotd (on a loaded machine the writer's keep-last history can move on
+  // before the reader acknowledged) is counted "missing", never more than dds_play published
+  // and robotd did not receive (the first 8 spacings and a loss at the very end are not counted).
+  const std::string out = slurp(log);
+  const auto at = out.find("dds_play: published ");
+  ASSERT_NE(at, std::string::npos) << out;
+  const double published = std::stod(out.substr(at + 20));
+  const double received = metric(m, R"(robotd_source_received_total{source="ros2",stream="color"})");
+  const double missing = metric(m, R"(robotd_source_dropped_total{source="ros2",stream="color",reason="missing"})");
+  std::fprintf(stderr, "flood: dds_play published %g frames, robotd received %g color images, %g counted missing\n",
+               published, received, missing);
+  EXPECT_LE(missing, published - received);
 }
 
 }  // namespace
