@@ -75,7 +75,19 @@ long faults_in_child(bool keep) {
 
 constexpr long kPagesPerRound = kBlocks * static_cast<long>(kBlockBytes / 4096);
 
+// glibc's malloc as configured by default: not under a sanitizer's allocator, nor with the
+// user's own malloc tunables.
+bool glibc_malloc_defaults() {
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__) || !defined(__GLIBC__)
+  return false;
+#else
+  const char* t = std::getenv("GLIBC_TUNABLES");
+  return !(t && std::strstr(t, "glibc.malloc."));
+#endif
+}
+
 TEST(KeepImageMemory, BlocksFreedAndAllocatedAgainKeepTheirPages) {
+  if (!glibc_malloc_defaults()) GTEST_SKIP() << "not glibc's malloc with its defaults";
   const long faults = faults_in_child(true);
   ASSERT_GE(faults, 0) << "the setting was not applied (GLIBC_TUNABLES set?) or the child failed";
   // 18 counted rounds would fault 18 * 1280 pages without the setting; a few stray pages allowed.
@@ -85,6 +97,7 @@ TEST(KeepImageMemory, BlocksFreedAndAllocatedAgainKeepTheirPages) {
 // The control: glibc's defaults do trim these blocks, i.e. the case above can fail. If this one
 // fails, glibc no longer behaves as bench/RESULTS.md describes and the setting may be unneeded.
 TEST(KeepImageMemory, WithoutItGlibcFaultsThePagesBackInEveryRound) {
+  if (!glibc_malloc_defaults()) GTEST_SKIP() << "not glibc's malloc with its defaults";
   const long faults = faults_in_child(false);
   ASSERT_GE(faults, 0);
   EXPECT_GT(faults, (kRounds - 2) * kPagesPerRound / 2) << faults << " faults";
