@@ -25,34 +25,35 @@ TEST(StampGapsTest, GapsCountTheImagesBetween) {
   StampGaps g;
   std::uint64_t missing = 0;
   int frame = 0;
-  for (; frame < 20; ++frame) missing += g.add(frame * kPeriod + jitter(frame));
+  const auto next = [&] {
+    const std::uint64_t m = g.add(frame * kPeriod + jitter(frame));
+    ++frame;
+    return m;
+  };
+  for (int i = 0; i < 20; ++i) missing += next();
   EXPECT_EQ(missing, 0u);
-  frame += 1;  // one lost: reported with the next image
-  EXPECT_EQ(g.add(frame * kPeriod + jitter(frame)), 0u);
-  ++frame;
-  EXPECT_EQ(g.add(frame * kPeriod + jitter(frame)), 1u);
-  ++frame;
+  frame += 1;  // one lost: reported once the deficit has held for 3 images
+  EXPECT_EQ(next(), 0u);
+  EXPECT_EQ(next(), 0u);
+  EXPECT_EQ(next(), 1u);
   frame += 3;  // three lost
-  EXPECT_EQ(g.add(frame * kPeriod + jitter(frame)), 0u);
-  ++frame;
+  missing = next();
   frame += 2;  // and two more right after
-  EXPECT_EQ(g.add(frame * kPeriod + jitter(frame)), 5u);
-  ++frame;
-  EXPECT_EQ(g.add(frame * kPeriod + jitter(frame)), 0u);
-  ++frame;
-  // Half of them lost (a flood), irregularly: every one counted (a third of the spacings are
-  // single periods).
+  for (int i = 0; i < 5; ++i) missing += next();
+  EXPECT_EQ(missing, 5u);
+  // Half of them lost (a flood), irregularly: counted within 2 % (a third of the spacings are
+  // single periods; the +-2 ms jitter moves the period's estimate by a few tenths of a percent).
+  missing = 0;
   std::uint64_t lost = 0;
   for (int k = 0; k < 200; ++k) {
     const int skip = (k * 7919) % 3 == 0 ? 0 : ((k * 104729) % 4 == 0 ? 2 : 1);
     lost += static_cast<std::uint64_t>(skip);
     frame += skip;
-    missing += g.add(frame * kPeriod + jitter(frame));
-    ++frame;
+    missing += next();
   }
-  missing += g.add(frame * kPeriod + jitter(frame));  // the last gap is reported with the next image
+  for (int i = 0; i < 3; ++i) missing += next();  // the last gap is reported 2 images later
   EXPECT_GT(lost, 100u);
-  EXPECT_EQ(missing, lost);
+  EXPECT_NEAR(static_cast<double>(missing), static_cast<double>(lost), 0.02 * static_cast<double>(lost));
 }
 
 TEST(StampGapsTest, NothingIsCountedBeforeThePeriodIsKnown) {
@@ -74,8 +75,9 @@ TEST(StampGapsTest, AStoppedStreamIsNotLostImagesAndItsNewRateIsLearnt) {
   EXPECT_EQ(missing, 0u);
   EXPECT_NEAR(static_cast<double>(g.period_ns()), 2.0 * kPeriod, 1e6);
   EXPECT_EQ(g.add(t += 2 * kPeriod), 0u);
-  EXPECT_EQ(g.add(t += 4 * kPeriod), 0u);
-  EXPECT_EQ(g.add(t += 2 * kPeriod), 1u);
+  missing = g.add(t += 4 * kPeriod);
+  for (int i = 0; i < 3; ++i) missing += g.add(t += 2 * kPeriod);
+  EXPECT_EQ(missing, 1u);
 }
 
 // A publisher that stamps when it writes, late once and on time again (the next image early):
@@ -89,6 +91,25 @@ TEST(StampGapsTest, ALateImageFollowedByAnEarlyOneIsNoLoss) {
   missing += g.add(t += 2 * kPeriod);          // on schedule: 0.34 periods after it
   for (int i = 0; i < 5; ++i) missing += g.add(t += kPeriod);
   EXPECT_EQ(missing, 0u);
+}
+
+// A publisher that stamps when it writes, held up for 3 periods and then writing the images it
+// owes back to back: no image is missing; a real loss afterwards still is.
+TEST(StampGapsTest, AStallFollowedByABurstIsNoLoss) {
+  StampGaps g;
+  std::int64_t t = 0;
+  std::uint64_t missing = 0;
+  for (int i = 0; i < 20; ++i) missing += g.add(t += kPeriod);
+  const std::int64_t due = t;
+  missing += g.add(due + 3 * kPeriod + 5'000'000);  // image 1 of 3, 5 ms after the third was due
+  missing += g.add(due + 3 * kPeriod + 6'000'000);  // images 2 and 3 right behind it
+  missing += g.add(due + 3 * kPeriod + 7'000'000);
+  t = due + 3 * kPeriod;
+  for (int i = 0; i < 20; ++i) missing += g.add(t += kPeriod);
+  EXPECT_EQ(missing, 0u);
+  t += kPeriod;  // one lost
+  for (int i = 0; i < 5; ++i) missing += g.add(t += kPeriod);
+  EXPECT_EQ(missing, 1u);
 }
 
 TEST(StampGapsTest, RepeatedOrOlderStampsAreNotGaps) {
