@@ -20,6 +20,7 @@
 #include "api/messages_json.hpp"
 #include "drive/sim/cia402_node.hpp"
 #include "nav/navigator.hpp"
+#include "server/live/allocator.hpp"
 #include "server/live/source.hpp"
 #include "sim/live_world.hpp"
 #include "slam/geometry/stamped_pose.hpp"
@@ -379,6 +380,7 @@ struct Daemon::Impl {
         live::V4l2SourceOptions o;
         o.color_device = s.color_device;
         o.depth_device = s.depth_device;
+        o.depth_registered = s.depth_registered;
         o.width = s.width;
         o.height = s.height;
         o.fps = s.fps;
@@ -751,6 +753,9 @@ std::string Daemon::start() {
   m.slam->start();
   if (m.live) m.live->start();
   if (m.live_source) {
+    // Camera images at 30 Hz: keep freed image buffers in the process (server/live/allocator.hpp;
+    // without it the best-effort path lost 7-10 ms a frame to page faults, bench/RESULTS.md).
+    m.log.info(live::keep_image_memory().describe());
     const std::string why = m.live_source->start();
     if (!why.empty()) {
       m.running = true;
@@ -898,7 +903,16 @@ std::string Daemon::metrics_text() const {
   counter("late_samples", "Samples older than one already processed, dropped.", sc.late_samples);
   counter("estimates", "Estimates out of the pipeline.", sc.estimates);
   counter("resets", "Pipeline resets (POST /slam/reset, new camera intrinsics).", sc.resets);
-  if (m.live_source) o << live::metrics_text(m.live_source->health(), m.live_source->type());
+  if (m.live_source) {
+    // The frames the SLAM thread dropped because the tracker was behind (every frame of a live
+    // source goes there) are counted on the source's image streams too.
+    live::HealthSnapshot h = m.live_source->health();
+    for (live::Stream s : {live::Stream::kColor, live::Stream::kDepth}) {
+      live::StreamSnapshot& x = h.streams[static_cast<std::size_t>(s)];
+      if (x.expected) x.by_reason[static_cast<std::size_t>(live::Reason::kEngineBehind)] += sc.frames_dropped;
+    }
+    o << live::metrics_text(h, m.live_source->type());
+  }
   return o.str();
 }
 
