@@ -167,6 +167,22 @@ components:
         y: {type: number}
         z: {type: number}
         yaw: {type: number}
+    LoopEvent:
+      description: >-
+        a loop-closure correction (WebSocket "events" channel, type "loop"): a verified loop, a
+        relocalization, or the first anchor in a map loaded with slam.load_map. The estimated
+        trajectory was re-expressed with it before the event went out.
+      type: object
+      required: [seq, kind, t, match_t, inliers, shift_m, yaw_change_rad, trajectory_revision]
+      properties:
+        seq: {type: integer}
+        kind: {type: string, enum: [loop, relocalization, map_localized]}
+        t: {type: number, description: stamp of the keyframe (or frame) that recognized the place (s)}
+        match_t: {type: number, description: "stamp of the matched keyframe (s; a loaded map's: that run's clock)"}
+        inliers: {type: integer, description: geometric verification inliers}
+        shift_m: {type: number, description: how far the live pose moved with the correction (m)}
+        yaw_change_rad: {type: number, description: its heading change (rad)}
+        trajectory_revision: {type: integer, description: "the estimated trajectory's revision after the correction"}
     SlipPoint:
       type: object
       required: [seq, t, factor, slipping]
@@ -253,6 +269,12 @@ paths:
                   - type: object
                     properties:
                       kind: {type: string, enum: [estimated, ground_truth]}
+                      revision:
+                        type: integer
+                        description: >-
+                          bumped each time the server rewrote retained points in place (a
+                          loop-closure correction of the estimated trajectory; seqs are kept).
+                          A client holding points of another revision re-reads from since=0.
                       points: {type: array, items: {$ref: '#/components/schemas/TrajectoryPoint'}}
         '400': {$ref: '#/components/responses/BadRequest'}
   /slip:

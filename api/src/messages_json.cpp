@@ -169,6 +169,26 @@ json to_json(const SlipPoint& p) {
           {"yaw_rate_diff_radps", nullable(p.yaw_rate_diff_radps)}};
 }
 
+const char* to_string(LoopEvent::Kind kind) {
+  switch (kind) {
+    case LoopEvent::Kind::kLoop: return "loop";
+    case LoopEvent::Kind::kRelocalization: return "relocalization";
+    case LoopEvent::Kind::kMapLocalized: return "map_localized";
+  }
+  return "unknown";
+}
+
+json to_json(const LoopEvent& e) {
+  return {{"seq", e.seq},
+          {"kind", to_string(e.kind)},
+          {"t", e.t.seconds()},
+          {"match_t", e.match_t.seconds()},
+          {"inliers", e.inliers},
+          {"shift_m", e.shift_m},
+          {"yaw_change_rad", e.yaw_change_rad},
+          {"trajectory_revision", e.trajectory_revision}};
+}
+
 json to_json(const ApiError& e) {
   return {{"error", {{"code", to_string(e.code)}, {"message", e.message}}}};
 }

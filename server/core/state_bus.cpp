@@ -32,7 +32,8 @@ void StateBus::Subscription::reset() {
 StateBus::StateBus(StateBusOptions options)
     : estimated_(options.trajectory_capacity),
       ground_truth_(options.trajectory_capacity),
-      slip_(options.slip_capacity) {}
+      slip_(options.slip_capacity),
+      loop_events_(options.loop_event_capacity) {}
 
 StateBus::~StateBus() { close(); }
 
@@ -53,6 +54,7 @@ template <typename Point>
 SeriesSlice<Point> StateBus::since(const Series<Point>& s, std::uint64_t seq, std::size_t max_points) {
   SeriesSlice<Point> out;
   out.last_seq = s.last_seq;
+  out.revision = s.revision;
   if (s.size == 0) return out;
   out.first_seq = s.at(0).seq;
   out.truncated = seq + 1 < out.first_seq;
@@ -99,6 +101,30 @@ std::uint64_t StateBus::append_slip(api::SlipPoint point) {
   return write([&] { return append(slip_, std::move(point)); });
 }
 
+std::uint64_t StateBus::rewrite_trajectory(TrajectoryKind kind, const std::vector<api::TrajectoryPoint>& points) {
+  return write([&] {
+    Series<api::TrajectoryPoint>& s = kind == TrajectoryKind::kEstimated ? estimated_ : ground_truth_;
+    if (s.size > 0) {
+      // Seqs in the ring are consecutive: the point of seq q is at index q - first.
+      const std::uint64_t first = s.at(0).seq;
+      for (const auto& p : points) {
+        if (p.seq < first || p.seq > s.last_seq) continue;
+        api::TrajectoryPoint& slot = s.ring[(s.head + static_cast<std::size_t>(p.seq - first)) % s.ring.size()];
+        slot.t = p.t;
+        slot.x = p.x;
+        slot.y = p.y;
+        slot.z = p.z;
+        slot.yaw = p.yaw;
+      }
+    }
+    return ++s.revision;
+  });
+}
+
+std::uint64_t StateBus::append_loop_event(api::LoopEvent event) {
+  return write([&] { return append(loop_events_, std::move(event)); });
+}
+
 std::uint64_t StateBus::publish_map(std::shared_ptr<const std::string> payload) {
   return write([&] {
     map_.payload = std::move(payload);
@@ -134,6 +160,11 @@ SeriesSlice<api::SlipPoint> StateBus::slip_since(std::uint64_t seq, std::size_t 
   return since(slip_, seq, max_points);
 }
 
+SeriesSlice<api::LoopEvent> StateBus::loop_events_since(std::uint64_t seq, std::size_t max_points) const {
+  std::lock_guard lock(mutex_);
+  return since(loop_events_, seq, max_points);
+}
+
 MapSnapshot StateBus::map() const {
   std::lock_guard lock(mutex_);
   return map_;
@@ -145,7 +176,8 @@ BusVersions StateBus::versions() const {
 }
 
 BusVersions StateBus::versions_locked() const {
-  return {state_.version, estimated_.last_seq, ground_truth_.last_seq, slip_.last_seq, map_.version, closed_};
+  return {state_.version,   estimated_.last_seq,      ground_truth_.last_seq, slip_.last_seq,
+          map_.version,     estimated_.revision,      loop_events_.last_seq,  closed_};
 }
 
 BusVersions StateBus::wait_for_change(const BusVersions& seen, std::chrono::nanoseconds timeout) const {

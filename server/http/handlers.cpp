@@ -328,7 +328,9 @@ std::string ApiHandlers::metrics_text() const {
   const BusVersions v = bus_.versions();
   o << "# TYPE robotd_state_version gauge\nrobotd_state_version " << v.state << "\n"
     << "# TYPE robotd_trajectory_last_seq gauge\nrobotd_trajectory_last_seq " << v.trajectory
-    << "\n# TYPE robotd_slip_last_seq gauge\nrobotd_slip_last_seq " << v.slip << "\n";
+    << "\n# TYPE robotd_slip_last_seq gauge\nrobotd_slip_last_seq " << v.slip << "\n"
+    << "# HELP robotd_trajectory_revision Rewrites of the estimated trajectory (loop closure).\n"
+       "# TYPE robotd_trajectory_revision gauge\nrobotd_trajectory_revision " << v.trajectory_revision << "\n";
   if (options_.extra_metrics) o << options_.extra_metrics();
   return o.str();
 }
@@ -435,7 +437,7 @@ Response ApiHandlers::route(const Request& req, std::string& label) {
       for (const auto& pt : s.points) pts.push_back(api::to_json(pt));
       j = {{"kind", kind == TrajectoryKind::kEstimated ? "estimated" : "ground_truth"},
            {"first_seq", s.first_seq}, {"last_seq", s.last_seq},
-           {"truncated", s.truncated}, {"more", s.more}};
+           {"truncated", s.truncated}, {"more", s.more}, {"revision", s.revision}};
     } else {
       auto s = bus_.slip_since(since, options_.max_series_points);
       for (const auto& pt : s.points) pts.push_back(api::to_json(pt));

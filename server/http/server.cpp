@@ -443,7 +443,8 @@ struct Server::Impl {
       seen = s.points.back().seq;
       ctx.broadcaster.send(std::make_shared<const std::string>(
                                json{{"type", "trajectory"}, {"kind", name}, {"points", pts},
-                                    {"last_seq", seen}, {"truncated", s.truncated}}.dump()),
+                                    {"last_seq", seen}, {"truncated", s.truncated},
+                                    {"revision", s.revision}}.dump()),
                            "trajectory", false);
     };
     if (v.map != last.map)
@@ -473,11 +474,23 @@ struct Server::Impl {
                              "slip", false);
       }
     }
+    // Loop closure: each correction is an event; the estimated trajectory was rewritten before
+    // it was appended, so a client that re-reads on the event gets the corrected series.
+    if (v.loop_events != last.loop_events) {
+      auto s = bus.loop_events_since(seen_loops, 2000);
+      for (const auto& e : s.points) {
+        json j = api::to_json(e);
+        j["type"] = "loop";
+        ctx.broadcaster.send(std::make_shared<const std::string>(j.dump()), "events", false);
+      }
+      if (!s.points.empty()) seen_loops = s.points.back().seq;
+    }
     // A series read cut short by max_points leaves `last` unchanged so the next tick continues.
     BusVersions next = v;
     if (seen_est < v.trajectory) next.trajectory = last.trajectory;
     if (seen_gt < v.ground_truth) next.ground_truth = last.ground_truth;
     if (seen_slip < v.slip) next.slip = last.slip;
+    if (seen_loops < v.loop_events) next.loop_events = last.loop_events;
     last = next;
   }
 
@@ -490,7 +503,7 @@ struct Server::Impl {
   std::atomic<bool> wake_pending{false};
   StateBus::Subscription subscription;
   BusVersions last;
-  std::uint64_t seen_est = 0, seen_gt = 0, seen_slip = 0;
+  std::uint64_t seen_est = 0, seen_gt = 0, seen_slip = 0, seen_loops = 0;
   bool slipping = false;  // the slip flag of the last slip point fanned out
   std::atomic<bool> stopped{false};
 };
@@ -515,6 +528,7 @@ Server::Server(ServerOptions options, ApiHandlers& handlers)
   m.seen_est = m.last.trajectory;
   m.seen_gt = m.last.ground_truth;
   m.seen_slip = m.last.slip;
+  m.seen_loops = m.last.loop_events;
   handlers.set_goal_listener([&b = m.ctx.broadcaster](const api::Goal& g) {
     b.send(std::make_shared<const std::string>(json{{"type", "goal"}, {"goal", api::to_json(g)}}.dump()),
            "events", false);

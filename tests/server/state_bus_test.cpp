@@ -108,6 +108,56 @@ TEST(StateBusTest, CapKeepsTheLastPointsAndReportsTheGap) {
   EXPECT_EQ(bus.slip_since(0).first_seq, 4u);
 }
 
+TEST(StateBusTest, RewriteReplacesRetainedPointsBySeqAndBumpsTheRevision) {
+  StateBus bus({.trajectory_capacity = 4, .slip_capacity = 2});
+  for (int i = 1; i <= 6; ++i) bus.append_trajectory(TrajectoryKind::kEstimated, point(i));  // keeps seqs 3..6
+  EXPECT_EQ(bus.trajectory_since(TrajectoryKind::kEstimated, 0).revision, 0u);
+  std::vector<api::TrajectoryPoint> fix;
+  for (std::uint64_t seq : {2u, 4u, 6u, 9u}) {  // 2 was dropped, 9 never came: ignored
+    api::TrajectoryPoint p = point(100.0 + static_cast<double>(seq));
+    p.seq = seq;
+    p.yaw = 0.5;
+    fix.push_back(p);
+  }
+  EXPECT_EQ(bus.rewrite_trajectory(TrajectoryKind::kEstimated, fix), 1u);
+  const auto s = bus.trajectory_since(TrajectoryKind::kEstimated, 0);
+  EXPECT_EQ(s.revision, 1u);
+  ASSERT_EQ(s.points.size(), 4u);
+  EXPECT_EQ(s.last_seq, 6u);  // nothing appended
+  EXPECT_DOUBLE_EQ(s.points[0].x, 3.0);  // seq 3: untouched
+  EXPECT_DOUBLE_EQ(s.points[1].x, 104.0);
+  EXPECT_DOUBLE_EQ(s.points[1].yaw, 0.5);
+  EXPECT_EQ(s.points[1].seq, 4u);
+  EXPECT_DOUBLE_EQ(s.points[2].x, 5.0);
+  EXPECT_DOUBLE_EQ(s.points[3].x, 106.0);
+  EXPECT_EQ(bus.versions().trajectory_revision, 1u);
+  // The ground truth has its own revision; the versions carry the estimated one.
+  EXPECT_EQ(bus.rewrite_trajectory(TrajectoryKind::kGroundTruth, {}), 1u);
+  EXPECT_EQ(bus.versions().trajectory_revision, 1u);
+  EXPECT_EQ(bus.rewrite_trajectory(TrajectoryKind::kEstimated, {}), 2u);  // a rewrite always tells
+  EXPECT_EQ(bus.versions().trajectory_revision, 2u);
+}
+
+TEST(StateBusTest, LoopEventsAreASeriesAndWakeListeners) {
+  StateBus bus({.loop_event_capacity = 2});
+  std::atomic<int> calls{0};
+  auto sub = bus.subscribe([&](const server::BusVersions&) { ++calls; });
+  api::LoopEvent e;
+  e.inliers = 40;
+  EXPECT_EQ(bus.append_loop_event(e), 1u);
+  e.kind = api::LoopEvent::Kind::kRelocalization;
+  bus.append_loop_event(e);
+  bus.append_loop_event(e);
+  EXPECT_EQ(calls.load(), 3);
+  EXPECT_EQ(bus.versions().loop_events, 3u);
+  const auto s = bus.loop_events_since(1);
+  ASSERT_EQ(s.points.size(), 2u);
+  EXPECT_EQ(s.points[0].seq, 2u);
+  EXPECT_EQ(s.points[0].kind, api::LoopEvent::Kind::kRelocalization);
+  EXPECT_EQ(s.points[0].inliers, 40);
+  EXPECT_TRUE(bus.loop_events_since(0).truncated);  // capacity 2: the first is gone
+}
+
 TEST(StateBusTest, MapVersionAndPayload) {
   StateBus bus;
   EXPECT_EQ(bus.publish_map(std::make_shared<const std::string>("grid-1")), 1u);

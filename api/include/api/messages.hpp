@@ -152,6 +152,25 @@ struct SlipPoint {
   double yaw_rate_diff_radps = std::numeric_limits<double>::quiet_NaN();
 };
 
+/// A loop-closure correction of the estimated trajectory (issue 9; WebSocket "loop" events):
+/// a verified loop, a relocalization, or the first anchor in a loaded map. The estimated
+/// trajectory series was re-expressed with it (TrajectoryPoint seqs kept, its revision bumped).
+struct LoopEvent {
+  enum class Kind : std::uint8_t { kLoop, kRelocalization, kMapLocalized };
+  std::uint64_t seq = 0;  ///< 1, 2, 3, ...
+  Kind kind = Kind::kLoop;
+  Time t;        ///< stamp of the keyframe (or frame) that recognized the place
+  Time match_t;  ///< stamp of the matched keyframe (a loaded map's: that run's clock)
+  int inliers = 0;  ///< geometric verification inliers
+  /// How far the live pose moved with the correction (m) and its heading change (rad): the
+  /// jump in the published pose stream.
+  double shift_m = 0.0;
+  double yaw_change_rad = 0.0;
+  /// The estimated trajectory's revision after the correction (GET /trajectory "revision").
+  std::uint64_t trajectory_revision = 0;
+};
+const char* to_string(LoopEvent::Kind kind);  ///< "loop", "relocalization", "map_localized"
+
 /// Stable error codes of the error body; each maps to one HTTP status (http_status()).
 enum class ErrorCode : std::uint8_t {
   kBadRequest,        ///< 400 "bad_request": malformed JSON, wrong type, out of range, unknown key

@@ -86,6 +86,24 @@ TEST(ApiHandlers, TrajectoryIsIncrementalPerKind) {
   EXPECT_EQ(f.call("GET", "/api/v1/trajectory?foo=1").status, 400);
 }
 
+TEST(ApiHandlers, TrajectoryCarriesItsRevisionAfterARewrite) {
+  Fixture f;
+  api::TrajectoryPoint p;
+  p.x = 1.0;
+  f.bus.append_trajectory(TrajectoryKind::kEstimated, p);
+  auto j = json::parse(f.call("GET", "/api/v1/trajectory?since=0").body);
+  EXPECT_EQ(j["revision"], 0);
+  p.seq = 1;
+  p.x = 2.5;
+  f.bus.rewrite_trajectory(TrajectoryKind::kEstimated, {p});
+  j = json::parse(f.call("GET", "/api/v1/trajectory?since=0").body);
+  EXPECT_EQ(j["revision"], 1);
+  EXPECT_EQ(j["last_seq"], 1);
+  EXPECT_DOUBLE_EQ(j["points"][0]["x"].get<double>(), 2.5);
+  const std::string metrics = f.call("GET", "/api/v1/metrics").body;
+  EXPECT_NE(metrics.find("\nrobotd_trajectory_revision 1\n"), std::string::npos) << metrics;
+}
+
 TEST(ApiHandlers, SlipIsIncremental) {
   Fixture f;
   f.bus.append_slip({});

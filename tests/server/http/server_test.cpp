@@ -245,6 +245,43 @@ TEST(ServerLoopback, SlipStartAndEndAreEvents) {
   EXPECT_EQ(ws.read_type("slip_event")["state"], "end");
 }
 
+TEST(ServerLoopback, LoopEventsGoToEventsSubscribersAfterTheRewrite) {
+  Loopback lb;
+  api::TrajectoryPoint p;
+  p.x = 1.0;
+  lb.bus.append_trajectory(TrajectoryKind::kEstimated, p);
+  WsClient ws(lb.port());
+  ws.send({{"type", "subscribe"}, {"channels", {"events", "trajectory"}}});
+  ws.read_type("subscribed");
+  p.seq = 1;
+  p.x = 3.0;
+  const std::uint64_t revision = lb.bus.rewrite_trajectory(TrajectoryKind::kEstimated, {p});
+  api::LoopEvent e;
+  e.kind = api::LoopEvent::Kind::kMapLocalized;
+  e.t = api::Time::from_seconds(12.5);
+  e.match_t = api::Time::from_seconds(3.0);
+  e.inliers = 61;
+  e.shift_m = 0.4;
+  e.yaw_change_rad = -0.1;
+  e.trajectory_revision = revision;
+  lb.bus.append_loop_event(e);
+  json ev = ws.read_type("loop");
+  EXPECT_EQ(ev["kind"], "map_localized");
+  EXPECT_EQ(ev["seq"], 1);
+  EXPECT_DOUBLE_EQ(ev["t"].get<double>(), 12.5);
+  EXPECT_DOUBLE_EQ(ev["match_t"].get<double>(), 3.0);
+  EXPECT_EQ(ev["inliers"], 61);
+  EXPECT_DOUBLE_EQ(ev["shift_m"].get<double>(), 0.4);
+  EXPECT_DOUBLE_EQ(ev["yaw_change_rad"].get<double>(), -0.1);
+  EXPECT_EQ(ev["trajectory_revision"], revision);
+  // Increments after the rewrite carry the new revision.
+  p.x = 4.0;
+  lb.bus.append_trajectory(TrajectoryKind::kEstimated, p);
+  json inc = ws.read_type("trajectory");
+  EXPECT_EQ(inc["revision"], revision);
+  EXPECT_EQ(inc["points"][0]["seq"], 2);
+}
+
 TEST(ServerLoopback, GoalOverWebSocketIsAnEvent) {
   Loopback lb;
   WsClient ws(lb.port());

@@ -27,6 +27,8 @@ struct StateBusOptions {
   std::size_t trajectory_capacity = 36000;
   /// Points kept in the slip series. (default: 36000)
   std::size_t slip_capacity = 36000;
+  /// Loop-closure events kept. (default: 1000)
+  std::size_t loop_event_capacity = 1000;
 };
 
 /// Which trajectory series.
@@ -50,6 +52,9 @@ struct SeriesSlice {
   bool truncated = false;
   /// True when `max_points` cut the slice short; read again from points.back().seq.
   bool more = false;
+  /// Bumped each time retained points were rewritten in place (a loop-closure correction of
+  /// the estimated trajectory): a reader holding points of an older revision re-reads from 0.
+  std::uint64_t revision = 0;
 };
 
 /// The map: an opaque payload (the engine's or nav's encoding: grid + landmarks) with a version.
@@ -65,6 +70,8 @@ struct BusVersions {
   std::uint64_t ground_truth = 0;  ///< last seq of the ground-truth trajectory
   std::uint64_t slip = 0;          ///< last seq of the slip series
   std::uint64_t map = 0;           ///< map version
+  std::uint64_t trajectory_revision = 0;  ///< revision of the estimated trajectory (rewrites)
+  std::uint64_t loop_events = 0;   ///< last seq of the loop-event series
   bool closed = false;             ///< close() was called
 
   bool operator==(const BusVersions&) const = default;
@@ -107,6 +114,13 @@ class StateBus {
   /// Appends a point; the bus assigns `seq` (1, 2, ... per series; point.seq is ignored). Returns it.
   std::uint64_t append_trajectory(TrajectoryKind kind, api::TrajectoryPoint point);
   std::uint64_t append_slip(api::SlipPoint point);
+  /// Rewrites retained points of a series in place: each given point replaces (t, x, y, z,
+  /// yaw) of the retained point with the same seq; seqs no longer retained (or never
+  /// appended) are ignored. Bumps the series' revision and returns it (even when nothing
+  /// matched, so that a reader re-reads).
+  std::uint64_t rewrite_trajectory(TrajectoryKind kind, const std::vector<api::TrajectoryPoint>& points);
+  /// Appends a loop-closure event; the bus assigns `seq`. Returns it.
+  std::uint64_t append_loop_event(api::LoopEvent event);
   /// Publishes a new map payload; returns its version (1, 2, ...).
   std::uint64_t publish_map(std::shared_ptr<const std::string> payload);
   /// Wakes every waiter for good (shutdown); later waits return at once.
@@ -118,6 +132,7 @@ class StateBus {
   SeriesSlice<api::TrajectoryPoint> trajectory_since(TrajectoryKind kind, std::uint64_t since,
                                                      std::size_t max_points = SIZE_MAX) const;
   SeriesSlice<api::SlipPoint> slip_since(std::uint64_t since, std::size_t max_points = SIZE_MAX) const;
+  SeriesSlice<api::LoopEvent> loop_events_since(std::uint64_t since, std::size_t max_points = SIZE_MAX) const;
   MapSnapshot map() const;
   BusVersions versions() const;
 
@@ -137,6 +152,7 @@ class StateBus {
     std::size_t head = 0;
     std::size_t size = 0;
     std::uint64_t last_seq = 0;
+    std::uint64_t revision = 0;
     explicit Series(std::size_t capacity) : ring(std::max<std::size_t>(1, capacity)) {}
     const Point& at(std::size_t i) const { return ring[(head + i) % ring.size()]; }
   };
@@ -158,6 +174,7 @@ class StateBus {
   Series<api::TrajectoryPoint> estimated_;
   Series<api::TrajectoryPoint> ground_truth_;
   Series<api::SlipPoint> slip_;
+  Series<api::LoopEvent> loop_events_;
   MapSnapshot map_;
   bool closed_ = false;
 
