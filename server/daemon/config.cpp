@@ -307,7 +307,22 @@ Config parse_config(const std::string& json_text) {
     if (*p == "omff") c.pipeline = Pipeline::kOmff;
     if (*p == "ims") c.pipeline = Pipeline::kIms;
   }
+  if (auto r = root.child("slam")) {
+    r->boolean("loop", c.slam.loop);
+    r->string("load_map", c.slam.load_map);
+    r->string("save_map", c.slam.save_map);
+    r->finish();
+    for (const auto& [key, value] : {std::pair<const char*, const std::string*>{"load_map", &c.slam.load_map},
+                                     {"save_map", &c.slam.save_map}}) {
+      if (value->empty()) continue;
+      if (c.pipeline == Pipeline::kOdometry)
+        Reader::fail(std::string("slam.") + key, "needs a visual pipeline (\"omff\" or \"ims\"): the odometry keeps no map");
+      if (!c.slam.loop)
+        Reader::fail(std::string("slam.") + key, "needs slam.loop true: the map is the loop closure's");
+    }
+  }
   if (auto r = root.child("drive")) read_drive(*r, c.drive);
+
   if (auto r = root.child("api")) {
     r->string("listen", c.api.listen);
     r->string("token", c.api.token);
@@ -533,6 +548,11 @@ std::vector<std::string> describe(const Config& c) {
     add("source.depth_scale", num(src.depth_scale) + " units/m");
   }
   add("pipeline", to_string(c.pipeline));
+  const bool visual = c.pipeline != Pipeline::kOdometry;
+  add("slam.loop", !visual ? std::string(c.slam.loop ? "true" : "false") + " (unused: the odometry has no loop closure)"
+                           : c.slam.loop ? "true" : "false");
+  add("slam.load_map", c.slam.load_map.empty() ? "(none)" : c.slam.load_map);
+  add("slam.save_map", c.slam.save_map.empty() ? "(none)" : c.slam.save_map + " (written on stop)");
   add("drive.transport", to_string(c.drive.transport));
   add("drive.interface", c.drive.interface);
   add("drive.udp_bind", c.drive.udp_bind);

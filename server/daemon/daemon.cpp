@@ -2,10 +2,13 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <deque>
+#include <filesystem>
 #include <limits>
 #include <mutex>
 #include <sstream>
@@ -99,6 +102,20 @@ std::string map_payload(const nav::GridSnapshot& g, const std::vector<Eigen::Vec
   return o.str();
 }
 
+double yaw_of(const Eigen::Isometry3d& T) {
+  const Eigen::Matrix3d R = T.linear();
+  return std::atan2(R(1, 0), R(0, 0));
+}
+
+api::LoopEvent::Kind to_api(slam::LoopCorrection::Kind kind) {
+  switch (kind) {
+    case slam::LoopCorrection::Kind::kLoop: return api::LoopEvent::Kind::kLoop;
+    case slam::LoopCorrection::Kind::kRelocalization: return api::LoopEvent::Kind::kRelocalization;
+    case slam::LoopCorrection::Kind::kMapLocalized: return api::LoopEvent::Kind::kMapLocalized;
+  }
+  return api::LoopEvent::Kind::kLoop;
+}
+
 // Sleeps until `deadline` or until `stop` is set (checked every 20 ms at most).
 void sleep_until_or_stop(std::chrono::steady_clock::time_point deadline, const std::atomic<bool>& stop) {
   while (!stop.load()) {
@@ -113,6 +130,7 @@ void sleep_until_or_stop(std::chrono::steady_clock::time_point deadline, const s
 struct Daemon::Impl {
   Config config;
   Logger log;
+  DaemonSeams seams;
   StateBus bus;
 
   // Source.
@@ -130,22 +148,50 @@ struct Daemon::Impl {
   std::unique_ptr<drive::WheelDriver> driver;
   std::atomic<double> sim_left_radps{0.0}, sim_right_radps{0.0};
 
-  // Estimator: the SLAM thread runs the configured slam::System. Its world frame ("odom") is
-  // whatever the pipeline chose; T_world_odom anchors its first estimate after each (re)start at
-  // `anchor` (the true start pose in simulation, the current estimate on a reset).
+  // Estimator: the SLAM thread runs the configured slam::System. Its world frame ("pipeline")
+  // is whatever the pipeline chose; T_world_pipeline anchors its first estimate after each
+  // (re)start at `anchor` (the true start pose in simulation, the current estimate on a reset).
+  // A pipeline with loop closure publishes T_pipeline_body = C * (its own odometry pose), C its
+  // drift correction (slam::Estimate::T_world_odom); each change of C comes with a
+  // LoopCorrection, which the publisher thread uses to re-express the trajectory already kept.
   mutable std::mutex odo_mutex;
   std::unique_ptr<SlamRunner> slam;
   slam::odometry::WheelOdometryOptions odometry_options;  // effective wheel geometry
-  Eigen::Isometry3d T_world_odom = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d T_world_pipeline = Eigen::Isometry3d::Identity();
   Eigen::Isometry3d anchor = Eigen::Isometry3d::Identity();
   bool anchored = false;
-  std::optional<api::StampedPose> T_odom_body;  // latest
+  std::optional<api::StampedPose> T_pipeline_body;  // latest, with the loop correction C in it
+  std::optional<api::StampedPose> T_odom_body;      // latest, the pipeline's own (C^-1 T_pipeline_body)
+  Eigen::Isometry3d C_latest = Eigen::Isometry3d::Identity();  // C of the latest estimate
+  std::uint64_t generation = 0;   // pipeline (re)starts: a correction applies to its own run only
+  std::uint64_t corrections = 0;  // loop corrections received (all runs): their index
+  std::uint64_t correction_in_force = 0;  // index of the correction in the latest estimate
+  struct PendingLoop {
+    std::shared_ptr<const slam::LoopCorrection> correction;
+    std::uint64_t index = 0, generation = 0;
+    bool anchored = false;  // the run had published poses (there is something to re-express)
+    Eigen::Isometry3d T_world_pipeline = Eigen::Isometry3d::Identity();
+    double shift_m = 0.0, yaw_change_rad = 0.0;
+  };
+  std::vector<PendingLoop> pending_loops;  // for the publisher thread
+  std::array<std::uint64_t, 3> loop_counts{};  // by slam::LoopCorrection::Kind
   slam::TrackingState tracking = slam::TrackingState::kNotInitialized;
   bool relocalized_recently = false;
   double slip_factor = 1.0;
   bool slipping = false;
   double yaw_rate_diff_radps = std::numeric_limits<double>::quiet_NaN();
-  std::vector<api::StampedPose> estimated;      // 10 Hz, T_world_body, for output.trajectory_path
+  // The publisher thread's record of each estimated trajectory point (10 Hz): what was shown,
+  // and the pipeline's own pose, to re-express it when a loop correction comes. As many as
+  // the StateBus keeps, or all of them for output.trajectory_path (read by stop() after the
+  // publisher thread is joined).
+  struct TrajectoryRecord {
+    std::uint64_t seq = 0;         // the StateBus point's
+    api::StampedPose shown;        // T_world_body as published (and re-expressed)
+    api::StampedPose T_odom_body;  // the pipeline's own pose then
+    std::uint64_t generation = 0, correction = 0;
+  };
+  std::deque<TrajectoryRecord> records;
+  const std::size_t record_capacity = StateBusOptions{}.trajectory_capacity;
   // Simulation: sim time -> the daemon's steady clock (the drive's encoder samples are stamped on
   // it, at arrival): the smallest arrival-minus-stamp seen, i.e. the sim-to-steady offset up to
   // the callback's delay, allowed to creep up by 0.1 ms a sample so that a world running behind
@@ -183,7 +229,7 @@ struct Daemon::Impl {
   bool started = false;
   std::thread tick_thread, publish_thread, replay_thread;
 
-  Impl(Config c, Logger l) : config(std::move(c)), log(std::move(l)) {}
+  Impl(Config c, Logger l, DaemonSeams s) : config(std::move(c)), log(std::move(l)), seams(std::move(s)) {}
 
   void sink(const ArbiterDecision& d) {
     if (!driver) return;  // dataset replay: no wheels; commands refused (the state says so)
@@ -226,7 +272,8 @@ struct Daemon::Impl {
     slam->push(f);
   }
 
-  // Runs on the SLAM thread.
+  // Runs on the SLAM thread. A loop correction is only noted here (the re-expression of the
+  // trajectory runs on the publisher thread, so the tracker is not held up).
   void on_estimate(const slam::Estimate& e) {
     std::lock_guard<std::mutex> lock(odo_mutex);
     tracking = e.state;
@@ -235,12 +282,93 @@ struct Daemon::Impl {
     slipping = e.slipping;
     yaw_rate_diff_radps = config.pipeline == Pipeline::kIms ? e.yaw_rate_diff_radps
                                                             : std::numeric_limits<double>::quiet_NaN();
+    const Eigen::Isometry3d T_odom = e.T_world_odom.inverse() * e.T_world_body;
+    if (e.loop) {
+      PendingLoop p;
+      p.correction = e.loop;
+      p.index = ++corrections;
+      p.generation = generation;
+      p.anchored = anchored;
+      p.T_world_pipeline = T_world_pipeline;
+      if (anchored) {  // the live pose's jump: with the old correction, then with the new one
+        const Eigen::Isometry3d before = T_world_pipeline * C_latest * T_odom;
+        const Eigen::Isometry3d after = T_world_pipeline * e.T_world_body;
+        p.shift_m = (after.translation() - before.translation()).norm();
+        p.yaw_change_rad = std::remainder(yaw_of(after) - yaw_of(before), 2.0 * M_PI);
+      }
+      correction_in_force = p.index;
+      ++loop_counts[static_cast<std::size_t>(e.loop->kind)];
+      pending_loops.push_back(std::move(p));
+    }
+    C_latest = e.T_world_odom;
     if (e.state != slam::TrackingState::kTracking && e.state != slam::TrackingState::kLost) return;
     if (!anchored) {
-      T_world_odom = anchor * e.T_world_body.inverse();
+      T_world_pipeline = anchor * e.T_world_body.inverse();
       anchored = true;
     }
-    T_odom_body = to_stamped(e.t, e.T_world_body);
+    T_pipeline_body = to_stamped(e.t, e.T_world_body);
+    T_odom_body = to_stamped(e.t, T_odom);
+  }
+
+  // The latest estimate for the trajectory record (under odo_mutex).
+  struct Sample {
+    api::StampedPose shown, T_odom_body;
+    std::uint64_t generation = 0, correction = 0;
+  };
+  std::optional<Sample> sample() const {
+    std::lock_guard<std::mutex> lock(odo_mutex);
+    if (!T_pipeline_body) return std::nullopt;
+    return Sample{to_stamped(T_pipeline_body->t, T_world_pipeline * to_isometry(*T_pipeline_body)), *T_odom_body,
+                  generation, correction_in_force};
+  }
+
+  // Publisher thread: the loop corrections since the last call re-express the trajectory points
+  // of their run published under an older correction (StateBus rewrite, seqs kept), then go out
+  // as loop events (after the rewrite: a client re-reading on the event gets the new series).
+  void apply_loop_corrections() {
+    std::vector<PendingLoop> pending;
+    {
+      std::lock_guard<std::mutex> lock(odo_mutex);
+      pending.swap(pending_loops);
+    }
+    if (pending.empty()) return;
+    // Each correction lists every keyframe of its run, so the newest of a run is enough.
+    std::vector<api::TrajectoryPoint> rewritten;
+    for (std::size_t i = 0; i < pending.size(); ++i) {
+      const PendingLoop& p = pending[i];
+      const bool newest_of_run = std::none_of(pending.begin() + static_cast<std::ptrdiff_t>(i) + 1, pending.end(),
+                                              [&](const PendingLoop& q) { return q.generation == p.generation; });
+      if (!p.anchored || !newest_of_run) continue;
+      for (TrajectoryRecord& r : records) {
+        if (r.generation != p.generation || r.correction >= p.index) continue;
+        const Eigen::Isometry3d corrected = slam::apply_loop_correction(
+            *p.correction, r.T_odom_body.t, to_isometry(r.T_odom_body), Eigen::Isometry3d::Identity());
+        r.shown = to_stamped(r.shown.t, p.T_world_pipeline * corrected);
+        r.correction = p.index;
+        api::TrajectoryPoint pt = to_point(r.shown);
+        pt.seq = r.seq;
+        rewritten.push_back(pt);
+      }
+    }
+    const std::uint64_t revision = bus.rewrite_trajectory(TrajectoryKind::kEstimated, rewritten);
+    for (const PendingLoop& p : pending) {
+      const slam::LoopCorrection& c = *p.correction;
+      api::LoopEvent ev;
+      ev.kind = to_api(c.kind);
+      ev.t = c.t;
+      ev.match_t = c.match_t;
+      ev.inliers = c.inliers;
+      ev.shift_m = p.shift_m;
+      ev.yaw_change_rad = p.yaw_change_rad;
+      ev.trajectory_revision = revision;
+      bus.append_loop_event(ev);
+      std::ostringstream o;
+      o.precision(3);
+      o << "slam: " << slam::to_string(c.kind) << " at t " << c.t.seconds() << " s (match t " << c.match_t.seconds()
+        << " s, " << c.inliers << " inliers): the pose moved " << p.shift_m << " m, " << p.yaw_change_rad
+        << " rad; trajectory re-expressed (" << rewritten.size() << " points, revision " << revision << ")";
+      log.info(o.str());
+    }
   }
 
   // Sim time -> steady clock (see sim_to_steady_ns); `arrival` is the steady clock now.
@@ -257,8 +385,8 @@ struct Daemon::Impl {
 
   std::optional<api::StampedPose> estimate() const {
     std::lock_guard<std::mutex> lock(odo_mutex);
-    if (!T_odom_body) return std::nullopt;
-    return to_stamped(T_odom_body->t, T_world_odom * to_isometry(*T_odom_body));
+    if (!T_pipeline_body) return std::nullopt;
+    return to_stamped(T_pipeline_body->t, T_world_pipeline * to_isometry(*T_pipeline_body));
   }
 
   void build() {
@@ -322,10 +450,21 @@ struct Daemon::Impl {
     SlamRunnerOptions so;
     so.system.pipeline = to_string(c.pipeline);
     so.system.keep_trajectory = false;  // the daemon keeps its own 10 Hz series
+    so.system.loop = c.slam.loop;
+    so.system.load_map = c.slam.load_map;
+    so.factory = seams.make_system;
+    if (!c.slam.save_map.empty()) {  // found out now, not when the map is to be written
+      const std::filesystem::path folder = std::filesystem::absolute(c.slam.save_map).parent_path();
+      std::error_code ec;
+      if (!std::filesystem::is_directory(folder, ec))
+        throw ConfigError("slam.save_map: the folder " + folder.string() + " does not exist");
+    }
     try {
       slam = std::make_unique<SlamRunner>(so, calibration, [this](const slam::Estimate& e) { on_estimate(e); });
     } catch (const std::invalid_argument& e) {
       throw ConfigError(std::string("pipeline: ") + e.what());
+    } catch (const std::runtime_error& e) {  // the map file or the vocabulary
+      throw ConfigError(std::string(c.slam.load_map.empty() ? "slam: " : "slam.load_map: ") + e.what());
     }
 
     // A live source drives real wheels over CAN (socketcan / udp); with transport "sim" there is
@@ -407,7 +546,10 @@ struct Daemon::Impl {
       next = calibration;
       slam_seeded = true;
       anchored = false;  // a new pipeline: anchored again at its first estimate
+      ++generation;
+      T_pipeline_body.reset();
       T_odom_body.reset();
+      C_latest = Eigen::Isometry3d::Identity();
     }
     std::ostringstream o;
     o << "camera intrinsics " << k.width << "x" << k.height << " fx " << k.fx << " fy " << k.fy << " cx " << k.cx
@@ -536,6 +678,7 @@ struct Daemon::Impl {
     auto next = std::chrono::steady_clock::now();
     for (std::uint64_t k = 0; !stop_threads.load(); ++k) {
       if (live_source && k % 3 == 0) report_streams();
+      apply_loop_corrections();
       const auto est = estimate();
       std::optional<api::StampedPose> truth;
       if (live) truth = live->ground_truth();
@@ -553,12 +696,11 @@ struct Daemon::Impl {
           sp.t = est ? est->t : drive::steady_now();
           bus.append_slip(sp);
         }
-        if (est) {
-          bus.append_trajectory(TrajectoryKind::kEstimated, to_point(*est));
-          if (config.trajectory_path) {  // kept only when it is to be written
-            std::lock_guard<std::mutex> lock(odo_mutex);
-            estimated.push_back(*est);
-          }
+        if (const auto s = sample()) {
+          const std::uint64_t seq = bus.append_trajectory(TrajectoryKind::kEstimated, to_point(s->shown));
+          records.push_back({seq, s->shown, s->T_odom_body, s->generation, s->correction});
+          // All of them are kept when they are to be written, else as many as the bus keeps.
+          if (!config.trajectory_path && records.size() > record_capacity) records.pop_front();
         }
         if (truth) {
           api::TrajectoryPoint p = to_point(*truth);
@@ -723,8 +865,8 @@ struct Daemon::Impl {
   }
 };
 
-Daemon::Daemon(Config config, Logger logger)
-    : impl_(std::make_unique<Impl>(std::move(config), std::move(logger))) {
+Daemon::Daemon(Config config, Logger logger, DaemonSeams seams)
+    : impl_(std::make_unique<Impl>(std::move(config), std::move(logger), std::move(seams))) {
   impl_->build();
 }
 
@@ -806,12 +948,18 @@ void Daemon::stop() {
   m.slam->stop();
   m.bus.close();
   // 3. Outputs.
+  if (!m.config.slam.save_map.empty()) {
+    try {
+      m.slam->save_map(m.config.slam.save_map);
+      m.log.info("slam: map written to " + m.config.slam.save_map);
+    } catch (const std::exception& e) {
+      m.log.error(std::string("slam.save_map: cannot write the map: ") + e.what());
+    }
+  }
   if (m.config.trajectory_path) {
     std::vector<api::StampedPose> poses;
-    {
-      std::lock_guard<std::mutex> lock(m.odo_mutex);
-      poses = m.estimated;
-    }
+    poses.reserve(m.records.size());
+    for (const auto& r : m.records) poses.push_back(r.shown);  // the publisher thread is joined
     if (poses.empty()) {
       m.log.warn("no estimated pose to write to " + *m.config.trajectory_path);
     } else {
@@ -839,7 +987,10 @@ void Daemon::reset_slam() {
     std::lock_guard<std::mutex> lock(m.odo_mutex);
     if (est) m.anchor = to_isometry(*est);
     m.anchored = false;
+    ++m.generation;
+    m.T_pipeline_body.reset();
     m.T_odom_body.reset();
+    m.C_latest = Eigen::Isometry3d::Identity();
     m.tracking = slam::TrackingState::kNotInitialized;
   }
   m.slam->reset();
@@ -898,6 +1049,19 @@ std::string Daemon::metrics_text() const {
   counter("late_samples", "Samples older than one already processed, dropped.", sc.late_samples);
   counter("estimates", "Estimates out of the pipeline.", sc.estimates);
   counter("resets", "Pipeline resets (POST /slam/reset, new camera intrinsics).", sc.resets);
+  counter("map_load_failures", "Pipeline restarts that could not load slam.load_map (they ran without it).",
+          sc.map_load_failures);
+  std::array<std::uint64_t, 3> loops{};
+  {
+    std::lock_guard<std::mutex> lock(m.odo_mutex);
+    loops = m.loop_counts;
+  }
+  o << "# HELP robotd_slam_loop_corrections_total Loop-closure corrections of the estimate, by kind.\n"
+       "# TYPE robotd_slam_loop_corrections_total counter\n";
+  for (const auto kind : {slam::LoopCorrection::Kind::kLoop, slam::LoopCorrection::Kind::kRelocalization,
+                          slam::LoopCorrection::Kind::kMapLocalized})
+    o << "robotd_slam_loop_corrections_total{kind=\"" << slam::to_string(kind) << "\"} "
+      << loops[static_cast<std::size_t>(kind)] << "\n";
   if (m.live_source) o << live::metrics_text(m.live_source->health(), m.live_source->type());
   return o.str();
 }

@@ -1,6 +1,7 @@
 #include "slam_runner.hpp"
 
 #include <chrono>
+#include <stdexcept>
 
 namespace server::daemon {
 
@@ -14,19 +15,29 @@ std::int64_t stamp_ns(const SlamRunner::Sample& s) {
 
 SlamRunner::SlamRunner(SlamRunnerOptions options, api::Calibration calibration, slam::EstimateCallback on_estimate)
     : options_(std::move(options)), calibration_(std::move(calibration)), on_estimate_(std::move(on_estimate)) {
-  system_ = make_system();
+  system_ = make_system(options_.system);  // throws for a bad map file: the daemon's start fails
 }
 
 SlamRunner::~SlamRunner() { stop(); }
 
-std::unique_ptr<slam::System> SlamRunner::make_system() {
-  return slam::create_system(options_.system, calibration_, [this](const slam::Estimate& e) {
+std::unique_ptr<slam::System> SlamRunner::make_system(const slam::SystemOptions& options) {
+  auto on_estimate = [this](const slam::Estimate& e) {
     {
       std::lock_guard lock(mutex_);
       ++counters_.estimates;
     }
     if (on_estimate_) on_estimate_(e);
-  });
+  };
+  if (options_.factory) return options_.factory(options, calibration_, std::move(on_estimate));
+  return slam::create_system(options, calibration_, std::move(on_estimate));
+}
+
+void SlamRunner::save_map(const std::string& path) const {
+  {
+    std::lock_guard lock(mutex_);
+    if (!stop_ || thread_.joinable()) throw std::logic_error("SlamRunner::save_map before stop()");
+  }
+  system_->save_map(path);
 }
 
 void SlamRunner::start() {
@@ -110,7 +121,21 @@ void SlamRunner::loop() {
       }
       lock.unlock();
       system_->finish();
-      system_ = make_system();
+      // The map loaded at start may be gone or changed since: the new pipeline then runs
+      // without it (counted) rather than the thread dying.
+      slam::SystemOptions so = options_.system;
+      if (map_unloadable_) so.load_map.clear();
+      try {
+        system_ = make_system(so);
+      } catch (const std::runtime_error&) {
+        if (so.load_map.empty()) throw;
+        map_unloadable_ = true;
+        so.load_map.clear();
+        system_ = make_system(so);
+        lock.lock();
+        ++counters_.map_load_failures;
+        lock.unlock();
+      }
       lock.lock();
       continue;
     }

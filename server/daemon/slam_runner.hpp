@@ -22,8 +22,14 @@
 
 namespace server::daemon {
 
+/// Builds the pipeline: slam::create_system, or a test's stand-in (server/daemon/testing).
+using SystemFactory = std::function<std::unique_ptr<slam::System>(const slam::SystemOptions&, const api::Calibration&,
+                                                                  slam::EstimateCallback)>;
+
 struct SlamRunnerOptions {
   slam::SystemOptions system;
+  /// Empty: slam::create_system. (default: empty)
+  SystemFactory factory;
   /// Frames waiting for the tracker at most; older ones are dropped. (default: 2)
   std::size_t max_pending_frames = 2;
   /// IMU + wheel samples waiting at most (a stalled engine must not grow memory). (default: 20000)
@@ -41,6 +47,7 @@ struct SlamRunnerCounters {
   std::uint64_t late_samples = 0;      ///< arrived older than one already processed: dropped
   std::uint64_t estimates = 0;         ///< estimates out
   std::uint64_t resets = 0;
+  std::uint64_t map_load_failures = 0;  ///< restarts that could not load the map (ran without)
 };
 
 class SlamRunner {
@@ -66,6 +73,9 @@ class SlamRunner {
   void reset(std::optional<api::Calibration> calibration = std::nullopt);
 
   SlamRunnerCounters counters() const;
+  /// Writes the pipeline's map (System::save_map) after stop(); throws std::runtime_error (no
+  /// map in this pipeline, cannot write) or std::logic_error before stop().
+  void save_map(const std::string& path) const;
   std::string pipeline() const { return options_.system.pipeline; }
 
  private:
@@ -74,7 +84,7 @@ class SlamRunner {
     std::chrono::steady_clock::time_point arrived;
   };
   void loop();
-  std::unique_ptr<slam::System> make_system();
+  std::unique_ptr<slam::System> make_system(const slam::SystemOptions& options);
 
   const SlamRunnerOptions options_;
   api::Calibration calibration_;  // the runner's thread's (a reset's new one is handed over under mutex_)
@@ -91,6 +101,7 @@ class SlamRunner {
   bool reset_requested_ = false;
   bool stop_ = false;
   SlamRunnerCounters counters_;
+  bool map_unloadable_ = false;  // a restart could not load system.load_map: later ones go without
   std::thread thread_;
 };
 

@@ -1,2 +1,6 @@
 robot_add_test(server_daemon_test SOURCES config_test.cpp daemon_test.cpp DEPS robot::server_daemon)
 target_compile_definitions(server_daemon_test PRIVATE ROBOT_DOCS_DIR="${PROJECT_SOURCE_DIR}/docs")
+
+# Loop corrections through the daemon, the REST server and a WebSocket client on loopback.
+robot_add_test(server_daemon_loop_test SOURCES daemon_loop_test.cpp
+  DEPS robot::server_daemon_testing robot::server_http Boost::headers nlohmann_json::nlohmann_json)

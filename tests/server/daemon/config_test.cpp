@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -136,6 +137,37 @@ TEST(DaemonConfigTest, TheLiveSourcesTakeTypeOrKindAndTheirOwnKeys) {
   EXPECT_NE(error_of(R"({"source": {"type": "ros2", "pair_tolerance_s": 0}})").find("source.pair_tolerance_s must be > 0"),
             std::string::npos);
   EXPECT_NE(error_of(R"({"source": {"type": "webcam"}})").find("source.type"), std::string::npos);
+}
+
+TEST(DaemonConfigTest, SlamLoopAndMapKeys) {
+  const Config d = parse_config("{}");
+  EXPECT_TRUE(d.slam.loop);
+  EXPECT_TRUE(d.slam.load_map.empty());
+  EXPECT_TRUE(d.slam.save_map.empty());
+  const Config c = parse_config(
+      R"({"pipeline": "omff", "slam": {"loop": true, "load_map": "/maps/lab.map", "save_map": "/maps/lab2.map"}})");
+  EXPECT_TRUE(c.slam.loop);
+  EXPECT_EQ(c.slam.load_map, "/maps/lab.map");
+  EXPECT_EQ(c.slam.save_map, "/maps/lab2.map");
+  EXPECT_FALSE(parse_config(R"({"pipeline": "ims", "slam": {"loop": false}})").slam.loop);
+  const auto lines = server::daemon::describe(c);
+  EXPECT_NE(std::find(lines.begin(), lines.end(), "slam.load_map = /maps/lab.map"), lines.end());
+
+  // Bad values name the key.
+  EXPECT_NE(error_of(R"({"slam": {"loop": "yes"}})").find("slam.loop must be a boolean"), std::string::npos);
+  EXPECT_NE(error_of(R"({"slam": {"load_map": 3}})").find("slam.load_map must be a string"), std::string::npos);
+  EXPECT_NE(error_of(R"({"slam": {"closing": true}})").find("slam.closing is not a known key"), std::string::npos);
+  EXPECT_NE(error_of(R"({"slam": []})").find("slam must be an object"), std::string::npos);
+  // A map needs a pipeline that keeps one, with loop closure on.
+  EXPECT_NE(error_of(R"({"slam": {"load_map": "a.map"}})").find("slam.load_map needs a visual pipeline"),
+            std::string::npos);
+  EXPECT_NE(error_of(R"({"pipeline": "odometry", "slam": {"save_map": "a.map"}})").find("slam.save_map needs a visual pipeline"),
+            std::string::npos);
+  EXPECT_NE(error_of(R"({"pipeline": "omff", "slam": {"loop": false, "save_map": "a.map"}})")
+                .find("slam.save_map needs slam.loop true"),
+            std::string::npos);
+  // Empty paths are "none".
+  EXPECT_EQ(error_of(R"({"slam": {"load_map": "", "save_map": ""}})"), "");
 }
 
 TEST(DaemonConfigTest, FlagBeatsEnvBeatsFile) {

@@ -106,12 +106,26 @@ struct DdsSection {
   std::string config;
 };
 
+/// `slam`: loop closure and persistent maps of the visual pipelines (issue 9, docs/loop.md).
+struct SlamSection {
+  /// Loop closure (omff, ims): revisits correct the drift, lost tracking relocalizes in the
+  /// whole run; the estimated trajectory is re-expressed on each correction. (default: true)
+  bool loop = true;
+  /// A map file written by slam.save_map (System::save_map) to localize in at start and after
+  /// each pipeline restart; "": none. omff/ims with slam.loop only. (default: "")
+  std::string load_map;
+  /// Where the pipeline's map is written when robotd stops; "": not written. omff/ims with
+  /// slam.loop only; its folder must exist. (default: "")
+  std::string save_map;
+};
+
 struct Config {
   SourceConfig source;
   /// "odometry" (wheels + gyro), "omff" (RGB-D points, lines, planes), "ims" (camera + IMU +
   /// wheels with the slip factor). The visual ones need camera frames: source.render in
   /// simulation. (default: "odometry")
   Pipeline pipeline = Pipeline::kOdometry;
+  SlamSection slam;
   DriveSection drive;
   ApiSection api;
   DdsSection dds;

@@ -18,14 +18,26 @@
 #include "server/daemon/config.hpp"
 #include "server/daemon/logger.hpp"
 #include "server/state_bus.hpp"
+#include "slam/system.hpp"
 
 namespace server::daemon {
+
+/// What a test may put in place of the real parts (tests/server/daemon). Empty members: the
+/// real ones.
+struct DaemonSeams {
+  /// Builds the SLAM pipeline from the options the configuration gives (it may wrap
+  /// slam::create_system, e.g. to add loop corrections to its estimates); empty:
+  /// slam::create_system.
+  std::function<std::unique_ptr<slam::System>(const slam::SystemOptions&, const api::Calibration&,
+                                              slam::EstimateCallback)>
+      make_system;
+};
 
 class Daemon {
  public:
   /// Builds everything (nothing runs yet). Throws ConfigError / std::runtime_error with a clear
   /// message when the configuration cannot be realized (unknown scenario, unreadable dataset...).
-  Daemon(Config config, Logger logger);
+  Daemon(Config config, Logger logger, DaemonSeams seams = {});
   ~Daemon();  ///< stop()
   Daemon(const Daemon&) = delete;
   Daemon& operator=(const Daemon&) = delete;
@@ -34,7 +46,8 @@ class Daemon {
   /// Returns an empty string on success, the reason otherwise (then stop() cleans up).
   std::string start();
   /// Wheels to zero first (arbiter e-stop, WheelDriver::stop), then the threads joined, then the
-  /// trajectory written to output.trajectory_path when configured. Idempotent.
+  /// trajectory written to output.trajectory_path and the map to slam.save_map when configured.
+  /// Idempotent.
   void stop();
   bool running() const;
 
@@ -68,7 +81,8 @@ class Daemon {
   std::array<double, 2> sim_wheel_speeds_radps() const;
   /// The daemon's own /metrics lines (Prometheus text): teleop-in to wheel-command-out latency
   /// (arbiter decision to the drive's RPDO frames written, over the last 4096 teleop commands)
-  /// and the SLAM thread's counters (frames dropped when behind, late samples, estimates).
+  /// and the SLAM thread's counters (frames dropped when behind, late samples, estimates, loop
+  /// corrections by kind).
   std::string metrics_text() const;
 
  private:

@@ -1,0 +1,337 @@
+// robotd's loop-closure path end to end on loopback: a correction from the SLAM pipeline (put in
+// by LoopInjector over the real odometry pipeline of the simulated robot, since a real loop
+// needs a visual pipeline and a long looped run) re-expresses the served trajectory
+// (GET /api/v1/trajectory: same seqs, new revision), reaches a WebSocket client as a "loop"
+// event, is counted in /metrics and corrects output.trajectory_path; the published pose moves
+// by the correction and nothing more. Generous waits, no timing assertions.
+
+#include <gtest/gtest.h>
+
+#include <boost/asio.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+#include <boost/beast/websocket.hpp>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <unistd.h>
+
+#include "server/daemon/daemon.hpp"
+#include "server/daemon/testing/loop_injector.hpp"
+#include "server/http/handlers.hpp"
+#include "server/http/server.hpp"
+#include "slam/geometry/stamped_pose.hpp"
+
+namespace {
+
+namespace beast = boost::beast;
+namespace bhttp = beast::http;
+namespace websocket = beast::websocket;
+namespace net = boost::asio;
+using tcp = net::ip::tcp;
+using nlohmann::json;
+using namespace std::chrono_literals;
+using server::daemon::Config;
+using server::daemon::Daemon;
+using server::daemon::Logger;
+using server::daemon::LogLevel;
+using server::daemon::testing::LoopInjector;
+
+Logger quiet_logger() {
+  return Logger(LogLevel::kWarn, [](LogLevel, const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); });
+}
+
+std::string http_body(std::uint16_t port, const std::string& target) {
+  net::io_context ioc;
+  tcp::socket socket(ioc);
+  socket.connect(tcp::endpoint(net::ip::make_address("127.0.0.1"), port));
+  bhttp::request<bhttp::string_body> req{bhttp::verb::get, target, 11};
+  req.set(bhttp::field::host, "127.0.0.1");
+  bhttp::write(socket, req);
+  beast::flat_buffer buffer;
+  bhttp::response<bhttp::string_body> res;
+  bhttp::read(socket, buffer, res);
+  EXPECT_EQ(res.result_int(), 200) << target << ": " << res.body();
+  return res.body();
+}
+json http_get(std::uint16_t port, const std::string& target) { return json::parse(http_body(port, target)); }
+
+struct WsClient {
+  explicit WsClient(std::uint16_t port) : ws(ioc) {
+    net::connect(ws.next_layer(), std::vector<tcp::endpoint>{tcp::endpoint(net::ip::make_address("127.0.0.1"), port)});
+    ws.handshake("127.0.0.1:" + std::to_string(port), "/api/v1/stream");
+  }
+  void send(const json& j) { ws.write(net::buffer(j.dump())); }
+  json read_type(const std::string& type) {
+    for (;;) {
+      beast::flat_buffer b;
+      ws.read(b);
+      json j = json::parse(beast::buffers_to_string(b.data()));
+      if (j.value("type", "") == type) return j;
+    }
+  }
+  net::io_context ioc;
+  websocket::stream<tcp::socket> ws;
+};
+
+void drive_for(Daemon& d, double v_mps, double omega_radps, std::chrono::milliseconds duration) {
+  const auto end = std::chrono::steady_clock::now() + duration;
+  while (std::chrono::steady_clock::now() < end) {
+    d.arbiter().teleop(api::TeleopCommand{v_mps, omega_radps});
+    std::this_thread::sleep_for(100ms);
+  }
+}
+
+// The robot stands when its ground truth and its estimate stay put for a while.
+bool wait_until_still(Daemon& d, std::chrono::seconds timeout) {
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  api::Pose last = d.state_bus().state().value.pose;
+  while (std::chrono::steady_clock::now() < end) {
+    std::this_thread::sleep_for(400ms);
+    const api::Pose now = d.state_bus().state().value.pose;
+    if (std::hypot(now.x - last.x, now.y - last.y) < 1e-6 && std::abs(now.yaw - last.yaw) < 1e-6) return true;
+    last = now;
+  }
+  return false;
+}
+
+Eigen::Isometry3d planar(double x, double y, double yaw) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(x, y, 0.0);
+  return T;
+}
+Eigen::Isometry3d planar(const json& p) {
+  return planar(p["x"].get<double>(), p["y"].get<double>(), p["yaw"].get<double>());
+}
+double yaw_of(const Eigen::Isometry3d& T) { return std::atan2(T.linear()(1, 0), T.linear()(0, 0)); }
+
+std::map<std::uint64_t, json> by_seq(const json& trajectory) {
+  std::map<std::uint64_t, json> out;
+  for (const auto& p : trajectory["points"]) out[p["seq"].get<std::uint64_t>()] = p;
+  return out;
+}
+
+std::uint64_t metric(const std::string& text, const std::string& line_start) {
+  const auto at = text.find("\n" + line_start + " ");
+  if (at == std::string::npos) return UINT64_MAX;
+  return std::stoull(text.substr(at + line_start.size() + 2));
+}
+
+// What `shown` (a pose published before any correction) is after `C`, a correction in the
+// pipeline's frame: T_world_pipeline C T_world_pipeline^-1 shown.
+Eigen::Isometry3d corrected(const Eigen::Isometry3d& T_world_pipeline, const Eigen::Isometry3d& C,
+                            const Eigen::Isometry3d& shown) {
+  return T_world_pipeline * C * T_world_pipeline.inverse() * shown;
+}
+
+void expect_pose(const json& point, const Eigen::Isometry3d& want, const std::string& what) {
+  EXPECT_NEAR(point["x"].get<double>(), want.translation().x(), 1e-4) << what;
+  EXPECT_NEAR(point["y"].get<double>(), want.translation().y(), 1e-4) << what;
+  EXPECT_NEAR(std::remainder(point["yaw"].get<double>() - yaw_of(want), 2 * M_PI), 0.0, 1e-4) << what;
+}
+
+TEST(DaemonLoopTest, ALoopCorrectionReachesTheWebSocketAndTheServedTrajectoryFollows) {
+  Config c;
+  c.nav_enabled = false;  // no camera frames needed: the wheel odometry alone
+  c.source.render = false;
+  const std::string tum = ::testing::TempDir() + "/robotd_daemon_loop_test.tum";
+  std::filesystem::remove(tum);
+  c.trajectory_path = tum;
+  LoopInjector injector;
+  Daemon d(c, quiet_logger(), injector.seams());
+  const Eigen::Isometry3d anchor = slam::geometry::to_isometry(*d.ground_truth());  // the start pose
+  ASSERT_EQ(d.start(), "");
+
+  server::http::HandlerOptions ho;
+  ho.token = "secret";
+  ho.extra_metrics = [&d] { return d.metrics_text(); };
+  server::http::ApiHandlers handlers(ho, d.state_bus(), d.arbiter());
+  server::http::ServerOptions so;
+  so.host = "127.0.0.1";
+  so.port = 0;
+  server::http::Server http(so, handlers);
+  std::thread http_thread([&http] { http.run(); });
+  const std::uint16_t port = http.port();
+  WsClient ws(port);
+  ws.send({{"type", "subscribe"}, {"channels", {"events"}}});
+  ws.read_type("subscribed");
+
+  // A curve, then standing still (the deadman stops the wheels), so that the pose is fixed
+  // while the correction comes.
+  drive_for(d, 0.3, 0.5, 2500ms);
+  ASSERT_TRUE(wait_until_still(d, 10s));
+  const json before = http_get(port, "/api/v1/trajectory?kind=estimated");
+  ASSERT_GE(before["points"].size(), 20u);
+  EXPECT_EQ(before["revision"], 0);
+  const api::Pose pose_before = d.state_bus().state().value.pose;
+  const Eigen::Isometry3d T_world_pipeline = anchor * injector.first_pose().inverse();
+
+  // The loop: poses up to the middle of the run move by C1, the later ones (and the live pose)
+  // by C2, as a pose graph spreads a correction along the run.
+  const std::vector<api::Time> stamps = injector.stamps();
+  ASSERT_GT(stamps.size(), 100u);
+  const api::Time t_mid = stamps[stamps.size() / 2];
+  const Eigen::Isometry3d C1 = planar(0.2, -0.1, 0.0);
+  const Eigen::Isometry3d C2 = planar(0.5, 0.3, 0.15);
+  slam::LoopCorrection loop;
+  loop.kind = slam::LoopCorrection::Kind::kLoop;
+  loop.t = stamps.back();
+  loop.match_t = stamps.front();
+  loop.inliers = 77;
+  loop.T_world_odom = C2;
+  loop.keyframes = {{stamps.front(), C1}, {t_mid, C2}};
+  injector.inject(loop);
+
+  const json ev = ws.read_type("loop");
+  EXPECT_EQ(ev["kind"], "loop");
+  EXPECT_EQ(ev["inliers"], 77);
+  EXPECT_NEAR(ev["t"].get<double>(), loop.t.seconds(), 1e-6);
+  EXPECT_NEAR(ev["match_t"].get<double>(), loop.match_t.seconds(), 1e-6);
+  ASSERT_GE(ev["trajectory_revision"].get<std::uint64_t>(), 1u);
+
+  // The served trajectory, re-read on the event: corrected, the same seqs, the event's revision.
+  const json after = http_get(port, "/api/v1/trajectory?kind=estimated");
+  EXPECT_EQ(after["revision"], ev["trajectory_revision"]);
+  const auto old_points = by_seq(before);
+  const auto new_points = by_seq(after);
+  int compared = 0, moved_by_c1 = 0, moved_by_c2 = 0;
+  for (const auto& [seq, p] : old_points) {
+    ASSERT_TRUE(new_points.count(seq)) << "seq " << seq << " is gone";
+    const json& q = new_points.at(seq);
+    EXPECT_DOUBLE_EQ(q["t"].get<double>(), p["t"].get<double>());
+    const bool late = api::Time::from_seconds(p["t"].get<double>()) >= t_mid;
+    expect_pose(q, corrected(T_world_pipeline, late ? C2 : C1, planar(p)), "seq " + std::to_string(seq));
+    ++(late ? moved_by_c2 : moved_by_c1);
+    ++compared;
+  }
+  EXPECT_GT(moved_by_c1, 5);
+  EXPECT_GT(moved_by_c2, 5);
+
+  // The live pose jumped by the correction and nothing more; the event says by how much; the
+  // points published since continue from it.
+  const Eigen::Isometry3d want_live =
+      corrected(T_world_pipeline, C2, planar(pose_before.x, pose_before.y, pose_before.yaw));
+  const api::Pose pose_after = d.state_bus().state().value.pose;
+  EXPECT_NEAR(pose_after.x, want_live.translation().x(), 1e-3);
+  EXPECT_NEAR(pose_after.y, want_live.translation().y(), 1e-3);
+  EXPECT_NEAR(std::remainder(pose_after.yaw - yaw_of(want_live), 2 * M_PI), 0.0, 1e-3);
+  EXPECT_NEAR(ev["shift_m"].get<double>(), std::hypot(want_live.translation().x() - pose_before.x,
+                                                      want_live.translation().y() - pose_before.y), 1e-3);
+  EXPECT_NEAR(ev["yaw_change_rad"].get<double>(), 0.15, 1e-3);
+  std::this_thread::sleep_for(500ms);
+  const json latest = http_get(port, "/api/v1/trajectory?kind=estimated");
+  expect_pose(latest["points"].back(), want_live, "the newest point");
+
+  // Counted, by kind.
+  const std::string metrics = http_body(port, "/api/v1/metrics");
+  EXPECT_EQ(metric(metrics, "robotd_slam_loop_corrections_total{kind=\"loop\"}"), 1u) << metrics;
+  EXPECT_EQ(metric(metrics, "robotd_slam_loop_corrections_total{kind=\"relocalization\"}"), 0u);
+  EXPECT_EQ(metric(metrics, "robotd_trajectory_revision"), ev["trajectory_revision"].get<std::uint64_t>());
+
+  // A relocalization re-anchors the whole run with one correction: every point, including those
+  // already corrected once, is the pipeline's own pose under it (not the first correction's
+  // result moved again).
+  const Eigen::Isometry3d C3 = planar(-0.4, 0.2, -0.3);
+  slam::LoopCorrection reloc;
+  reloc.kind = slam::LoopCorrection::Kind::kRelocalization;
+  reloc.t = injector.stamps().back();
+  reloc.match_t = stamps.front();
+  reloc.inliers = 55;
+  reloc.T_world_odom = C3;
+  reloc.keyframes = {{stamps.front(), C3}};
+  injector.inject(reloc);
+  const json ev2 = ws.read_type("loop");
+  EXPECT_EQ(ev2["kind"], "relocalization");
+  EXPECT_GT(ev2["trajectory_revision"].get<std::uint64_t>(), ev["trajectory_revision"].get<std::uint64_t>());
+  const auto reloc_points = by_seq(http_get(port, "/api/v1/trajectory?kind=estimated"));
+  for (const auto& [seq, p] : old_points)
+    expect_pose(reloc_points.at(seq), corrected(T_world_pipeline, C3, planar(p)), "relocalized seq " + std::to_string(seq));
+  EXPECT_EQ(metric(http_body(port, "/api/v1/metrics"),
+                   "robotd_slam_loop_corrections_total{kind=\"relocalization\"}"),
+            1u);
+
+  http.stop();
+  http_thread.join();
+  d.stop();
+
+  // output.trajectory_path holds the corrected trajectory.
+  std::ifstream in(tum);
+  std::string line;
+  while (std::getline(in, line) && (line.empty() || line[0] == '#')) {
+  }
+  std::istringstream first(line);
+  double t = 0, x = 0, y = 0;
+  ASSERT_TRUE(first >> t >> x >> y) << line;
+  const json& p0 = old_points.begin()->second;
+  ASSERT_NEAR(t, p0["t"].get<double>(), 1e-6) << "the first written pose is the first served point";
+  const Eigen::Isometry3d want0 = corrected(T_world_pipeline, C3, planar(p0));
+  EXPECT_NEAR(x, want0.translation().x(), 1e-4);
+  EXPECT_NEAR(y, want0.translation().y(), 1e-4);
+  EXPECT_GT(compared, 0);
+}
+
+}  // namespace
+
+namespace {
+
+std::string config_error(const Config& c) {
+  try {
+    Daemon d(c, quiet_logger());
+  } catch (const server::daemon::ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// slam.save_map writes the visual pipeline's map when the daemon stops, and slam.load_map takes
+// it at the next start; a file that is not a map, or a save_map folder that does not exist, stops
+// the daemon before it starts, naming the key.
+TEST(DaemonMapTest, TheMapIsSavedOnStopAndLoadsAtTheNextStart) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::path(::testing::TempDir()) / ("robotd_map_test_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  Config c;
+  c.pipeline = server::daemon::Pipeline::kOmff;
+  c.source.render = true;  // OMFF needs camera frames
+  c.nav_enabled = false;
+  c.slam.save_map = (dir / "run1.map").string();
+  {
+    Daemon d(c, quiet_logger());
+    ASSERT_EQ(d.start(), "");
+    for (int i = 0; i < 200 && d.state_bus().state().value.tracking != api::TrackingState::kTracking; ++i)
+      std::this_thread::sleep_for(100ms);
+    std::this_thread::sleep_for(1500ms);  // a few keyframes
+    d.stop();
+  }
+  ASSERT_TRUE(fs::exists(c.slam.save_map));
+  EXPECT_GT(fs::file_size(c.slam.save_map), 0u);
+
+  Config next = c;
+  next.slam.load_map = c.slam.save_map;
+  next.slam.save_map.clear();
+  EXPECT_EQ(config_error(next), "");
+
+  {
+    std::ofstream bad(dir / "bad.map", std::ios::binary);
+    bad << "not a map at all";
+  }
+  next.slam.load_map = (dir / "bad.map").string();
+  const std::string why = config_error(next);
+  EXPECT_EQ(why.rfind("slam.load_map: ", 0), 0u) << why;
+  EXPECT_NE(why.find("bad.map"), std::string::npos) << why;
+
+  next.slam.load_map.clear();
+  next.slam.save_map = (dir / "no_such_folder" / "x.map").string();
+  EXPECT_NE(config_error(next).find("slam.save_map: the folder"), std::string::npos) << config_error(next);
+  fs::remove_all(dir);
+}
+
+}  // namespace
