@@ -52,18 +52,21 @@ async function rest(method, path, body, auth = true) {
 
 // An append-only series read from REST once (since=0), then kept up to date by WebSocket
 // increments. Increments that arrive while the REST read runs are buffered; a gap (an increment
-// starting past last seq + 1) triggers a REST read from the last seq.
+// starting past last seq + 1) triggers a REST read from the last seq. A series the server
+// rewrote (the estimated trajectory after a loop closure: a new `revision`) is read again whole.
 class Series {
   constructor(path) {
     this.path = path;
     this.points = [];
     this.lastSeq = 0;
+    this.revision = null;  // the server's revision of the points held (null: unknown yet)
     this.loading = false;
     this.pending = [];
     this.restart = false;
+    this.loads = 0;        // whole reads started (tests)
   }
 
-  reset() { this.points = []; this.lastSeq = 0; this.pending = []; }
+  reset() { this.points = []; this.lastSeq = 0; this.pending = []; this.revision = null; this.loads++; }
 
   append(points) {
     for (const p of points) {
@@ -71,7 +74,11 @@ class Series {
     }
   }
 
-  ingest(points) {
+  ingest(points, revision) {
+    if (revision !== undefined && this.revision !== null && revision !== this.revision) {
+      if (this.loading) this.restart = true; else this.reload();
+      return;
+    }
     if (!points.length) return;
     if (this.loading) { this.pending.push(...points); return; }
     if (points[0].seq > this.lastSeq + 1) { this.pending.push(...points); this.load(); return; }
@@ -95,6 +102,11 @@ class Series {
         const { json } = await rest('GET', `${this.path}${sep}since=${this.lastSeq}`, undefined, false);
         if (this.restart) continue;
         if (json.truncated) { this.restart = true; continue; }
+        // Rewritten while we read (a loop closure between two pages): start again.
+        if (json.revision !== undefined) {
+          if (this.revision !== null && json.revision !== this.revision) { this.restart = true; continue; }
+          this.revision = json.revision;
+        }
         this.append(json.points);
         if (!json.more) break;
       }
@@ -124,6 +136,8 @@ const model = {
   goal: null,          // last goal we know of: {id, x, y, yaw, status, reason}
   goalHttpStatus: 0,
   map: null,           // the navigator's map: {version, grid, path, obstacles, image}
+  loops: { loop: 0, relocalization: 0, map_localized: 0 },  // from /metrics
+  loopMarks: [],       // loop events seen by this page: {kind, t}, drawn on the trajectory
 };
 
 function setConnection(status, text = status) {
@@ -185,6 +199,24 @@ function renderGoal() {
   el.textContent = text;
 }
 
+function renderLoops() {
+  const l = model.loops;
+  let text = `${l.loop} loop${l.loop === 1 ? '' : 's'} · ${l.relocalization} relocalized`;
+  if (l.map_localized) text += ` · in saved map`;
+  $('loops').textContent = text;
+}
+
+// A loop closure (or relocalization) corrected the estimated trajectory: read it again, mark
+// the place, refresh the counters.
+function onLoop(msg) {
+  model.loopMarks.push({ kind: msg.kind, t: msg.t });
+  if (model.loopMarks.length > 200) model.loopMarks.shift();
+  series.estimated.reload();
+  const what = { loop: 'loop closed', relocalization: 'relocalized', map_localized: 'localized in the saved map' };
+  say(`${what[msg.kind] ?? msg.kind}: pose corrected by ${fmt(msg.shift_m)} m, ${fmt(msg.yaw_change_rad * 180 / Math.PI, 1)}°`);
+  pollMetrics();
+}
+
 function renderCounts() {
   const n = `${series.estimated.points.length} est · ${series.ground_truth.points.length} gt`;
   $('points').textContent = n;
@@ -195,6 +227,31 @@ function renderCounts() {
 
 let ws = null;
 let backoffMs = 500;
+
+function handleMessage(msg) {
+  switch (msg.type) {
+    case 'auth_ok': model.authed = true; break;
+    case 'state': model.state = msg.data; renderState(); break;
+    case 'trajectory': series[msg.kind]?.ingest(msg.points, msg.revision); break;
+    case 'slip': series.slip.ingest(msg.points); break;
+    case 'map': setMap(msg.data); break;
+    case 'slip_event': say(`slip ${msg.state} (φ ${fmt(msg.factor)})`); break;
+    case 'loop': onLoop(msg); break;
+    case 'goal':
+      if (!model.goal || model.goal.id === msg.goal.id || msg.goal.status === 'accepted') {
+        model.goal = { ...msg.goal };
+        renderGoal();
+      }
+      break;
+    case 'error':
+      if (msg.error.code === 'unauthorized') {
+        setConnection('connected', 'connected (bad token)');
+      }
+      say(`${msg.error.code}: ${msg.error.message}`);
+      break;
+    default: break;
+  }
+}
 
 function connect() {
   setConnection('connecting');
@@ -214,27 +271,7 @@ function connect() {
   sock.onmessage = (ev) => {
     let msg;
     try { msg = JSON.parse(ev.data); } catch { return; }
-    switch (msg.type) {
-      case 'auth_ok': model.authed = true; break;
-      case 'state': model.state = msg.data; renderState(); break;
-      case 'trajectory': series[msg.kind]?.ingest(msg.points); break;
-      case 'slip': series.slip.ingest(msg.points); break;
-      case 'map': setMap(msg.data); break;
-      case 'slip_event': say(`slip ${msg.state} (φ ${fmt(msg.factor)})`); break;
-      case 'goal':
-        if (!model.goal || model.goal.id === msg.goal.id || msg.goal.status === 'accepted') {
-          model.goal = { ...msg.goal };
-          renderGoal();
-        }
-        break;
-      case 'error':
-        if (msg.error.code === 'unauthorized') {
-          setConnection('connected', 'connected (bad token)');
-        }
-        say(`${msg.error.code}: ${msg.error.message}`);
-        break;
-      default: break;
-    }
+    handleMessage(msg);
   };
 
   sock.onclose = () => {
@@ -361,6 +398,21 @@ function drawPath(ctx, points, color, dash) {
   ctx.setLineDash([]);
 }
 
+// Where the loops seen by this page closed: a ring on the estimated trajectory at the event's
+// stamp (found again after each re-read, so it stays on the corrected path).
+function drawLoopMarks(ctx, points) {
+  if (!points.length) return;
+  for (const m of model.loopMarks) {
+    let lo = 0;
+    let hi = points.length - 1;
+    while (lo < hi) { const mid = (lo + hi) >> 1; if (points[mid].t < m.t) lo = mid + 1; else hi = mid; }
+    const [sx, sy] = toScreen(points[lo].x, points[lo].y);
+    ctx.strokeStyle = m.kind === 'loop' ? '#c77dff' : '#f2b84b';
+    ctx.lineWidth = 2;
+    ctx.beginPath(); ctx.arc(sx, sy, 6, 0, 2 * Math.PI); ctx.stroke();
+  }
+}
+
 function drawRobot(ctx, pose, fill, stroke) {
   const [sx, sy] = toScreen(pose.x, pose.y);
   const r = Math.max(8, 0.25 * view.scale);
@@ -415,6 +467,7 @@ function drawMap() {
   drawGrid(ctx);
   drawPath(ctx, series.ground_truth.points, '#5fd38d', [6, 4]);
   drawPath(ctx, series.estimated.points, '#4fb3ff', []);
+  drawLoopMarks(ctx, series.estimated.points);
   drawGoal(ctx, model.goal);
   if (drag?.aim && drag.to) {
     const [x, y] = drag.from;
@@ -670,6 +723,7 @@ $('token-form').addEventListener('submit', (e) => {
 
 // A live source (ros2 / v4l2, docs/config.md "Health of live input") shows its streams from
 // /metrics every 2 s: up or stopped, rate, rejected and dropped counts. Hidden for sim/dataset.
+// The same read gives the loop-closure counters.
 function parseSourceMetrics(text) {
   const streams = new Map();
   const re = /^robotd_source_(up|rate_hz|rejected_total|dropped_total)\{([^}]*)\} (\S+)$/gm;
@@ -687,10 +741,22 @@ function parseSourceMetrics(text) {
   return streams;
 }
 
-async function pollLiveInput() {
+// The loop-closure counters (robotd_slam_loop_corrections_total{kind}).
+function parseLoopMetrics(text) {
+  const loops = { loop: 0, relocalization: 0, map_localized: 0 };
+  for (const m of text.matchAll(/^robotd_slam_loop_corrections_total\{kind="([a-z_]+)"\} (\S+)$/gm)) {
+    if (m[1] in loops) loops[m[1]] = Number(m[2]);
+  }
+  return loops;
+}
+
+async function pollMetrics() {
   try {
     const res = await fetch(API + '/metrics');
-    const streams = parseSourceMetrics(await res.text());
+    const text = await res.text();
+    model.loops = parseLoopMetrics(text);
+    renderLoops();
+    const streams = parseSourceMetrics(text);
     $('live-panel').hidden = streams.size === 0;
     $('live').replaceChildren(...[...streams].map(([name, s]) => {
       const li = document.createElement('li');
@@ -714,8 +780,8 @@ window.addEventListener('hashchange', tokenFromFragment);
 $('token').value = token.get();
 connect();
 requestAnimationFrame(frame);
-pollLiveInput();
-setInterval(pollLiveInput, 2000);
+pollMetrics();
+setInterval(pollMetrics, 2000);
 
 // For tests and debugging.
 window.__dashboard = {
@@ -730,6 +796,12 @@ window.__dashboard = {
     estop: model.state?.estop ?? null,
     mapVersion: model.map?.version ?? 0,
     mapCells: model.map ? model.map.grid.width * model.map.grid.height : 0,
+    loops: { ...model.loops },
+    loopMarks: model.loopMarks.length,
+    estimatedLoads: series.estimated.loads,
+    estimatedRevision: series.estimated.revision,
   }),
+  // A server message as if it came over the WebSocket (tests).
+  handleMessage,
   view,
 };

@@ -125,6 +125,34 @@ describe('dashboard', () => {
     assert.ok(Number(await page.getAttribute('body', 'data-est-points')) > n0);
   });
 
+  it('a loop event re-reads the corrected trajectory, marks it and counts', async () => {
+    // The simulated default runs the odometry (no loop closure), so the event is handed to the
+    // page as the WebSocket would deliver it; the daemon side is tests/server/daemon.
+    const s0 = await stats();
+    assert.equal(s0.estimatedRevision, 0, 'GET /trajectory carries revision 0 before any correction');
+    const { json } = await api('GET', '/trajectory?kind=estimated');
+    const t = json.points[json.points.length - 1].t;
+    await page.evaluate((ev) => window.__dashboard.handleMessage(ev), {
+      type: 'loop', seq: 1, kind: 'loop', t, match_t: json.points[0].t, inliers: 64,
+      shift_m: 0.123, yaw_change_rad: 0.05, trajectory_revision: 0,
+    });
+    await waitFor('the estimated trajectory re-read', async () => {
+      const s = await stats();
+      return s.estimatedLoads > s0.estimatedLoads && s.estimatedRevision === 0 && s.estimated > 0;
+    });
+    assert.equal((await stats()).loopMarks, 1);
+    assert.match(await page.textContent('#message'), /^loop closed: pose corrected by 0\.12 m/);
+    // The counters come from /metrics (robotd_slam_loop_corrections_total): none here.
+    await waitFor('loop counters shown', async () => /^0 loops · 0 relocalized$/.test(await page.textContent('#loops')));
+    assert.deepEqual((await stats()).loops, { loop: 0, relocalization: 0, map_localized: 0 });
+
+    // A trajectory increment of another revision than the points held is a rewrite: re-read.
+    const s1 = await stats();
+    await page.evaluate(() => window.__dashboard.handleMessage(
+      { type: 'trajectory', kind: 'estimated', points: [], last_seq: 0, truncated: false, revision: 7 }));
+    await waitFor('re-read on a new revision', async () => (await stats()).estimatedLoads > s1.estimatedLoads);
+  });
+
   it('holding W moves the simulated robot', async () => {
     const before = (await getState()).ground_truth;
     await page.keyboard.down('w');
