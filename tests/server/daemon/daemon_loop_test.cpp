@@ -3,7 +3,8 @@
 // needs a visual pipeline and a long looped run) re-expresses the served trajectory
 // (GET /api/v1/trajectory: same seqs, new revision), reaches a WebSocket client as a "loop"
 // event, is counted in /metrics and corrects output.trajectory_path; the published pose moves
-// by the correction and nothing more. Generous waits, no timing assertions.
+// by the correction and nothing more; after a pipeline restart a correction touches only the new
+// run's points. Generous waits, no timing assertions.
 
 #include <gtest/gtest.h>
 
@@ -256,6 +257,41 @@ TEST(DaemonLoopTest, ALoopCorrectionReachesTheWebSocketAndTheServedTrajectoryFol
   EXPECT_EQ(metric(http_body(port, "/api/v1/metrics"),
                    "robotd_slam_loop_corrections_total{kind=\"relocalization\"}"),
             1u);
+
+  // A pipeline restart (POST /slam/reset) begins a new run: a correction of the new run
+  // re-expresses its own points only, the old run's stay as they were.
+  const auto settled = by_seq(http_get(port, "/api/v1/trajectory?kind=estimated"));
+  const std::uint64_t last_old_seq = settled.rbegin()->first;
+  d.reset_slam();
+  for (int i = 0; i < 100 && d.state_bus().versions().trajectory < last_old_seq + 10; ++i)
+    std::this_thread::sleep_for(100ms);
+  ASSERT_GE(d.state_bus().versions().trajectory, last_old_seq + 10);
+  std::this_thread::sleep_for(300ms);  // the points just appended were published by the new run
+  const auto before_new_loop = by_seq(http_get(port, "/api/v1/trajectory?kind=estimated"));
+  const std::vector<api::Time> stamps2 = injector.stamps();
+  slam::LoopCorrection again;
+  again.kind = slam::LoopCorrection::Kind::kLoop;
+  again.t = stamps2.back();
+  again.match_t = stamps2.front();
+  again.inliers = 33;
+  again.T_world_odom = planar(1.0, 0.0, 0.0);
+  again.keyframes = {{stamps2.front(), again.T_world_odom}};
+  injector.inject(again);
+  EXPECT_EQ(ws.read_type("loop")["inliers"], 33);
+  const auto after_new_loop = by_seq(http_get(port, "/api/v1/trajectory?kind=estimated"));
+  for (const auto& [seq, p] : settled) {
+    EXPECT_DOUBLE_EQ(after_new_loop.at(seq)["x"].get<double>(), p["x"].get<double>()) << "old run, seq " << seq;
+    EXPECT_DOUBLE_EQ(after_new_loop.at(seq)["y"].get<double>(), p["y"].get<double>()) << "old run, seq " << seq;
+  }
+  int new_run_moved = 0;
+  for (const auto& [seq, p] : before_new_loop) {
+    if (seq <= last_old_seq + 3) continue;  // the hand-over between the runs
+    const json& q = after_new_loop.at(seq);
+    EXPECT_NEAR(std::hypot(q["x"].get<double>() - p["x"].get<double>(), q["y"].get<double>() - p["y"].get<double>()),
+                1.0, 1e-4) << "new run, seq " << seq;
+    ++new_run_moved;
+  }
+  EXPECT_GT(new_run_moved, 3);
 
   http.stop();
   http_thread.join();
