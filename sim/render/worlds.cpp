@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 #include "sim/render/scene_builder.hpp"
 
@@ -182,6 +183,78 @@ World make_indoor_world(SurfaceStyle style, std::uint64_t seed) {
   w.start_xy = {0.0, -2.5};
   w.start_yaw_rad = 0.0;
   return w;
+}
+
+World make_alias_world(SurfaceStyle style, std::uint64_t seed, const AliasWorldOptions& options) {
+  if (style == SurfaceStyle::kOutdoor) style = SurfaceStyle::kRegular;
+  if (options.rooms < 2) throw std::invalid_argument("make_alias_world: need at least 2 rooms");
+  constexpr double kH = 2.6, kT = 0.12, kPitch = AliasWorldOptions::kRoomPitchM;
+  constexpr double kHalf = kPitch / 2 - kT;  // inner half size (1.68 m)
+  const int n = options.rooms;
+  const double length = n * kPitch;
+  SceneBuilder b(style, seed);
+  // One floor under everything, its texture anchored at the origin: the floor tiles repeat every
+  // 1.2 m (256 texels of 0.30/64 m), and the pitch is 3 of them, so every room's floor is the same.
+  b.add_ground(box(-1.0, -kPitch / 2 - 0.5, length + 1.0, kPitch / 2 + 0.5), Role::kFloor);
+  // The end vestibules beyond the outer doorways, closed: 0.6 m deep, with a closed door decal.
+  b.add_ceiling(box(-0.6, -0.9, 0.0, 0.9), kH);
+  b.add_ceiling(box(length, -0.9, length + 0.6, 0.9), kH);
+  WallOptions vestibule;
+  vestibule.height_m = kH;
+  vestibule.thickness_m = kT;
+  vestibule.material_variant = 2;
+  for (double side : {-1.0, 1.0}) {  // west (-1) and east (+1) end: inner faces 0.6 m out, |y| = 0.9
+    const double x0 = side < 0 ? 0.0 : length, x1 = x0 + side * (0.6 + kT / 2);
+    b.add_wall({x1, -0.9 - kT}, {x1, 0.9 + kT}, vestibule);
+    for (double y : {-0.9 - kT / 2, 0.9 + kT / 2}) b.add_wall({x0, y}, {x1 + side * kT / 2, y}, vestibule);
+  }
+
+  // Room 0, built once: inner faces at x in [0.12, 3.48], |y| <= 1.68; walls 0.12 m outward
+  // (neighbouring rooms' walls meet at x = k * 3.6: a 0.24 m wall between rooms); doorways
+  // 1.2 m wide, 2.05 m high, centred on y = 0 in the west and east walls.
+  const std::size_t first = b.scene().object_count();
+  b.add_ceiling(box(kT, -kHalf, kPitch - kT, kHalf), kH);
+  RoomOptions room;
+  room.height_m = kH;
+  room.thickness_m = kT;
+  room.decorate_inside = true;
+  room.doors = {{RoomDoor::Side::kWest, 0.0, 1.2, 2.05}, {RoomDoor::Side::kEast, 0.0, 1.2, 2.05}};
+  b.add_room(box(kT, -kHalf, kPitch - kT, kHalf), room);
+  // Furniture in the 0.6 m strips along the walls, clear of the doorways and of the corners'
+  // neighbours (s: distance along the wall from its start).
+  const double density = style == SurfaceStyle::kSparse ? 0.3 : 0.85;
+  const double w = kPitch - 2 * kT;  // 3.36 m
+  furnish_wall(b, {kT, -kHalf}, {1, 0}, w, {0, 1}, {}, density);               // south, west to east
+  furnish_wall(b, {kPitch - kT, kHalf}, {-1, 0}, w, {0, -1}, {}, density);     // north, east to west
+  furnish_wall(b, {kPitch - kT, -kHalf}, {0, 1}, w, {-1, 0},
+               {{0.0, 0.62}, {w / 2 - 0.8, w / 2 + 0.8}, {w - 0.62, w}}, density);  // east, S to N
+  furnish_wall(b, {kT, kHalf}, {0, -1}, w, {1, 0},
+               {{0.0, 0.62}, {w / 2 - 0.8, w / 2 + 0.8}, {w - 0.62, w}}, density);  // west, N to S
+  const std::size_t last = b.scene().object_count();
+  // Rooms 1..n-1: exact copies of room 0, moved along x (same faces, textures and texture
+  // mapping, so a camera at the same pose relative to any room sees the same picture of it).
+  for (int k = 1; k < n; ++k) {
+    const Vector3d shift(k * kPitch, 0.0, 0.0);
+    const slam::geometry::SE3 T(Eigen::Quaterniond::Identity(), shift);
+    for (std::size_t id = first; id < last; ++id) {
+      Object o = b.scene().object(static_cast<ObjectId>(id));
+      for (Face& f : o.faces) f = f.transformed(T);
+      for (Vector2d& p : o.footprint) p += shift.head<2>();
+      b.scene().add_static(std::move(o));
+    }
+  }
+
+  World out;
+  out.scene = b.take();
+  out.description = std::to_string(n) + " identical rooms (" +
+                    (style == SurfaceStyle::kSparse ? "sparse" : "regular") +
+                    " style) in a row, 3.6 m apart, joined by doorways on y = 0";
+  out.free_path = {{0.9, 0.0}, {length - 0.9, 0.0}};
+  out.free_path_closed = false;
+  out.free_half_width_m = 0.45;
+  out.start_xy = {0.9, 0.0};
+  out.start_yaw_rad = 0.0;
+  return out;
 }
 
 World make_outdoor_world(std::uint64_t seed) {

@@ -79,6 +79,22 @@ Built indoor(SurfaceStyle style, std::uint64_t seed, const std::string& motion) 
   return out;
 }
 
+// Three identical rooms in a row (render::make_alias_world): east along y = 0 through all three,
+// a half turn in place in the last, back west through all three, a half turn in the first, and
+// east again through the first room: the last leg revisits room 0 as the first leg saw it
+// (true loops), while every leg passes rooms that look exactly like it 3.6 and 7.2 m away.
+Built alias(std::uint64_t seed) {
+  Built out;
+  out.world = std::make_shared<render::World>(render::make_alias_world(SurfaceStyle::kRegular, seed));
+  out.options.camera.tilt_down_deg = kTiltRegularDeg;
+  const double leg = out.world->free_path.back().x() - out.world->free_path.front().x();  // 9 m
+  PathBuilder b(out.world->start_xy, out.world->start_yaw_rad, indoor_limits());
+  b.wait(2.0).straight(leg).spin(M_PI).straight(leg).spin(-M_PI).straight(1.8).wait(2.0);
+  out.path = b.build();
+  out.preview_time_s = 27.5;  // in the half turn in room 2, facing the north wall
+  return out;
+}
+
 Built outdoor(std::uint64_t seed, const std::string& motion) {
   Built out;
   out.world = std::make_shared<render::World>(render::make_outdoor_world(seed));
@@ -221,6 +237,7 @@ const std::vector<ScenarioInfo>& scenario_catalog() {
       {"in_sp_splay", "sparse indoor: the loop with weaving straights"},
       {"in_sp_twist", "sparse indoor: the loop with turns in place"},
       {"in_sp_slip", "sparse indoor: the rectangular loop with six injected wheel slips"},
+      {"in_alias", "regular indoor, three identical rooms in a row: through all, back, and into the first again"},
       {"od_spacious", "outdoor: a 147 m loop around a 40 x 20 m building"},
       {"od_cuboid", "outdoor: a 105 m loop around a block between buildings"},
       {"od_3D", "outdoor: up a 30 m ramp to a terrace 3 m higher, and back down"},
@@ -254,7 +271,8 @@ Scenario make_scenario(std::string_view name, const ScenarioOptions& options) {
     b.options.slip_events = {{8.0, 9.0, {0.5, 0.0}},    {17.0, 17.8, {0.0, 0.4}},
                              {26.0, 27.2, {0.4, 0.25}}, {36.0, 36.7, {-0.3, 0.0}},
                              {47.0, 48.0, {0.0, 0.6}},  {58.0, 59.5, {0.45, 0.0}}};
-  } else if (n == "od_spacious") b = outdoor(options.seed, "spacious");
+  } else if (n == "in_alias") b = alias(options.seed);
+  else if (n == "od_spacious") b = outdoor(options.seed, "spacious");
   else if (n == "od_cuboid") b = outdoor(options.seed, "cuboid");
   else if (n == "od_3D") b = outdoor(options.seed, "3d");
   else if (n == "dyn_person") b = road(options.seed, "person");

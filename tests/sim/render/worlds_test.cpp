@@ -6,6 +6,7 @@
 #include <optional>
 #include <utility>
 
+#include "sim/render/renderer.hpp"
 #include "sim/render/scene_builder.hpp"
 
 namespace sim::render {
@@ -67,6 +68,78 @@ TEST(SceneWorldsTest, IndoorStylesDifferInDetail) {
   const World sparse = make_indoor_world(SurfaceStyle::kSparse, 1);
   EXPECT_GT(regular.scene.static_face_count(), sparse.scene.static_face_count() + 100);
   EXPECT_GT(regular.scene.texture_count(), 2 * sparse.scene.texture_count());
+}
+
+// Fraction of pixels whose colour differs by at most 2 levels on every channel and whose depth
+// differs by at most 1 mm, between two frames of the same size.
+double fraction_alike(const RenderedFrame& a, const RenderedFrame& b) {
+  const auto& ca = *a.color.data;
+  const auto& cb = *b.color.data;
+  const auto& da = *a.depth.data;
+  const auto& db = *b.depth.data;
+  const std::size_t pixels = static_cast<std::size_t>(a.color.width) * static_cast<std::size_t>(a.color.height);
+  std::size_t same = 0;
+  for (std::size_t i = 0; i < pixels; ++i) {
+    bool ok = true;
+    for (std::size_t c = 0; c < 3; ++c) ok = ok && std::abs(int(ca[3 * i + c]) - int(cb[3 * i + c])) <= 2;
+    const int za = da[2 * i] | (da[2 * i + 1] << 8), zb = db[2 * i] | (db[2 * i + 1] << 8);
+    ok = ok && std::abs(za - zb) <= 5;  // 5000 units per metre
+    same += ok;
+  }
+  return static_cast<double>(same) / static_cast<double>(pixels);
+}
+
+TEST(SceneWorldsTest, AliasRoomsLookExactlyAlike) {
+  const World w = make_alias_world(SurfaceStyle::kRegular, 1);
+  expect_free(w);
+  EXPECT_NEAR(w.scene.clearance({3.6, 0.0}, api::Time()), 0.6, 1e-9);  // the doorway jambs
+  RenderOptions ro;
+  ro.intrinsics.width = 640;
+  ro.intrinsics.height = 480;
+  ro.intrinsics.fx = ro.intrinsics.fy = 460.0;
+  ro.intrinsics.cx = 320.0;
+  ro.intrinsics.cy = 240.0;
+  ro.depth_noise = false;
+  ro.color_noise_levels = 0.0;
+  Renderer renderer(ro);
+  constexpr double kPitch = AliasWorldOptions::kRoomPitchM, kTilt = 33.0 * std::numbers::pi / 180.0;
+  // The robot's camera (0.55 m high, tilted 33 deg down) at (x, y, yaw) in room `room`'s frame.
+  auto render_at = [&](int room, double x, double y, double yaw) {
+    return renderer.render(w.scene, api::Time(), robot_camera_pose({room * kPitch + x, y}, yaw, 0.55, kTilt), 7);
+  };
+  // Views that stay inside one room (towards the side walls and their furniture, into a corner)
+  // and views through a doorway into the neighbour: the same pose relative to another room gives
+  // the same picture.
+  struct View {
+    double x, y, yaw;
+    int room_a, room_b;
+  };
+  const double half_pi = std::numbers::pi / 2;
+  for (const View& v : {View{1.8, 0.0, half_pi, 0, 1}, View{1.8, 0.0, half_pi, 0, 2}, View{1.0, 0.3, -half_pi, 1, 2},
+                        View{0.9, 0.0, 0.7, 0, 1}, View{2.7, -0.2, 3.0, 1, 2}, View{0.9, 0.0, 0.0, 0, 1},
+                        View{2.7, 0.0, std::numbers::pi, 1, 2}}) {
+    const RenderedFrame a = render_at(v.room_a, v.x, v.y, v.yaw);
+    const RenderedFrame b = render_at(v.room_b, v.x, v.y, v.yaw);
+    EXPECT_GT(fraction_alike(a, b), 0.995) << "rooms " << v.room_a << " and " << v.room_b << " seen from (" << v.x
+                                           << ", " << v.y << ", " << v.yaw << ")";
+  }
+  // The comparison can tell places apart: 0.3 m further along in the same room, or another
+  // world's room, is a different picture.
+  const RenderedFrame here = render_at(0, 1.8, 0.0, half_pi);
+  EXPECT_LT(fraction_alike(here, render_at(0, 2.1, 0.0, half_pi)), 0.5);
+  const World other = make_alias_world(SurfaceStyle::kRegular, 2);
+  EXPECT_LT(fraction_alike(here, renderer.render(other.scene, api::Time(), robot_camera_pose({1.8, 0.0}, half_pi, 0.55, kTilt), 7)),
+            0.5);
+}
+
+TEST(SceneWorldsTest, AliasWorldRejectsASingleRoom) {
+  AliasWorldOptions o;
+  o.rooms = 1;
+  EXPECT_THROW(make_alias_world(SurfaceStyle::kRegular, 1, o), std::invalid_argument);
+  o.rooms = 4;
+  const World w = make_alias_world(SurfaceStyle::kSparse, 1, o);
+  EXPECT_NEAR(w.free_path.back().x(), 4 * AliasWorldOptions::kRoomPitchM - 0.9, 1e-12);
+  expect_free(w);
 }
 
 TEST(SceneWorldsTest, OutdoorLoopAndRampLaneAreFree) {

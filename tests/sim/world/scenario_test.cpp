@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -86,6 +87,38 @@ TEST(ScenarioTest, Od3DClimbsThreeMetresAndComesBack) {
   EXPECT_NEAR(steepest, std::atan(0.1), 1e-3);  // the 10% incline
   EXPECT_LT(gt.back().p.z(), 1e-9);            // back down
   fs::remove_all(dir);
+}
+
+// in_alias: the path goes through every one of its identical rooms, passes look-alike poses (the
+// same pose relative to another room, same heading) and revisits the first room as it first saw
+// it, more than 30 s later.
+TEST(ScenarioTest, AliasPathRevisitsTheFirstRoomAndPassesItsLookAlikes) {
+  const Scenario s = make_scenario("in_alias", {});
+  EXPECT_GE(s.duration_s, 50.0);
+  EXPECT_LE(s.duration_s, 75.0);
+  constexpr double kPitch = render::AliasWorldOptions::kRoomPitchM;
+  std::array<bool, 3> visited{};
+  int revisits = 0;
+  std::array<int, 3> look_alikes{};  // poses in room k at the pose of an earlier room-0 pose
+  for (const PlanarPose& late : s.path) {
+    const int room = static_cast<int>(std::floor(late.x_m / kPitch));
+    ASSERT_GE(room, 0);
+    ASSERT_LT(room, 3);
+    visited[static_cast<std::size_t>(room)] = true;
+    for (const PlanarPose& early : s.path) {
+      if (early.t_s > late.t_s - 10.0) break;
+      if (early.x_m >= kPitch) continue;
+      const double dyaw = std::abs(std::remainder(late.yaw_rad - early.yaw_rad, 2 * M_PI));
+      const double dx = late.x_m - room * kPitch - early.x_m, dy = late.y_m - early.y_m;
+      if (std::hypot(dx, dy) > 0.02 || dyaw > 0.02) continue;
+      ++look_alikes[static_cast<std::size_t>(room)];
+      if (room == 0 && late.t_s - early.t_s > 30.0) ++revisits;
+    }
+  }
+  EXPECT_TRUE(visited[0] && visited[1] && visited[2]);
+  EXPECT_GT(revisits, 100);  // poses at 100 Hz: over a second of revisit
+  EXPECT_GT(look_alikes[1], 100);
+  EXPECT_GT(look_alikes[2], 100);
 }
 
 TEST(ScenarioTest, SnowRoadSpinsAndSkidsTheWheelsOnItsOwn) {

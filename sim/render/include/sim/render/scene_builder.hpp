@@ -269,6 +269,28 @@ struct World {
 /// heading +x (the loop runs counter-clockwise).
 World make_indoor_world(SurfaceStyle style, std::uint64_t seed);
 
+/// Options of make_alias_world.
+struct AliasWorldOptions {
+  static constexpr double kRoomPitchM = 3.6;  ///< room k spans x in [3.6 k, 3.6 (k + 1)]
+  int rooms = 3;                              ///< (default 3; at least 2)
+};
+
+/// Identical rooms in a row, for perceptual aliasing (regular or sparse style; kOutdoor is
+/// treated as kRegular). Room 0 is built once and copied: rooms 1.. are the same faces,
+/// textures and texture mapping moved by 3.6 m along x, so a camera at the same pose relative
+/// to two rooms sees the same picture of them.
+///
+/// Layout (world xy, m; walls 2.6 m high, ceilings at 2.6 m): room k's inner wall faces at
+/// x = 3.6 k + 0.12 and 3.6 (k + 1) - 0.12, y = +-1.68; walls 0.12 m thick outward, so two
+/// neighbours are separated by a 0.24 m wall centred on x = 3.6 k; doorways 1.2 m wide and
+/// 2.05 m high centred on y = 0 in every room's west and east walls; furniture in the 0.6 m
+/// strips along the walls (clear of the doorways). The outermost doorways open into closed
+/// vestibules 0.6 m deep. One floor under everything (its tiles repeat every 1.2 m, the pitch is
+/// three of them). Free driving: the segment (0.9, 0) -> (3.6 n - 0.9, 0), open,
+/// free_half_width_m = 0.45 (0.6 m to the doorway jambs, 0.78 m to the end walls, 1.0 m to the
+/// furniture strips). Start (0.9, 0) heading +x.
+World make_alias_world(SurfaceStyle style, std::uint64_t seed, const AliasWorldOptions& options = {});
+
 /// Outdoor world (outdoor style): a 40 x 20 m building in a block of buildings, a road, a small
 /// ramp, and a 3 m ramp up to a terrace at a building entrance.
 ///
