@@ -1,9 +1,13 @@
-// Loop detection (loop_detector.hpp): database query, temporal consistency, PnP verification.
+// Loop detection (loop_detector.hpp): database query, temporal consistency, PnP or essential-matrix
+// verification, drift plausibility.
 
 #include "slam/loop/loop_detector.hpp"
 
+#include <Eigen/Cholesky>
+#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 #include <stdexcept>
@@ -29,7 +33,9 @@ LoopDetector::LoopDetector(std::shared_ptr<const Vocabulary> vocabulary, const a
   }
   if (options_.consistency < 1 || options_.island_id_radius < 0 || options_.min_inliers < 4 || options_.relocalization_min_inliers < 4 ||
       options_.ransac_iterations < 1 || !(options_.ransac_reprojection_px > 0) ||
-      !(options_.relative_score >= 0 && options_.relative_score <= 1) || !(options_.max_depth_m > options_.min_depth_m)) {
+      !(options_.relative_score >= 0 && options_.relative_score <= 1) || !(options_.max_depth_m > options_.min_depth_m) ||
+      !(options_.essential_threshold_px > 0) || !(options_.min_parallax_rad >= 0) || options_.min_scale_points < 1 ||
+      !(options_.max_scale_spread >= 0) || !(options_.min_tracked_baseline_m >= 0)) {
     throw std::invalid_argument("loop detector: options out of range");
   }
 }
@@ -45,10 +51,13 @@ std::optional<LoopCandidate> LoopDetector::process(const LoopKeyFrame& keyframe)
   if (keyframe.features) bow = vocabulary_->transform(keyframe.features->point_descriptors);
   std::vector<Candidate> candidates = database_.query(bow, keyframe.id, keyframe.t);
   database_.add(keyframe.id, keyframe.t, bow);
-  const double path_m =
-      keyframes_.empty() ? 0.0
-                         : keyframes_.back().path_m +
-                               (keyframe.T_world_camera.translation() - keyframes_.back().T_world_camera.translation()).norm();
+  // A tracked pose that is not finite adds nothing to the path (and its loops fail the drift
+  // check below, whose comparisons are written to refuse NaN).
+  double step_m = keyframes_.empty()
+                      ? 0.0
+                      : (keyframe.T_world_camera.translation() - keyframes_.back().T_world_camera.translation()).norm();
+  if (!std::isfinite(step_m)) step_m = 0.0;
+  const double path_m = keyframes_.empty() ? 0.0 : keyframes_.back().path_m + step_m;
   keyframes_.push_back({keyframe.id, keyframe.T_world_camera, path_m, keyframe.features});
 
   if (candidates.empty()) {
@@ -87,19 +96,19 @@ std::optional<LoopCandidate> LoopDetector::process(const LoopKeyFrame& keyframe)
     const Stored* it = find(c->id);
     if (!it) continue;
     LoopRejection reason = LoopRejection::kNone;
-    auto loop = verify(keyframe, *it, c->score, options_.min_inliers, &reason);
+    const Eigen::Isometry3d T_tracked = it->T_world_camera.inverse() * keyframe.T_world_camera;
+    auto loop = verify(keyframe, *it, c->score, options_.min_inliers, T_tracked, &reason);
     if (!loop) {
       note(reason);
       continue;
     }
-    // The correction the loop asks for: PnP's pose of the query in the match's frame against
-    // tracking's.
-    const Eigen::Isometry3d T_tracked = it->T_world_camera.inverse() * keyframe.T_world_camera;
+    // The correction the loop asks for: the measured pose of the query in the match's frame
+    // against tracking's.
     const Eigen::Isometry3d correction = T_tracked.inverse() * loop->T_match_query;
     const double travelled_m = keyframes_.back().path_m - it->path_m;
-    if (correction.translation().norm() >
-            options_.max_correction_floor_m + options_.max_correction_fraction * travelled_m ||
-        Eigen::AngleAxisd(correction.linear()).angle() > options_.max_rotation_correction_rad) {
+    if (!(correction.translation().norm() <=
+          options_.max_correction_floor_m + options_.max_correction_fraction * travelled_m) ||
+        !(Eigen::AngleAxisd(correction.linear()).angle() <= options_.max_rotation_correction_rad)) {
       note(LoopRejection::kImplausible);
       continue;
     }
@@ -125,24 +134,62 @@ std::optional<LoopCandidate> LoopDetector::relocalize(const LoopKeyFrame& frame)
     const Stored* match = find(candidates[i].id);
     if (!match) continue;
     LoopRejection why = LoopRejection::kNone;
-    auto found = verify(frame, *match, candidates[i].score, options_.relocalization_min_inliers, &why);
+    auto found = verify(frame, *match, candidates[i].score, options_.relocalization_min_inliers, std::nullopt, &why);
     if (found && (!best || found->inliers > best->inliers)) best = found;
   }
   return best;
 }
 
+namespace {
+
+bool finite_uv(const map::KeyPointObs& p) { return std::isfinite(p.uv_px.x()) && std::isfinite(p.uv_px.y()); }
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+// Bounding box area (px^2) of a set of pixels.
+double box_area(const std::vector<cv::Point2d>& uv) {
+  if (uv.empty()) return 0.0;
+  double u0 = uv[0].x, u1 = uv[0].x, v0 = uv[0].y, v1 = uv[0].y;
+  for (const auto& p : uv) {
+    u0 = std::min(u0, p.x);
+    u1 = std::max(u1, p.x);
+    v0 = std::min(v0, p.y);
+    v1 = std::max(v1, p.y);
+  }
+  return (u1 - u0) * (v1 - v0);
+}
+
+}  // namespace
+
 std::optional<LoopCandidate> LoopDetector::verify(const LoopKeyFrame& query, const Stored& match, double score,
-                                                 int min_inliers, LoopRejection* why) const {
+                                                 int min_inliers,
+                                                 const std::optional<Eigen::Isometry3d>& T_match_query_tracked,
+                                                 LoopRejection* why) const {
   *why = LoopRejection::kTooFewMatches;
   if (!query.features || !match.features) return std::nullopt;
   const map::FrameFeatures& q = *query.features;
   const map::FrameFeatures& m = *match.features;
+  // Points and descriptors are index-aligned; a keyframe where they are not is read as far as
+  // both go, and keypoints that are not finite are left out.
+  const std::size_t n_query = std::min(q.points.size(), q.point_descriptors.size());
+  std::vector<map::Descriptor> query_descriptors;
+  std::vector<std::size_t> query_index;
+  for (std::size_t i = 0; i < n_query; ++i) {
+    if (!finite_uv(q.points[i])) continue;
+    query_descriptors.push_back(q.point_descriptors[i]);
+    query_index.push_back(i);
+  }
   // The 3D side: the match keyframe's points with depth, in its camera frame.
   std::vector<map::Descriptor> descriptors;
   std::vector<cv::Point3d> points;
   for (std::size_t i = 0; i < m.points.size() && i < m.point_descriptors.size(); ++i) {
     const double z = m.points[i].depth_m;
-    if (!(z >= options_.min_depth_m && z <= options_.max_depth_m)) continue;
+    if (!(z >= options_.min_depth_m && z <= options_.max_depth_m) || !finite_uv(m.points[i])) continue;
     const Eigen::Vector2d& uv = m.points[i].uv_px;
     points.emplace_back((uv.x() - camera_.cx) / camera_.fx * z, (uv.y() - camera_.cy) / camera_.fy * z, z);
     descriptors.push_back(m.point_descriptors[i]);
@@ -150,13 +197,19 @@ std::optional<LoopCandidate> LoopDetector::verify(const LoopKeyFrame& query, con
   features::MatchOptions mo;
   mo.max_distance = options_.max_hamming;
   mo.ratio = options_.ratio;
-  const auto matches = features::match_descriptors(q.point_descriptors, descriptors, mo);
-  if (static_cast<int>(matches.size()) < min_inliers) return std::nullopt;
+  const auto matches = features::match_descriptors(query_descriptors, descriptors, mo);
+  if (static_cast<int>(matches.size()) < min_inliers) {
+    // Too few depth-backed points for PnP: the essential matrix needs no depth.
+    if (!options_.essential_fallback) return std::nullopt;
+    auto loop = verify_essential(query, match, min_inliers, T_match_query_tracked, why);
+    if (loop) loop->score = score;
+    return loop;
+  }
   std::vector<cv::Point3d> object;
   std::vector<cv::Point2d> image;
   for (const auto& mt : matches) {
     object.push_back(points[static_cast<std::size_t>(mt.train_index)]);
-    const Eigen::Vector2d& uv = q.points[static_cast<std::size_t>(mt.query_index)].uv_px;
+    const Eigen::Vector2d& uv = q.points[query_index[static_cast<std::size_t>(mt.query_index)]].uv_px;
     image.emplace_back(uv.x(), uv.y());
   }
   *why = LoopRejection::kGeometry;
@@ -210,6 +263,172 @@ std::optional<LoopCandidate> LoopDetector::verify(const LoopKeyFrame& query, con
   loop.matches = static_cast<int>(matches.size());
   loop.inliers = count;
   loop.T_match_query = T_query_match.inverse();
+  return loop;
+}
+
+std::optional<LoopCandidate> LoopDetector::verify_essential(
+    const LoopKeyFrame& query, const Stored& match, int min_inliers,
+    const std::optional<Eigen::Isometry3d>& T_match_query_tracked, LoopRejection* why) const {
+  *why = LoopRejection::kTooFewMatches;
+  const map::FrameFeatures& q = *query.features;
+  const map::FrameFeatures& m = *match.features;
+  // Every finite keypoint of both keyframes, depth or not.
+  std::vector<map::Descriptor> qd, md;
+  std::vector<std::size_t> qi, mi;
+  for (std::size_t i = 0; i < q.points.size() && i < q.point_descriptors.size(); ++i) {
+    if (finite_uv(q.points[i])) {
+      qd.push_back(q.point_descriptors[i]);
+      qi.push_back(i);
+    }
+  }
+  for (std::size_t i = 0; i < m.points.size() && i < m.point_descriptors.size(); ++i) {
+    if (finite_uv(m.points[i])) {
+      md.push_back(m.point_descriptors[i]);
+      mi.push_back(i);
+    }
+  }
+  features::MatchOptions mo;
+  mo.max_distance = options_.max_hamming;
+  mo.ratio = options_.ratio;
+  const auto matches = features::match_descriptors(qd, md, mo);
+  if (static_cast<int>(matches.size()) < std::max(min_inliers, 5)) return std::nullopt;
+  *why = LoopRejection::kGeometry;
+
+  // Normalized coordinates: match keyframe = first camera, query = second, so recoverPose's
+  // (R, t) is T_query_match (x_query = R x_match + t, |t| = 1).
+  std::vector<const map::KeyPointObs*> kq, km;
+  std::vector<cv::Point2d> nq, nm;
+  auto normalized = [&](const Eigen::Vector2d& uv) {
+    return cv::Point2d((uv.x() - camera_.cx) / camera_.fx, (uv.y() - camera_.cy) / camera_.fy);
+  };
+  for (const auto& mt : matches) {
+    kq.push_back(&q.points[qi[static_cast<std::size_t>(mt.query_index)]]);
+    km.push_back(&m.points[mi[static_cast<std::size_t>(mt.train_index)]]);
+    nq.push_back(normalized(kq.back()->uv_px));
+    nm.push_back(normalized(km.back()->uv_px));
+  }
+  const double f = 0.5 * (camera_.fx + camera_.fy);
+  const double threshold = options_.essential_threshold_px / f;  // normalized units
+  cv::Mat mask;
+  cv::Mat E;
+  try {
+    E = cv::findEssentialMat(nm, nq, 1.0, cv::Point2d(0, 0), cv::RANSAC, 0.999, threshold, mask);
+  } catch (const cv::Exception&) {
+    return std::nullopt;  // degenerate input OpenCV refuses
+  }
+  if (E.rows < 3 || E.cols != 3 || mask.empty()) return std::nullopt;
+  E = E.rowRange(0, 3).clone();
+  cv::Mat R_cv, t_cv;
+  int good = 0;
+  try {
+    good = cv::recoverPose(E, nm, nq, R_cv, t_cv, 1.0, cv::Point2d(0, 0), mask);
+  } catch (const cv::Exception&) {
+    return std::nullopt;
+  }
+  if (good < min_inliers) return std::nullopt;
+  Eigen::Matrix3d R;
+  Eigen::Vector3d t;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) R(r, c) = R_cv.at<double>(r, c);
+    t[r] = t_cv.at<double>(r);
+  }
+  if (!R.allFinite() || !t.allFinite() || !(t.norm() > 0.5)) return std::nullopt;
+  t.normalize();
+
+  // Triangulate the inliers (midpoint of the two rays, match frame, unit baseline); keep those in
+  // front of both cameras and within the threshold in both images.
+  const Eigen::Vector3d c_query = -R.transpose() * t;  // the query camera's centre, match frame
+  std::vector<int> kept;
+  std::vector<Eigen::Vector3d> X;
+  std::vector<double> angles;
+  std::vector<cv::Point2d> uv_q, uv_m;
+  std::vector<Eigen::Vector3d> rays_m, rays_q;
+  for (int i = 0; i < mask.rows; ++i) {
+    if (!mask.at<std::uint8_t>(i)) continue;
+    const std::size_t k = static_cast<std::size_t>(i);
+    const Eigen::Vector3d a(nm[k].x, nm[k].y, 1.0);                        // ray from the origin
+    const Eigen::Vector3d b = R.transpose() * Eigen::Vector3d(nq[k].x, nq[k].y, 1.0);  // from c_query
+    // Closest points c1 = s a, c2 = c_query + u b.
+    const Eigen::Matrix<double, 3, 2> A = (Eigen::Matrix<double, 3, 2>() << a, -b).finished();
+    const Eigen::Matrix2d AtA = A.transpose() * A;
+    if (std::abs(AtA.determinant()) < 1e-12) continue;  // parallel rays
+    const Eigen::Vector2d su = AtA.ldlt().solve(A.transpose() * c_query);
+    if (!(su[0] > 0 && su[1] > 0)) continue;
+    const Eigen::Vector3d P = 0.5 * (su[0] * a + c_query + su[1] * b);
+    const Eigen::Vector3d Pq = R * P + t;
+    if (!(P.z() > 0 && Pq.z() > 0) || !P.allFinite()) continue;
+    const double em = std::hypot(P.x() / P.z() - nm[k].x, P.y() / P.z() - nm[k].y);
+    const double eq = std::hypot(Pq.x() / Pq.z() - nq[k].x, Pq.y() / Pq.z() - nq[k].y);
+    if (em > 2 * threshold || eq > 2 * threshold) continue;
+    kept.push_back(i);
+    X.push_back(P);
+    angles.push_back(std::acos(std::clamp(P.normalized().dot((P - c_query).normalized()), -1.0, 1.0)));
+    uv_q.emplace_back(kq[k]->uv_px.x(), kq[k]->uv_px.y());
+    uv_m.emplace_back(km[k]->uv_px.x(), km[k]->uv_px.y());
+    rays_m.push_back(a.normalized());
+    rays_q.push_back(Eigen::Vector3d(nq[k].x, nq[k].y, 1.0).normalized());
+  }
+  if (static_cast<int>(kept.size()) < min_inliers) return std::nullopt;
+  // Clustered inliers (in either image) are degenerate, as for PnP.
+  const double min_area = options_.min_inlier_area_fraction * camera_.width * camera_.height;
+  if (box_area(uv_q) < min_area || box_area(uv_m) < min_area) return std::nullopt;
+  // Parallax: the median triangulation angle, and a pure rotation must not explain the matches
+  // (then any translation fits the epipolar constraint and the essential matrix is arbitrary).
+  // recoverPose already drops points triangulated beyond 50 baselines (its distanceThresh), a
+  // parallax floor of about 0.02 rad by itself: on the tests' pure rotations and 1-3 cm
+  // baselines that is what refuses them; these two checks are the second guard.
+  const double parallax = median(angles);
+  if (!(parallax >= options_.min_parallax_rad)) return std::nullopt;
+  {
+    Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
+    for (std::size_t k = 0; k < rays_m.size(); ++k) H += rays_q[k] * rays_m[k].transpose();
+    const Eigen::JacobiSVD<Eigen::Matrix3d> svd(H, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+    D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1.0 : 1.0;
+    const Eigen::Matrix3d R_only = svd.matrixU() * D * svd.matrixV().transpose();
+    std::vector<double> residual;
+    for (std::size_t k = 0; k < rays_m.size(); ++k) {
+      residual.push_back(std::acos(std::clamp(rays_q[k].dot(R_only * rays_m[k]), -1.0, 1.0)));
+    }
+    if (median(residual) < 0.5 * options_.min_parallax_rad) return std::nullopt;
+  }
+
+  // The translation's length: measured depth where there is some, else tracking's baseline.
+  std::vector<double> ratios;
+  auto in_range = [&](double z) { return z >= options_.min_depth_m && z <= options_.max_depth_m; };
+  for (std::size_t j = 0; j < kept.size(); ++j) {
+    const std::size_t k = static_cast<std::size_t>(kept[j]);
+    if (in_range(km[k]->depth_m)) ratios.push_back(km[k]->depth_m / X[j].z());
+    const double zq = (R * X[j] + t).z();
+    if (in_range(kq[k]->depth_m)) ratios.push_back(kq[k]->depth_m / zq);
+  }
+  double scale = 0.0;
+  LoopGeometry geometry = LoopGeometry::kEssentialDepthScale;
+  if (static_cast<int>(ratios.size()) >= options_.min_scale_points) {
+    scale = median(ratios);
+    std::vector<double> deviation;
+    for (double r : ratios) deviation.push_back(std::abs(r - scale));
+    if (!(scale > 0) || median(deviation) > options_.max_scale_spread * scale) return std::nullopt;
+  } else if (T_match_query_tracked) {
+    scale = T_match_query_tracked->translation().norm();
+    geometry = LoopGeometry::kEssentialTrackedScale;
+    if (!(scale >= options_.min_tracked_baseline_m)) return std::nullopt;
+  } else {
+    return std::nullopt;  // no metric scale
+  }
+
+  Eigen::Isometry3d T_query_match = Eigen::Isometry3d::Identity();
+  T_query_match.linear() = R;
+  T_query_match.translation() = scale * t;
+  if (!T_query_match.matrix().allFinite()) return std::nullopt;
+  LoopCandidate loop;
+  loop.query_id = query.id;
+  loop.match_id = match.id;
+  loop.matches = static_cast<int>(matches.size());
+  loop.inliers = static_cast<int>(kept.size());
+  loop.T_match_query = T_query_match.inverse();
+  loop.geometry = geometry;
+  loop.parallax_rad = parallax;
   return loop;
 }
 

@@ -2,9 +2,11 @@
 /// @file
 /// Loop detection over a stream of keyframes: a place-recognition query in the keyframe
 /// database, temporal consistency over consecutive keyframes (DBoW2's islands), and geometric
-/// verification by PnP RANSAC from the candidate's depth-backed points to the query's keypoints
-/// with a minimum inlier count. Emits verified loops with the relative camera pose, for the
-/// 4-DoF pose graph (pose_graph.hpp). Not wired into the pipelines yet (docs/loop.md).
+/// verification with a minimum inlier count: PnP RANSAC from the candidate's depth-backed points
+/// to the query's keypoints, or, where the candidate has too few of them, the essential matrix
+/// with triangulation and a metric scale from the depth there is or from tracking. Emits
+/// verified loops with the relative camera pose, for the 4-DoF pose graph (pose_graph.hpp).
+/// Not wired into the pipelines yet (docs/loop.md).
 ///
 /// Threads: one owner (the loop-closure thread) calls process(); not synchronized. OpenCV stays
 /// inside the library.
@@ -66,6 +68,34 @@ struct LoopDetectorOptions {
   /// relocalize(): candidates verified at most, and the PnP inliers needed. (default: 5, 50)
   std::size_t relocalization_candidates = 5;
   int relocalization_min_inliers = 50;
+
+  /// Verification without depth: when fewer than min_inliers of the query's descriptor matches
+  /// land on candidate points with depth in [min_depth_m, max_depth_m] (depth missing, or beyond
+  /// range outdoors), the essential matrix (5-point RANSAC on normalized keypoints) and
+  /// recoverPose give the rotation and the direction of the translation; min_inliers inliers
+  /// that triangulate in front of both cameras are needed. false: such candidates never verify.
+  /// (default: true)
+  bool essential_fallback = true;
+  double essential_threshold_px = 1.0;  ///< RANSAC epipolar threshold (px) (default: 1)
+  /// The median triangulation angle of the inliers must reach this: without parallax the
+  /// translation's direction is noise. Matches a pure rotation explains (Kabsch on the rays)
+  /// are refused as well. (default: 0.02 rad, 1.1 deg)
+  double min_parallax_rad = 0.02;
+  /// The translation's length: the median ratio of measured depth (either keyframe, in [min,
+  /// max] depth) to triangulated depth over at least min_scale_points inliers whose ratios agree
+  /// within max_scale_spread (median absolute deviation / median); failing that, the length of
+  /// tracking's relative pose (not in relocalize(), which has none), at least
+  /// min_tracked_baseline_m. (default: 5, 0.1, 0.05 m)
+  int min_scale_points = 5;
+  double max_scale_spread = 0.1;
+  double min_tracked_baseline_m = 0.05;
+};
+
+/// How a loop's relative pose was measured.
+enum class LoopGeometry {
+  kPnP,                    ///< PnP on the match keyframe's depth-backed points
+  kEssentialDepthScale,    ///< essential matrix, translation length from measured depth
+  kEssentialTrackedScale,  ///< essential matrix, translation length from tracking's relative pose
 };
 
 /// A verified loop: keyframe `query_id` sees the place of the older keyframe `match_id`.
@@ -78,6 +108,9 @@ struct LoopCandidate {
   /// The query camera's pose in the matched keyframe's camera frame, from PnP (the loop edge
   /// measurement: T_match_query = T_world_match^-1 T_world_query without drift).
   Eigen::Isometry3d T_match_query = Eigen::Isometry3d::Identity();
+  LoopGeometry geometry = LoopGeometry::kPnP;
+  /// Essential-matrix loops: the inliers' median triangulation angle (rad); 0 for PnP.
+  double parallax_rad = 0.0;
 };
 
 /// Why process() gave no loop, for statistics.
@@ -86,7 +119,8 @@ enum class LoopRejection {
   kNoCandidate,    ///< no database candidate (empty, all too near, or scores too low)
   kNotConsistent,  ///< candidates not yet seen by enough consecutive keyframes
   kTooFewMatches,  ///< fewer descriptor matches than min_inliers
-  kGeometry,       ///< PnP failed, too few inliers, or inliers degenerate
+  kGeometry,       ///< PnP / essential matrix failed, too few inliers, or degenerate (inliers
+                   ///< clustered, too little parallax, no consistent scale)
   kImplausible,    ///< verified, but the correction is beyond plausible drift
   // (in the order of how far a candidate got: last_rejection() reports the furthest)
 };
@@ -123,8 +157,14 @@ class LoopDetector {
     map::Id center = map::kNoId;
     int count = 0;
   };
+  // T_match_query_tracked: tracking's relative pose (a scale for the essential-matrix path), none
+  // in relocalize().
   std::optional<LoopCandidate> verify(const LoopKeyFrame& query, const Stored& match, double score, int min_inliers,
+                                     const std::optional<Eigen::Isometry3d>& T_match_query_tracked,
                                      LoopRejection* why) const;
+  std::optional<LoopCandidate> verify_essential(const LoopKeyFrame& query, const Stored& match, int min_inliers,
+                                               const std::optional<Eigen::Isometry3d>& T_match_query_tracked,
+                                               LoopRejection* why) const;
   const Stored* find(map::Id id) const;
 
   std::shared_ptr<const Vocabulary> vocabulary_;
