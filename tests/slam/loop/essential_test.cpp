@@ -2,7 +2,8 @@
 // one random ORB descriptor per point, exact or slightly noisy pixels) through
 // LoopDetector::process. A known relative pose is recovered by the essential matrix, its length
 // from the depth there is or from tracking; pure rotation, too few points, a tiny patch, no
-// scale and a look-alike place's tracked pose are refused; corrupt keyframes never crash.
+// scale and a look-alike place's tracked pose are refused; corrupt keyframes never crash. The
+// same for the PnP path (depth everywhere), an empty database and bad options.
 
 #include <gtest/gtest.h>
 
@@ -10,6 +11,8 @@
 #include <limits>
 #include <memory>
 #include <random>
+#include <stdexcept>
+#include <utility>
 #include <vector>
 
 #include "slam/loop/loop_detector.hpp"
@@ -303,6 +306,68 @@ TEST(EssentialVerification, CorruptKeyframesNeverCrash) {
   Outcome o;
   EXPECT_NO_THROW(o = run(good_m, good_q, kMatch, broken));
   EXPECT_FALSE(o.loop);
+}
+
+TEST(VerificationInput, PnPRefusesATinyPatchAndSurvivesCorruptKeyframes) {
+  // Depth on every point: PnP. All points behind a 40 px patch: degenerate, refused.
+  const Scene patch = make_scene(300, 30, 40.0);
+  Outcome o = run(observe(patch, kMatch, 0.0, 1000, 31), observe(patch, kQuery, 0.0, 0, 32), kMatch, kQuery);
+  EXPECT_FALSE(o.loop);
+  EXPECT_EQ(o.why, LoopRejection::kGeometry);
+
+  const Scene s = make_scene(300, 33);
+  const auto m = observe(s, kMatch, 0.0, 1000, 34);
+  const auto q = observe(s, kQuery, 0.0, 0, 35);
+  ASSERT_TRUE(run(m, q, kMatch, kQuery).loop);  // the uncorrupted pair verifies
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  auto bad_depth = std::make_shared<map::FrameFeatures>(*m);  // NaN, infinite, negative depths
+  for (std::size_t i = 0; i < bad_depth->points.size(); ++i) {
+    bad_depth->points[i].depth_m = i % 3 == 0 ? nan : (i % 3 == 1 ? inf : -1.0);
+  }
+  auto bad_uv = std::make_shared<map::FrameFeatures>(*m);
+  for (std::size_t i = 0; i < bad_uv->points.size(); i += 2) bad_uv->points[i].uv_px.y() = inf;
+  auto short_q = std::make_shared<map::FrameFeatures>(*q);
+  short_q->point_descriptors.resize(short_q->point_descriptors.size() / 2);
+  auto huge_q = std::make_shared<map::FrameFeatures>(*q);
+  for (auto& p : huge_q->points) p.uv_px *= 1e12;
+  for (const auto& [mm, qq] : std::vector<std::pair<std::shared_ptr<map::FrameFeatures>, std::shared_ptr<map::FrameFeatures>>>{
+           {bad_depth, std::make_shared<map::FrameFeatures>(*q)}, {bad_uv, std::make_shared<map::FrameFeatures>(*q)},
+           {std::make_shared<map::FrameFeatures>(*m), short_q}, {std::make_shared<map::FrameFeatures>(*m), huge_q}}) {
+    EXPECT_NO_THROW(o = run(mm, qq, kMatch, kQuery));
+    if (o.loop) {  // what verifies must be the truth
+      EXPECT_LT((o.loop->T_match_query.translation() - kQuery.translation()).norm(), 0.02);
+      EXPECT_LT(rotation_error(o.loop->T_match_query, kQuery), 0.01);
+    }
+  }
+}
+
+TEST(VerificationInput, EmptyDatabaseAndNullFeaturesFindNothing) {
+  const Scene s = make_scene(300, 36);
+  LoopDetector detector(shipped_vocabulary(), test_camera(), test_options());
+  const auto q = observe(s, kQuery, 0.0, 1000, 37);
+  EXPECT_FALSE(detector.relocalize(keyframe(0, 0.0, kQuery, q)));  // nothing in the database
+  EXPECT_FALSE(detector.process(keyframe(0, 0.0, kQuery, q)));
+  EXPECT_EQ(detector.last_rejection(), LoopRejection::kNoCandidate);
+  EXPECT_FALSE(detector.process(keyframe(100, 100.0, kQuery, nullptr)));  // no features
+  EXPECT_FALSE(detector.relocalize(keyframe(101, 101.0, kQuery, nullptr)));
+  EXPECT_FALSE(detector.relocalize(keyframe(102, 102.0, kQuery, std::make_shared<map::FrameFeatures>())));
+}
+
+TEST(VerificationInput, RejectsBadVerificationOptions) {
+  const auto bad = [](auto change) {
+    LoopDetectorOptions o;
+    change(o);
+    return o;
+  };
+  for (const LoopDetectorOptions& o :
+       {bad([](LoopDetectorOptions& x) { x.essential_threshold_px = 0; }),
+        bad([](LoopDetectorOptions& x) { x.min_parallax_rad = -0.1; }),
+        bad([](LoopDetectorOptions& x) { x.min_scale_points = 0; }),
+        bad([](LoopDetectorOptions& x) { x.max_scale_spread = std::numeric_limits<double>::quiet_NaN(); }),
+        bad([](LoopDetectorOptions& x) { x.min_tracked_baseline_m = -1; }),
+        bad([](LoopDetectorOptions& x) { x.min_inliers = 3; })}) {
+    EXPECT_THROW(LoopDetector(shipped_vocabulary(), test_camera(), o), std::invalid_argument);
+  }
 }
 
 }  // namespace
