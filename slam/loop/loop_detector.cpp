@@ -216,10 +216,14 @@ std::optional<LoopCandidate> LoopDetector::verify(const LoopKeyFrame& query, con
   const cv::Matx33d K(camera_.fx, 0, camera_.cx, 0, camera_.fy, camera_.cy, 0, 0, 1);
   cv::Mat rvec, tvec;
   std::vector<int> inliers;
-  if (!cv::solvePnPRansac(object, image, K, cv::noArray(), rvec, tvec, false, options_.ransac_iterations,
-                          static_cast<float>(options_.ransac_reprojection_px), 0.99, inliers, cv::SOLVEPNP_EPNP) ||
-      static_cast<int>(inliers.size()) < min_inliers) {
-    return std::nullopt;
+  try {
+    if (!cv::solvePnPRansac(object, image, K, cv::noArray(), rvec, tvec, false, options_.ransac_iterations,
+                            static_cast<float>(options_.ransac_reprojection_px), 0.99, inliers, cv::SOLVEPNP_EPNP) ||
+        static_cast<int>(inliers.size()) < min_inliers) {
+      return std::nullopt;
+    }
+  } catch (const cv::Exception&) {
+    return std::nullopt;  // degenerate input OpenCV refuses
   }
   // Refine on the inliers, then recount them with the refined pose.
   std::vector<cv::Point3d> in_object;
@@ -228,9 +232,13 @@ std::optional<LoopCandidate> LoopDetector::verify(const LoopKeyFrame& query, con
     in_object.push_back(object[static_cast<std::size_t>(i)]);
     in_image.push_back(image[static_cast<std::size_t>(i)]);
   }
-  cv::solvePnP(in_object, in_image, K, cv::noArray(), rvec, tvec, true, cv::SOLVEPNP_ITERATIVE);
   cv::Matx33d R;
-  cv::Rodrigues(rvec, R);
+  try {
+    cv::solvePnP(in_object, in_image, K, cv::noArray(), rvec, tvec, true, cv::SOLVEPNP_ITERATIVE);
+    cv::Rodrigues(rvec, R);
+  } catch (const cv::Exception&) {
+    return std::nullopt;
+  }
   Eigen::Isometry3d T_query_match = Eigen::Isometry3d::Identity();
   for (int r = 0; r < 3; ++r) {
     for (int c = 0; c < 3; ++c) T_query_match.linear()(r, c) = R(r, c);
