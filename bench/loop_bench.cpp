@@ -20,6 +20,15 @@
 //       scaled by S (default 1.005); the loops the detector accepts become loop edges; keyframe
 //       position RMSE against the truth before and after the graph (no alignment: keyframe 0
 //       is exact and held)
+//   loop_bench alias --dataset DIR [--stride N] [--offset N] [--scale S] [--plausibility on|off]
+//       perceptual aliasing (made for in_alias, identical rooms 3.6 m apart): the detector over
+//       the keyframes with the simulated odometry of `correct` at heading drifts of 0, 0.002,
+//       0.005, 0.01, 0.02, 0.05, 0.1 and 0.2 rad/m (one row each): loops accepted, true (the measured
+//       relative pose within 0.3 m and 0.1 rad of the truth) and false, the false ones between
+//       places > 1.8 m apart (half the room pitch), refused as implausible,
+//       and how far the odometry is off where the loops are looked for; then the tolerance
+//       window: the true poses with the second half of the run shifted by 0.3 ... 3.6 m along x;
+//       and relocalize() of the second half's keyframes in a map of the first half (right/wrong)
 //   loop_bench graph [--nodes N] [--huber S]  4-DoF pose graph solve time on a drifted loop
 //
 // Figures go to bench/RESULTS.md.
@@ -68,7 +77,7 @@ struct Args {
 };
 
 Args parse(int argc, char** argv) {
-  if (argc < 2) throw std::invalid_argument("usage: loop_bench vocab|place|detect|correct|graph [options]");
+  if (argc < 2) throw std::invalid_argument("usage: loop_bench vocab|place|detect|correct|alias|graph [options]");
   Args a;
   a.mode = argv[1];
   for (int i = 2; i < argc; ++i) {
@@ -270,6 +279,123 @@ int bench_correct(const Args& a) {
   return 0;
 }
 
+// The simulated odometry of `correct`: the true poses with a heading error growing by
+// drift_per_m per metre travelled and the steps scaled by `scale`.
+std::vector<Eigen::Isometry3d> drifted(const std::vector<Eigen::Isometry3d>& truth, double drift_per_m, double scale) {
+  std::vector<Eigen::Isometry3d> odom;
+  double heading_error = 0.0;
+  for (std::size_t k = 0; k < truth.size(); ++k) {
+    if (k == 0) {
+      odom.push_back(truth[0]);
+      continue;
+    }
+    const Eigen::Vector3d step = truth[k].translation() - truth[k - 1].translation();
+    heading_error += drift_per_m * step.norm();
+    const Eigen::AngleAxisd Rz(heading_error, Eigen::Vector3d::UnitZ());
+    Eigen::Isometry3d T = truth[k];
+    T.linear() = Rz * truth[k].linear();
+    T.translation() = odom.back().translation() + Rz * (scale * step);
+    odom.push_back(T);
+  }
+  return odom;
+}
+
+int bench_alias(const Args& a) {
+  auto vocabulary = std::make_shared<const slam::loop::Vocabulary>(slam::loop::Vocabulary::load(a.vocab));
+  const auto camera = slam::io::DatasetPlayer(a.dataset).calibration().camera;
+  std::vector<slam::loop::LoopKeyFrame> keyframes;
+  slam::loop::testing::for_each_dataset_keyframe(a.dataset, keyframe_options(a),
+                                                 [&](const auto& k) { keyframes.push_back(k.keyframe); });
+  std::vector<Eigen::Isometry3d> truth;
+  for (const auto& kf : keyframes) truth.push_back(kf.T_world_camera);
+  std::printf("alias %s: %zu keyframes (every %d frames from %d), odometry scale %g, plausibility %s\n",
+              a.dataset.filename().string().c_str(), keyframes.size(), a.stride, a.offset, a.scale,
+              a.plausibility ? "on" : "off");
+  auto row = [&](const std::vector<Eigen::Isometry3d>& odom, const std::string& label, bool list_false) {
+    slam::loop::LoopDetectorOptions dopt;
+    if (!a.plausibility) dopt.max_correction_floor_m = dopt.max_rotation_correction_rad = 1e9;
+    slam::loop::LoopDetector detector(vocabulary, camera, dopt);
+    int accepted = 0, true_loops = 0, false_loops = 0, false_elsewhere = 0, implausible = 0, consistent = 0;
+    double worst_error = 0.0, off_max = 0.0, off_at_true = 0.0;
+    std::vector<double> true_ms;
+    for (std::size_t k = 0; k < keyframes.size(); ++k) {
+      slam::loop::LoopKeyFrame kf = keyframes[k];
+      kf.T_world_camera = odom[k];
+      const auto loop = detector.process(kf);
+      const auto why = detector.last_rejection();
+      implausible += why == slam::loop::LoopRejection::kImplausible;
+      consistent += why != slam::loop::LoopRejection::kNoCandidate && why != slam::loop::LoopRejection::kNotConsistent;
+      if (!loop) continue;
+      ++accepted;
+      const std::size_t j = static_cast<std::size_t>(loop->match_id);
+      const Eigen::Isometry3d T_rel = truth[j].inverse() * truth[k];
+      const Eigen::Isometry3d error = T_rel.inverse() * loop->T_match_query;
+      const double e_t = error.translation().norm(), e_r = Eigen::AngleAxisd(error.linear()).angle();
+      // How far the odometry's relative pose is off at this loop (what the loop corrects).
+      const double off = ((odom[j].inverse() * odom[k]).inverse() * T_rel).translation().norm();
+      const bool ok = e_t <= 0.3 && e_r <= 0.1;
+      true_loops += ok;
+      false_loops += !ok;
+      const bool elsewhere = T_rel.translation().norm() > 1.8;
+      false_elsewhere += !ok && elsewhere;
+      worst_error = std::max(worst_error, ok ? e_t : worst_error);
+      off_max = std::max(off_max, off);
+      if (ok) off_at_true = std::max(off_at_true, off);
+      if (!ok && list_false) {
+        std::printf("    FALSE loop: keyframe %zu -> %zu, cameras %.2f m apart, measured %.2f m off the truth, %d inliers\n",
+                    k, j, T_rel.translation().norm(), e_t, loop->inliers);
+      }
+    }
+    std::printf("  %s: accepted %d (true %d, false %d of which %d with the cameras > 1.8 m apart); "
+                "implausible %d of %d verified-or-tried keyframes; worst true-loop error %.3f m; odometry's relative "
+                "pose off by up to %.2f m at the loops (%.2f m at true ones); odometry end error %.2f m\n",
+                label.c_str(), accepted, true_loops, false_loops, false_elsewhere, implausible, consistent, worst_error,
+                off_max, off_at_true, (odom.back().translation() - truth.back().translation()).norm());
+  };
+  char label[96];
+  for (double drift : {0.0, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2}) {
+    std::snprintf(label, sizeof label, "heading drift %5.3f rad/m", drift);
+    // Without the check the same false loops come in every row: listed once.
+    row(drifted(truth, drift, a.scale), label, a.plausibility || drift == 0.0);
+  }
+  // The tolerance window: the true poses, the second half of the run shifted by dx along +x
+  // (odometry off by dx when it returns): the loops between the halves ask for a correction of
+  // dx; a look-alike d away along x needs |dx - d| within the bound.
+  for (double dx : {0.3, 0.45, 0.6, 0.9, 1.2, 2.4, 3.4, 3.6}) {
+    std::vector<Eigen::Isometry3d> odom = truth;
+    for (std::size_t k = truth.size() / 2; k < truth.size(); ++k) odom[k].translation().x() += dx;
+    std::snprintf(label, sizeof label, "second half off by %4.2f m along x", dx);
+    row(odom, label, a.plausibility);
+  }
+  // relocalize() has no tracked pose to check against: a map of the first half (true poses),
+  // every keyframe of the second half relocalized in it; right when the camera it gives is within
+  // 0.3 m and 0.1 rad of the truth.
+  {
+    slam::loop::LoopDetector detector(vocabulary, camera);
+    const std::size_t half = keyframes.size() / 2;
+    for (std::size_t k = 0; k < half; ++k) detector.process(keyframes[k]);
+    // Without a prior, then with one 0.2 m off the truth (RelocalizationPrior's default bounds).
+    for (bool with_prior : {false, true}) {
+      int found = 0, right = 0;
+      for (std::size_t k = half; k < keyframes.size(); ++k) {
+        slam::loop::LoopDetector::RelocalizationPrior prior;
+        prior.T_world_camera = Eigen::Translation3d(0.2, 0.0, 0.0) * truth[k];
+        const auto r = with_prior ? detector.relocalize(keyframes[k], prior) : detector.relocalize(keyframes[k]);
+        if (!r) continue;
+        ++found;
+        const Eigen::Isometry3d error =
+            truth[k].inverse() * truth[static_cast<std::size_t>(r->match_id)] * r->T_match_query;
+        right += error.translation().norm() <= 0.3 && Eigen::AngleAxisd(error.linear()).angle() <= 0.1;
+      }
+      std::printf("  relocalize() of the second half's %zu keyframes in a map of the first half%s: %d found, %d right, "
+                  "%d wrong (more than 0.3 m / 0.1 rad off)\n",
+                  keyframes.size() - half, with_prior ? ", with a prior 0.2 m off the truth (bounds 0.5 m, 0.3 rad)" : "",
+                  found, right, found - right);
+    }
+  }
+  return 0;
+}
+
 int bench_graph(const Args& a) {
   // A circle of radius 5 m driven once with a heading bias, closed by 10 loop edges.
   const int n = a.nodes;
@@ -327,7 +453,8 @@ int main(int argc, char** argv) {
     if (a.mode == "detect") return bench_detect(a);
     if (a.mode == "correct") return bench_correct(a);
     if (a.mode == "graph") return bench_graph(a);
-    throw std::invalid_argument("unknown mode " + a.mode + " (vocab, place, detect, correct, graph)");
+    if (a.mode == "alias") return bench_alias(a);
+    throw std::invalid_argument("unknown mode " + a.mode + " (vocab, place, detect, correct, alias, graph)");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "loop_bench: %s\n", e.what());
     return 1;

@@ -127,6 +127,15 @@ const LoopDetector::Stored* LoopDetector::find(map::Id id) const {
 }
 
 std::optional<LoopCandidate> LoopDetector::relocalize(const LoopKeyFrame& frame) const {
+  return relocalize_near(frame, nullptr);
+}
+
+std::optional<LoopCandidate> LoopDetector::relocalize(const LoopKeyFrame& frame, const RelocalizationPrior& prior) const {
+  return relocalize_near(frame, &prior);
+}
+
+std::optional<LoopCandidate> LoopDetector::relocalize_near(const LoopKeyFrame& frame,
+                                                          const RelocalizationPrior* prior) const {
   if (!frame.features) return std::nullopt;
   const auto candidates = database_.query(vocabulary_->transform(frame.features->point_descriptors));
   std::optional<LoopCandidate> best;
@@ -134,8 +143,19 @@ std::optional<LoopCandidate> LoopDetector::relocalize(const LoopKeyFrame& frame)
     const Stored* match = find(candidates[i].id);
     if (!match) continue;
     LoopRejection why = LoopRejection::kNone;
-    auto found = verify(frame, *match, candidates[i].score, options_.relocalization_min_inliers, std::nullopt, &why);
-    if (found && (!best || found->inliers > best->inliers)) best = found;
+    std::optional<Eigen::Isometry3d> T_match_query_prior;
+    if (prior) T_match_query_prior = match->T_world_camera.inverse() * prior->T_world_camera;
+    auto found = verify(frame, *match, candidates[i].score, options_.relocalization_min_inliers, T_match_query_prior, &why);
+    if (!found) continue;
+    if (prior) {
+      const Eigen::Isometry3d off = prior->T_world_camera.inverse() * match->T_world_camera * found->T_match_query;
+      // Written to refuse NaN.
+      if (!(off.translation().norm() <= prior->max_distance_m) ||
+          !(Eigen::AngleAxisd(off.linear()).angle() <= prior->max_rotation_rad)) {
+        continue;
+      }
+    }
+    if (!best || found->inliers > best->inliers) best = found;
   }
   return best;
 }

@@ -7,6 +7,7 @@
 
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -185,6 +186,83 @@ TEST_F(LoopDetectorOnSim, LoopEdgesPullADriftedPassBackOntoTheTruth) {
   for (std::size_t k = 0; k < n_first; ++k) {
     EXPECT_LT((r.T_world_body[k].translation() - truth[k].translation()).norm(), 0.005) << k;  // the map stays
   }
+}
+
+// Two identical rooms (in_alias: rooms 3.6 m apart, the same faces and textures): the first
+// 5 s of the recording drive through room 0, from 10 s on the robot is at the same poses in
+// room 1. Placed 100 s and 100 ids later, with the true poses as "tracking", the room-1 keyframes
+// find room 0 in the database and PnP verifies the look-alike (the pictures are the same); the
+// drift check refuses every one: no loop between the two rooms. Without the check they are
+// accepted, 3.6 m from the truth. Relocalization, which has no tracked pose, anchors them in
+// room 0 unless given a prior.
+TEST(LoopDetector, AcceptsNoLoopBetweenTwoIdenticalRooms) {
+  const fs::path dir = sim::record_once("in_alias", 14.0, fs::temp_directory_path() / "robotd_loop_test_in_alias");
+  std::vector<LoopKeyFrame> room0, room1;
+  testing::DatasetKeyFrameOptions o;
+  o.stride = 6;
+  std::optional<api::Time> t0;
+  const api::CameraIntrinsics camera = testing::for_each_dataset_keyframe(dir, o, [&](const testing::DatasetKeyFrame& k) {
+    if (!t0) t0 = k.keyframe.t;
+    const double t = api::seconds_between(k.keyframe.t, *t0);
+    LoopKeyFrame kf = k.keyframe;
+    if (t < 5.0) {
+      ASSERT_LT(kf.T_world_camera.translation().x(), 3.6) << "room 0";
+      room0.push_back(kf);
+    } else if (t >= 10.0) {
+      ASSERT_GT(kf.T_world_camera.translation().x(), 3.6) << "room 1";
+      ASSERT_LT(kf.T_world_camera.translation().x(), 7.2) << "room 1";
+      kf.id += 100;
+      kf.t = api::Time::from_ns(kf.t.ns() + 100'000'000'000);
+      room1.push_back(kf);
+    }
+  });
+  ASSERT_GE(room0.size(), 20u);
+  ASSERT_GE(room1.size(), 15u);
+  for (bool plausibility : {true, false}) {
+    LoopDetectorOptions options;
+    if (!plausibility) options.max_correction_floor_m = options.max_rotation_correction_rad = 1e9;
+    LoopDetector detector(shipped_vocabulary(), camera, options);
+    for (const auto& kf : room0) detector.process(kf);
+    int implausible = 0, false_loops = 0;
+    for (const auto& kf : room1) {
+      const auto loop = detector.process(kf);
+      implausible += detector.last_rejection() == LoopRejection::kImplausible;
+      if (!loop) continue;
+      const Eigen::Isometry3d truth = room0[static_cast<std::size_t>(loop->match_id)].T_world_camera.inverse() * kf.T_world_camera;
+      const double error_m = (truth.inverse() * loop->T_match_query).translation().norm();
+      false_loops += error_m > 0.3;
+      EXPECT_FALSE(plausibility) << "keyframe " << kf.id << " -> " << loop->match_id << ", " << error_m << " m off the truth";
+    }
+    if (plausibility) {
+      EXPECT_GE(implausible, 3) << "the look-alike room should verify geometrically (else this test proves nothing)";
+    } else {
+      EXPECT_GE(false_loops, 1) << "without the drift check the look-alike room is accepted";
+    }
+  }
+  // Relocalization has no drift check: without a prior a room-1 frame anchors in room 0's map
+  // (wrongly, there is no room 1 in it); with a prior near its true pose it is refused.
+  LoopDetector detector(shipped_vocabulary(), camera);
+  for (const auto& kf : room0) detector.process(kf);
+  int anchored = 0;
+  for (const auto& kf : room1) {
+    if (const auto r = detector.relocalize(kf)) {
+      ++anchored;
+      const Eigen::Vector3d at = (room0[static_cast<std::size_t>(r->match_id)].T_world_camera * r->T_match_query).translation();
+      EXPECT_LT(at.x(), 3.6) << "anchored in room 0";
+    }
+    LoopDetector::RelocalizationPrior prior;
+    prior.T_world_camera = Eigen::Translation3d(0.1, -0.05, 0.0) * kf.T_world_camera;
+    EXPECT_FALSE(detector.relocalize(kf, prior)) << "keyframe " << kf.id;
+  }
+  EXPECT_GE(anchored, 3) << "the look-alike should relocalize without a prior (else the prior test proves nothing)";
+  // A frame of room 0 itself, with the prior near its pose, relocalizes there.
+  LoopDetector::RelocalizationPrior prior;
+  prior.T_world_camera = Eigen::Translation3d(0.1, -0.05, 0.0) * room0[10].T_world_camera;
+  LoopKeyFrame again = room0[10];
+  again.id = 1000;
+  const auto r = detector.relocalize(again, prior);
+  ASSERT_TRUE(r);
+  EXPECT_LT((room0[static_cast<std::size_t>(r->match_id)].T_world_camera * r->T_match_query).translation().x(), 3.6);
 }
 
 TEST(LoopDetector, RejectsBadInput) {

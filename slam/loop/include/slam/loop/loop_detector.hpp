@@ -144,8 +144,23 @@ class LoopDetector {
   /// keyframe, no temporal consistency, no drift check, since there is no tracked pose) verified
   /// by PnP with relocalization_min_inliers. The frame is not added. The camera is at
   /// T_world_match * T_match_query in the map. Beware look-alike places: only the inlier count
-  /// stands between a repeated texture and a wrong anchor (docs/loop.md).
+  /// stands between a repeated texture and a wrong anchor (docs/loop.md); where there is any
+  /// idea of the pose, use the overload with a RelocalizationPrior.
   std::optional<LoopCandidate> relocalize(const LoopKeyFrame& frame) const;
+
+  /// A rough idea of where the camera is, for relocalize(frame, prior): e.g. the last tracked
+  /// pose carried on by the wheel odometry since the loss.
+  struct RelocalizationPrior {
+    Eigen::Isometry3d T_world_camera = Eigen::Isometry3d::Identity();
+    double max_distance_m = 0.5;    ///< how far the relocalized camera may be from it (default: 0.5 m)
+    double max_rotation_rad = 0.3;  ///< and how far turned (default: 0.3 rad)
+  };
+  /// relocalize(frame), keeping only candidates whose relocalized camera (T_world_match *
+  /// T_match_query) lies within the prior's bounds: in a world of look-alike places (in_alias:
+  /// without a prior 86 of 90 relocalizations there land in the wrong room or tile) the prior
+  /// is what tells them apart, as the drift check does for loops. The prior also gives the
+  /// essential-matrix path its scale where there is no depth.
+  std::optional<LoopCandidate> relocalize(const LoopKeyFrame& frame, const RelocalizationPrior& prior) const;
 
   /// Why the last process() gave what it gave.
   LoopRejection last_rejection() const { return last_rejection_; }
@@ -166,6 +181,7 @@ class LoopDetector {
                                                const std::optional<Eigen::Isometry3d>& T_match_query_tracked,
                                                LoopRejection* why) const;
   const Stored* find(map::Id id) const;
+  std::optional<LoopCandidate> relocalize_near(const LoopKeyFrame& frame, const RelocalizationPrior* prior) const;
 
   std::shared_ptr<const Vocabulary> vocabulary_;
   api::CameraIntrinsics camera_;
