@@ -7,13 +7,14 @@
 //       keyframe, and for the keyframes that revisit a place seen more than 10 s earlier (true
 //       camera within 0.5 m and 20 deg), whether the best candidate is such a place.
 //   loop_bench detect --dataset DIR [--vocab FILE] [--stride N] [--offset N] [--max-frames N]
-//                     [--yaw-drift RAD] [--plausibility on|off]
+//                     [--yaw-drift RAD] [--plausibility on|off] [--depth on|off]
 //       the LoopDetector over the same keyframes (ORB with depth, true poses): loops accepted,
 //       how many are true (the PnP pose within 5 cm / 2 deg of the truth and the cameras within
 //       1.5 m), process() time per keyframe, and what a relocalize() call costs. --yaw-drift RAD hands the detector "tracked" poses
 //       that drift: the truth turned about the world z axis by RAD per keyframe (default 0).
 //       --plausibility off disables the detector's drift plausibility check (to see what PnP
-//       alone accepts).
+//       alone accepts). --depth off drops the depth of every keypoint (the essential-matrix path
+//       with tracking's scale decides then).
 //   loop_bench correct --dataset DIR [--drift-per-m RAD] [--scale S] [--stride N] [--offset N]
 //       detection and the pose graph end to end on a simulated odometry: the true keyframe poses
 //       with a heading error growing by RAD per metre travelled (default 0.005) and the steps
@@ -73,6 +74,7 @@ struct Args {
   double huber = -1.0;  // graph: loop Huber threshold (sigmas); < 0: the default
   double yaw_drift = 0.0;  // detect: heading drift of the "tracked" poses per keyframe (rad)
   bool plausibility = true;  // detect: the drift plausibility check (--plausibility off)
+  bool depth = true;  // detect, alias: --depth off drops every keypoint's depth (verification without depth)
   double drift_per_m = 0.005, scale = 1.005;  // correct: the simulated odometry's errors
 };
 
@@ -93,11 +95,21 @@ Args parse(int argc, char** argv) {
     else if (arg == "--huber") a.huber = std::stod(v);
     else if (arg == "--yaw-drift") a.yaw_drift = std::stod(v);
     else if (arg == "--plausibility") a.plausibility = std::string_view(v) != "off";
+    else if (arg == "--depth") a.depth = std::string_view(v) != "off";
     else if (arg == "--drift-per-m") a.drift_per_m = std::stod(v);
     else if (arg == "--scale") a.scale = std::stod(v);
     else throw std::invalid_argument("unknown option " + std::string(arg));
   }
   return a;
+}
+
+// The keyframe as it is, or (--depth off) with no depth at any keypoint.
+slam::loop::LoopKeyFrame with_depth(const Args& a, slam::loop::LoopKeyFrame kf) {
+  if (a.depth || !kf.features) return kf;
+  auto f = std::make_shared<slam::map::FrameFeatures>(*kf.features);
+  for (auto& p : f->points) p.depth_m = 0.0;
+  kf.features = std::move(f);
+  return kf;
 }
 
 int bench_vocab(const Args& a) {
@@ -182,14 +194,14 @@ int bench_detect(const Args& a) {
   auto vocabulary = std::make_shared<const slam::loop::Vocabulary>(slam::loop::Vocabulary::load(a.vocab));
   std::vector<Eigen::Isometry3d> poses;  // true, by keyframe id
   std::vector<double> process_ms, relocalize_ms;
-  int loops = 0, true_loops = 0, relocalized = 0;
+  int loops = 0, true_loops = 0, relocalized = 0, essential = 0;
   double worst_translation = 0.0;
   std::array<int, 6> rejections{};  // by LoopRejection
   slam::loop::LoopDetectorOptions dopt;
   if (!a.plausibility) dopt.max_correction_floor_m = dopt.max_rotation_correction_rad = 1e9;
   slam::loop::LoopDetector detector(vocabulary, slam::io::DatasetPlayer(a.dataset).calibration().camera, dopt);
   slam::loop::testing::for_each_dataset_keyframe(a.dataset, keyframe_options(a), [&](const auto& k) {
-    slam::loop::LoopKeyFrame kf = k.keyframe;
+    slam::loop::LoopKeyFrame kf = with_depth(a, k.keyframe);
     poses.push_back(kf.T_world_camera);
     kf.T_world_camera =
         Eigen::Isometry3d(Eigen::AngleAxisd(a.yaw_drift * static_cast<double>(kf.id), Eigen::Vector3d::UnitZ())) *
@@ -204,6 +216,7 @@ int bench_detect(const Args& a) {
     ++rejections[static_cast<std::size_t>(detector.last_rejection())];
     if (!loop) return;
     ++loops;
+    essential += loop->geometry != slam::loop::LoopGeometry::kPnP;
     const Eigen::Isometry3d T_rel = poses[static_cast<std::size_t>(loop->match_id)].inverse() * poses.back();
     const Eigen::Isometry3d error = T_rel.inverse() * loop->T_match_query;
     const bool ok = error.translation().norm() < 0.05 && Eigen::AngleAxisd(error.linear()).angle() < 2.0 * M_PI / 180.0 &&
@@ -219,6 +232,7 @@ int bench_detect(const Args& a) {
               "%d true, %d false; worst PnP error %.4f m; process() median %.1f ms, p99 %.1f ms\n",
               a.dataset.filename().string().c_str(), poses.size(), a.stride, a.offset, a.yaw_drift, loops, true_loops,
               loops - true_loops, worst_translation, percentile(process_ms, 0.5), percentile(process_ms, 0.99));
+  std::printf("  depth %s: %d of the loops verified by the essential matrix\n", a.depth ? "on" : "off", essential);
   std::printf("  keyframes by outcome: loop %d, no candidate %d, not consistent %d, too few matches %d, geometry %d, "
               "implausible %d\n",
               rejections[0], rejections[1], rejections[2], rejections[3], rejections[4], rejections[5]);
@@ -305,7 +319,7 @@ int bench_alias(const Args& a) {
   const auto camera = slam::io::DatasetPlayer(a.dataset).calibration().camera;
   std::vector<slam::loop::LoopKeyFrame> keyframes;
   slam::loop::testing::for_each_dataset_keyframe(a.dataset, keyframe_options(a),
-                                                 [&](const auto& k) { keyframes.push_back(k.keyframe); });
+                                                 [&](const auto& k) { keyframes.push_back(with_depth(a, k.keyframe)); });
   std::vector<Eigen::Isometry3d> truth;
   for (const auto& kf : keyframes) truth.push_back(kf.T_world_camera);
   std::printf("alias %s: %zu keyframes (every %d frames from %d), odometry scale %g, plausibility %s\n",

@@ -35,7 +35,8 @@ LoopDetector::LoopDetector(std::shared_ptr<const Vocabulary> vocabulary, const a
       options_.ransac_iterations < 1 || !(options_.ransac_reprojection_px > 0) ||
       !(options_.relative_score >= 0 && options_.relative_score <= 1) || !(options_.max_depth_m > options_.min_depth_m) ||
       !(options_.essential_threshold_px > 0) || !(options_.min_parallax_rad >= 0) || options_.min_scale_points < 1 ||
-      !(options_.max_scale_spread >= 0) || !(options_.min_tracked_baseline_m >= 0)) {
+      !(options_.max_scale_spread >= 0) || !(options_.min_tracked_baseline_m >= 0) ||
+      !(options_.max_planar_fraction > 0)) {
     throw std::invalid_argument("loop detector: options out of range");
   }
 }
@@ -419,6 +420,27 @@ std::optional<LoopCandidate> LoopDetector::verify_essential(
       residual.push_back(std::acos(std::clamp(rays_q[k].dot(R_only * rays_m[k]), -1.0, 1.0)));
     }
     if (median(residual) < 0.5 * options_.min_parallax_rad) return std::nullopt;
+  }
+
+  // A (nearly) planar scene: the essential matrix of points on one plane is ambiguous (two
+  // decompositions fit; the tilted camera mostly sees the floor), so when one homography
+  // explains most of the inliers the candidate is refused.
+  {
+    std::vector<cv::Point2d> hm, hq;
+    for (int i : kept) {
+      hm.push_back(nm[static_cast<std::size_t>(i)]);
+      hq.push_back(nq[static_cast<std::size_t>(i)]);
+    }
+    cv::Mat h_mask;
+    cv::Mat H;
+    try {
+      H = cv::findHomography(hm, hq, cv::RANSAC, 2 * threshold, h_mask, 2000, 0.999);
+    } catch (const cv::Exception&) {
+      return std::nullopt;
+    }
+    if (!H.empty() && cv::countNonZero(h_mask) >= options_.max_planar_fraction * static_cast<double>(kept.size())) {
+      return std::nullopt;
+    }
   }
 
   // The translation's length: measured depth where there is some, else tracking's baseline.

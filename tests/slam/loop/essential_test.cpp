@@ -237,6 +237,27 @@ TEST(EssentialVerification, RefusesTooFewPointsAndATinyPatch) {
   EXPECT_EQ(o.why, LoopRejection::kGeometry);
 }
 
+TEST(EssentialVerification, RefusesAPlanarScene) {
+  // Every point on one plane (a floor seen by the tilted camera, here z = 3 + 0.3 y in the match
+  // camera): the essential matrix is ambiguous, one homography explains the matches. With the
+  // check off (max_planar_fraction above 1) the same pair verifies, so the check is what refuses.
+  Scene s = make_scene(300, 40);
+  for (auto& X : s.points_world) {
+    const double ray_x = X.x() / X.z(), ray_y = X.y() / X.z();
+    const double z = 3.0 / (1.0 - 0.3 * ray_y);  // the ray through the pixel meets the plane
+    X = Eigen::Vector3d(ray_x * z, ray_y * z, z);
+  }
+  const auto m = observe(s, kMatch, 0.3, 0, 41);
+  const auto q = observe(s, kQuery, 0.3, 0, 42);
+  Outcome o = run(m, q, kMatch, kQuery);
+  EXPECT_FALSE(o.loop);
+  EXPECT_EQ(o.why, LoopRejection::kGeometry);
+  LoopDetectorOptions off = test_options();
+  off.max_planar_fraction = 2.0;
+  o = run(m, q, kMatch, kQuery, off);
+  EXPECT_TRUE(o.loop) << "rejection " << static_cast<int>(o.why);
+}
+
 TEST(EssentialVerification, RefusesALookAlikePlaceByItsTrackedPose) {
   // The same picture where tracking puts the query 3.6 m further on (an identical room next
   // door): the essential matrix verifies it, the drift check refuses it, with either scale.
@@ -365,7 +386,8 @@ TEST(VerificationInput, RejectsBadVerificationOptions) {
         bad([](LoopDetectorOptions& x) { x.min_scale_points = 0; }),
         bad([](LoopDetectorOptions& x) { x.max_scale_spread = std::numeric_limits<double>::quiet_NaN(); }),
         bad([](LoopDetectorOptions& x) { x.min_tracked_baseline_m = -1; }),
-        bad([](LoopDetectorOptions& x) { x.min_inliers = 3; })}) {
+        bad([](LoopDetectorOptions& x) { x.min_inliers = 3; }),
+        bad([](LoopDetectorOptions& x) { x.max_planar_fraction = 0; })}) {
     EXPECT_THROW(LoopDetector(shipped_vocabulary(), test_camera(), o), std::invalid_argument);
   }
 }

@@ -81,6 +81,10 @@ struct LoopDetectorOptions {
   /// translation's direction is noise. Matches a pure rotation explains (Kabsch on the rays)
   /// are refused as well. (default: 0.02 rad, 1.1 deg)
   double min_parallax_rad = 0.02;
+  /// A planar scene makes the essential matrix ambiguous: refused when one homography (RANSAC,
+  /// within twice essential_threshold_px, as the inliers are kept) explains this fraction of
+  /// the inliers. (default: 0.85)
+  double max_planar_fraction = 0.85;
   /// The translation's length: the median ratio of measured depth (either keyframe, in [min,
   /// max] depth) to triangulated depth over at least min_scale_points inliers whose ratios agree
   /// within max_scale_spread (median absolute deviation / median); failing that, the length of
