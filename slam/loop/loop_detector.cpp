@@ -36,7 +36,7 @@ LoopDetector::LoopDetector(std::shared_ptr<const Vocabulary> vocabulary, const a
       !(options_.relative_score >= 0 && options_.relative_score <= 1) || !(options_.max_depth_m > options_.min_depth_m) ||
       !(options_.essential_threshold_px > 0) || !(options_.min_parallax_rad >= 0) || options_.min_scale_points < 1 ||
       !(options_.max_scale_spread >= 0) || !(options_.min_tracked_baseline_m >= 0) ||
-      !(options_.max_planar_fraction > 0)) {
+      !(options_.max_planar_fraction > 0) || !(options_.max_tracked_baseline_m >= options_.min_tracked_baseline_m)) {
     throw std::invalid_argument("loop detector: options out of range");
   }
 }
@@ -462,7 +462,10 @@ std::optional<LoopCandidate> LoopDetector::verify_essential(
   } else if (T_match_query_tracked) {
     scale = T_match_query_tracked->translation().norm();
     geometry = LoopGeometry::kEssentialTrackedScale;
-    if (!(scale >= options_.min_tracked_baseline_m)) return std::nullopt;
+    // Tracking's length says nothing of the place: a look-alike along the direction of travel
+    // (identical rooms in a row) gets the tracked length and the right direction and passes the
+    // drift check. A revisit seen from nearly the same viewpoint is short; long ones are refused.
+    if (!(scale >= options_.min_tracked_baseline_m) || !(scale <= options_.max_tracked_baseline_m)) return std::nullopt;
   } else {
     return std::nullopt;  // no metric scale
   }

@@ -267,8 +267,24 @@ TEST(EssentialVerification, RefusesALookAlikePlaceByItsTrackedPose) {
     const Outcome o =
         run(observe(s, kMatch, 0.3, depth_points, 22), observe(s, kQuery, 0.3, 0, 23), kMatch, elsewhere);
     EXPECT_FALSE(o.loop) << depth_points;
-    EXPECT_EQ(o.why, LoopRejection::kImplausible) << depth_points;
+    // Tracking's 3.6 m baseline is too long to scale by (kGeometry); the depth-scaled loop is
+    // verified and refused by the drift check.
+    EXPECT_EQ(o.why, depth_points == 0 ? LoopRejection::kGeometry : LoopRejection::kImplausible) << depth_points;
   }
+  // The look-alike along the direction of travel: tracking puts the query 3.6 m further along
+  // the baseline's own direction, the direction the essential matrix measures. Taking
+  // tracking's length, the measured pose is tracking's and the drift check passes this wrong
+  // loop; the baseline cap (1 m) refuses it.
+  Eigen::Isometry3d further = kQuery;
+  further.translation() += 3.6 * kQuery.translation().normalized();
+  const auto m = observe(s, kMatch, 0.3, 0, 24);
+  const auto q = observe(s, kQuery, 0.3, 0, 25);
+  const Outcome capped = run(m, q, kMatch, further);
+  EXPECT_FALSE(capped.loop);
+  EXPECT_EQ(capped.why, LoopRejection::kGeometry);
+  LoopDetectorOptions uncapped = test_options();
+  uncapped.max_tracked_baseline_m = 100.0;
+  EXPECT_TRUE(run(m, q, kMatch, further, uncapped).loop) << "without the cap it passes (else this proves nothing)";
   // Without the essential fallback the depthless keyframes never verify.
   LoopDetectorOptions off = test_options();
   off.essential_fallback = false;
@@ -387,7 +403,8 @@ TEST(VerificationInput, RejectsBadVerificationOptions) {
         bad([](LoopDetectorOptions& x) { x.max_scale_spread = std::numeric_limits<double>::quiet_NaN(); }),
         bad([](LoopDetectorOptions& x) { x.min_tracked_baseline_m = -1; }),
         bad([](LoopDetectorOptions& x) { x.min_inliers = 3; }),
-        bad([](LoopDetectorOptions& x) { x.max_planar_fraction = 0; })}) {
+        bad([](LoopDetectorOptions& x) { x.max_planar_fraction = 0; }),
+        bad([](LoopDetectorOptions& x) { x.max_tracked_baseline_m = 0.01; })}) {
     EXPECT_THROW(LoopDetector(shipped_vocabulary(), test_camera(), o), std::invalid_argument);
   }
 }

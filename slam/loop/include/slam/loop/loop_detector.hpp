@@ -88,11 +88,15 @@ struct LoopDetectorOptions {
   /// The translation's length: the median ratio of measured depth (either keyframe, in [min,
   /// max] depth) to triangulated depth over at least min_scale_points inliers whose ratios agree
   /// within max_scale_spread (median absolute deviation / median); failing that, the length of
-  /// tracking's relative pose (not in relocalize(), which has none), at least
-  /// min_tracked_baseline_m. (default: 5, 0.1, 0.05 m)
+  /// tracking's relative pose (not in relocalize(), which has none), between
+  /// min_tracked_baseline_m and max_tracked_baseline_m: with tracking's length a look-alike
+  /// place along the direction of travel passes the drift check (in_alias without depth: 5
+  /// false loops between rooms with the odometry 0.3 m off), so only short baselines, as a
+  /// revisit from nearly the same viewpoint has, are taken. (default: 5, 0.1, 0.05 m, 1.0 m)
   int min_scale_points = 5;
   double max_scale_spread = 0.1;
   double min_tracked_baseline_m = 0.05;
+  double max_tracked_baseline_m = 1.0;
 };
 
 /// How a loop's relative pose was measured.
