@@ -2,9 +2,11 @@
 /// @file
 /// Loop detection over a stream of keyframes: a place-recognition query in the keyframe
 /// database, temporal consistency over consecutive keyframes (DBoW2's islands), and geometric
-/// verification by PnP RANSAC from the candidate's depth-backed points to the query's keypoints
-/// with a minimum inlier count. Emits verified loops with the relative camera pose, for the
-/// 4-DoF pose graph (pose_graph.hpp). Not wired into the pipelines yet (docs/loop.md).
+/// verification with a minimum inlier count: PnP RANSAC from the candidate's depth-backed points
+/// to the query's keypoints, or, where the candidate has too few of them, the essential matrix
+/// with triangulation and a metric scale from the depth there is or from tracking. Emits
+/// verified loops with the relative camera pose, for the 4-DoF pose graph (pose_graph.hpp).
+/// Not wired into the pipelines yet (docs/loop.md).
 ///
 /// Threads: one owner (the loop-closure thread) calls process(); not synchronized. OpenCV stays
 /// inside the library.
@@ -77,6 +79,42 @@ struct LoopDetectorOptions {
   /// relocalize(): candidates verified at most, and the PnP inliers needed. (default: 5, 50)
   std::size_t relocalization_candidates = 5;
   int relocalization_min_inliers = 50;
+
+  /// Verification without depth: when fewer than min_inliers of the query's descriptor matches
+  /// land on candidate points with depth in [min_depth_m, max_depth_m] (depth missing, or beyond
+  /// range outdoors), the essential matrix (5-point RANSAC on normalized keypoints) and
+  /// recoverPose give the rotation and the direction of the translation; min_inliers inliers
+  /// that triangulate in front of both cameras are needed. false: such candidates never verify.
+  /// (default: true)
+  bool essential_fallback = true;
+  double essential_threshold_px = 1.0;  ///< RANSAC epipolar threshold (px) (default: 1)
+  /// The median triangulation angle of the inliers must reach this: without parallax the
+  /// translation's direction is noise. Matches a pure rotation explains (Kabsch on the rays)
+  /// are refused as well. (default: 0.02 rad, 1.1 deg)
+  double min_parallax_rad = 0.02;
+  /// A planar scene makes the essential matrix ambiguous: refused when one homography (RANSAC,
+  /// within twice essential_threshold_px, as the inliers are kept) explains this fraction of
+  /// the inliers. (default: 0.85)
+  double max_planar_fraction = 0.85;
+  /// The translation's length: the median ratio of measured depth (either keyframe, in [min,
+  /// max] depth) to triangulated depth over at least min_scale_points inliers whose ratios agree
+  /// within max_scale_spread (median absolute deviation / median); failing that, the length of
+  /// tracking's relative pose (not in relocalize(), which has none), between
+  /// min_tracked_baseline_m and max_tracked_baseline_m: with tracking's length a look-alike
+  /// place along the direction of travel passes the drift check (in_alias without depth: 5
+  /// false loops between rooms with the odometry 0.3 m off), so only short baselines, as a
+  /// revisit from nearly the same viewpoint has, are taken. (default: 5, 0.1, 0.05 m, 1.0 m)
+  int min_scale_points = 5;
+  double max_scale_spread = 0.1;
+  double min_tracked_baseline_m = 0.05;
+  double max_tracked_baseline_m = 1.0;
+};
+
+/// How a loop's relative pose was measured.
+enum class LoopGeometry {
+  kPnP,                    ///< PnP on the match keyframe's depth-backed points
+  kEssentialDepthScale,    ///< essential matrix, translation length from measured depth
+  kEssentialTrackedScale,  ///< essential matrix, translation length from tracking's relative pose
 };
 
 /// A verified loop: keyframe `query_id` sees the place of the older keyframe `match_id`.
@@ -89,6 +127,9 @@ struct LoopCandidate {
   /// The query camera's pose in the matched keyframe's camera frame, from PnP (the loop edge
   /// measurement: T_match_query = T_world_match^-1 T_world_query without drift).
   Eigen::Isometry3d T_match_query = Eigen::Isometry3d::Identity();
+  LoopGeometry geometry = LoopGeometry::kPnP;
+  /// Essential-matrix loops: the inliers' median triangulation angle (rad); 0 for PnP.
+  double parallax_rad = 0.0;
 };
 
 /// Why process() gave no loop, for statistics.
@@ -97,7 +138,8 @@ enum class LoopRejection {
   kNoCandidate,    ///< no database candidate (empty, all too near, or scores too low)
   kNotConsistent,  ///< candidates not yet seen by enough consecutive keyframes
   kTooFewMatches,  ///< fewer descriptor matches than min_inliers
-  kGeometry,       ///< PnP failed, too few inliers, or inliers degenerate
+  kGeometry,       ///< PnP / essential matrix failed, too few inliers, or degenerate (inliers
+                   ///< clustered, too little parallax, no consistent scale)
   kImplausible,    ///< verified, but the correction is beyond plausible drift
   // (in the order of how far a candidate got: last_rejection() reports the furthest)
 };
@@ -121,7 +163,8 @@ class LoopDetector {
   /// keyframe, no temporal consistency, no drift check, since there is no tracked pose) verified
   /// by PnP with relocalization_min_inliers. The frame is not added. The camera is at
   /// T_world_match * T_match_query in the map. Beware look-alike places: only the inlier count
-  /// stands between a repeated texture and a wrong anchor (docs/loop.md).
+  /// stands between a repeated texture and a wrong anchor (docs/loop.md); where there is any
+  /// idea of the pose, use the overload with a RelocalizationPrior.
   std::optional<LoopCandidate> relocalize(const LoopKeyFrame& frame) const;
   /// As above, among the keyframes with ids in [min_id, max_id] only (a loaded map's, or this
   /// run's).
@@ -135,6 +178,20 @@ class LoopDetector {
   /// compares corrected poses; unknown ids are ignored.
   void set_pose(map::Id id, const Eigen::Isometry3d& T_world_camera);
 
+  /// A rough idea of where the camera is, for relocalize(frame, prior): e.g. the last tracked
+  /// pose carried on by the wheel odometry since the loss.
+  struct RelocalizationPrior {
+    Eigen::Isometry3d T_world_camera = Eigen::Isometry3d::Identity();
+    double max_distance_m = 0.5;    ///< how far the relocalized camera may be from it (default: 0.5 m)
+    double max_rotation_rad = 0.3;  ///< and how far turned (default: 0.3 rad)
+  };
+  /// relocalize(frame), keeping only candidates whose relocalized camera (T_world_match *
+  /// T_match_query) lies within the prior's bounds: in a world of look-alike places (in_alias:
+  /// without a prior 86 of 90 relocalizations there land in the wrong room or tile) the prior
+  /// is what tells them apart, as the drift check does for loops. The prior also gives the
+  /// essential-matrix path its scale where there is no depth.
+  std::optional<LoopCandidate> relocalize(const LoopKeyFrame& frame, const RelocalizationPrior& prior) const;
+
   /// Why the last process() gave what it gave.
   LoopRejection last_rejection() const { return last_rejection_; }
   const KeyFrameDatabase& database() const { return database_; }
@@ -145,10 +202,18 @@ class LoopDetector {
     map::Id center = map::kNoId;
     int count = 0;
   };
+  // T_match_query_tracked: tracking's relative pose (a scale for the essential-matrix path), none
+  // in relocalize().
   std::optional<LoopCandidate> verify(const LoopKeyFrame& query, const Stored& match, double score, int min_inliers,
                                      int min_off_plane,
+                                     const std::optional<Eigen::Isometry3d>& T_match_query_tracked,
                                      LoopRejection* why) const;
+  std::optional<LoopCandidate> verify_essential(const LoopKeyFrame& query, const Stored& match, int min_inliers,
+                                               const std::optional<Eigen::Isometry3d>& T_match_query_tracked,
+                                               LoopRejection* why) const;
   const Stored* find(map::Id id) const;
+  std::optional<LoopCandidate> relocalize_near(const LoopKeyFrame& frame, const RelocalizationPrior* prior,
+                                              map::Id min_id, map::Id max_id) const;
 
   std::shared_ptr<const Vocabulary> vocabulary_;
   api::CameraIntrinsics camera_;
