@@ -150,7 +150,8 @@ std::optional<LoopCandidate> LoopDetector::process(const LoopKeyFrame& keyframe)
     const Eigen::Isometry3d correction = T_tracked.inverse() * loop->T_match_query;
     const double travelled_m = keyframes_.back().path_m - it->path_m;
     if (!(correction.translation().norm() <=
-          options_.max_correction_floor_m + options_.max_correction_fraction * travelled_m) ||
+          std::min(options_.max_correction_floor_m + options_.max_correction_fraction * travelled_m,
+                   options_.max_correction_cap_m)) ||
         !(Eigen::AngleAxisd(correction.linear()).angle() <= options_.max_rotation_correction_rad)) {
       note(LoopRejection::kImplausible);
       continue;

@@ -44,9 +44,12 @@ struct LoopCloserOptions {
   /// detector's default is 0.75): on a floor whose tiles repeat, a look-alike place often
   /// outscores the right one (on in_ge_quad's return to the start: 0.172 against 0.073), and the
   /// drift-plausibility check refuses it; the right one must still get its turn.
+  /// And the drift bound is capped at 0.5 m (LoopDetectorOptions::max_correction_cap_m): a
+  /// drift beyond it is not closed, a look-alike beyond it not accepted.
   LoopDetectorOptions detector = [] {
     LoopDetectorOptions o;
     o.relative_score = 0.3;
+    o.max_correction_cap_m = 0.5;
     return o;
   }();
   PoseGraphOptions graph;

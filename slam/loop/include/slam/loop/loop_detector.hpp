@@ -75,6 +75,10 @@ struct LoopDetectorOptions {
   /// down at the floor: PnP finds hundreds of inliers there); the tracking estimate can. (default: 0.3 m, 0.01, 0.35 rad)
   double max_correction_floor_m = 0.3;
   double max_correction_fraction = 0.01;
+  /// ... and never more than this (m): on a long run floor + fraction * path grows past the
+  /// repetition distance of a tiled floor (od_spacious, 130 m: a bound of 1.6 m let two
+  /// look-alikes 2 m off through). (default: no cap; the LoopCloser sets 0.5)
+  double max_correction_cap_m = 1e9;
   double max_rotation_correction_rad = 0.35;
   /// relocalize(): candidates verified at most, and the PnP inliers needed. (default: 5, 50)
   std::size_t relocalization_candidates = 5;
