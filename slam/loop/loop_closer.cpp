@@ -242,7 +242,15 @@ struct LoopCloser::Impl {
       }
     }
     if (loop) {
-      close_loop(n, *loop, LoopCorrection::Kind::kLoop);
+      // A loop into a loaded map, before any anchor: the run started where the map did (the
+      // frames agreed, or the drift check would have refused it), and this is its anchor.
+      const bool anchors = loaded_nodes > 0 && !localized && node_of(loop->match_id) < loaded_nodes;
+      if (anchors) {
+        std::lock_guard<std::mutex> lock(mutex);
+        localized = true;
+        stats.localized_in_map = true;
+      }
+      close_loop(n, *loop, anchors ? LoopCorrection::Kind::kMapLocalized : LoopCorrection::Kind::kLoop);
     } else if (anchor) {
       try_anchor(n, *anchor);
     } else if (loaded_nodes > 0 && !localized) {
@@ -268,9 +276,10 @@ struct LoopCloser::Impl {
     publish(kind, nodes_t(n), nodes_t(m), c.inliers, c.T_match_query);
   }
 
+  // A node's stamp as the outside knows it (a loaded node's: its own run's clock).
   api::Time nodes_t(std::size_t i) {
     std::lock_guard<std::mutex> lock(mutex);
-    return nodes[i].t;
+    return nodes[i].loaded ? nodes[i].file_t : nodes[i].t;
   }
 
   // Map anchoring: node n relocalized in the loaded map; accepted once consecutive keyframes
