@@ -261,6 +261,8 @@ struct LoopCloser::Impl {
   }
 
   void relocalize_frame(LoopKeyFrameInput in);
+  std::optional<LoopRelocalization> relocalize(api::Time t, std::shared_ptr<const map::FrameFeatures> features,
+                                               const Eigen::Isometry3d* T_world_camera_prior) const;
 
   Eigen::Isometry3d body_edge(const LoopCandidate& c) const { return T_body_camera * c.T_match_query * T_camera_body; }
 
@@ -423,7 +425,10 @@ void LoopCloser::Impl::relocalize_frame(LoopKeyFrameInput in) {
   const api::Time t = in.t;
   const Eigen::Isometry3d T_world_camera = in.T_world_camera;
   // The loop thread itself: relocalize() never finds the detector busy here.
-  if (auto found = owner->relocalize(t, std::move(in.features))) owner->accept_relocalization(*found, t, T_world_camera);
+  // The pipeline's own pose is its prediction through the loss: the prior.
+  if (auto found = owner->relocalize(t, std::move(in.features), T_world_camera)) {
+    owner->accept_relocalization(*found, t, T_world_camera);
+  }
 }
 
 LoopCloser::LoopCloser(std::shared_ptr<const Vocabulary> vocabulary, const api::Calibration& calibration,
@@ -477,7 +482,18 @@ void LoopCloser::correct(Estimate* e) {
 
 std::optional<LoopRelocalization> LoopCloser::relocalize(api::Time t,
                                                          std::shared_ptr<const map::FrameFeatures> features) const {
-  Impl& s = *impl_;
+  return impl_->relocalize(t, std::move(features), nullptr);
+}
+
+std::optional<LoopRelocalization> LoopCloser::relocalize(api::Time t, std::shared_ptr<const map::FrameFeatures> features,
+                                                         const Eigen::Isometry3d& T_world_camera_prior) const {
+  return impl_->relocalize(t, std::move(features), &T_world_camera_prior);
+}
+
+std::optional<LoopRelocalization> LoopCloser::Impl::relocalize(api::Time t,
+                                                               std::shared_ptr<const map::FrameFeatures> features,
+                                                               const Eigen::Isometry3d* T_world_camera_prior) const {
+  const Impl& s = *this;
   if (!features) return std::nullopt;
   std::size_t first = 0, count = 0;
   {
@@ -494,7 +510,17 @@ std::optional<LoopRelocalization> LoopCloser::relocalize(api::Time t,
   {
     std::unique_lock<std::mutex> lock(s.detector_mutex, std::try_to_lock);
     if (!lock.owns_lock()) return std::nullopt;  // the loop thread is at work: try the next frame
-    found = s.detector.relocalize(frame, s.detector_id(first), s.detector_id(count - 1));
+    if (T_world_camera_prior) {
+      // The detector keeps corrected, levelled poses: the prior goes there the same way.
+      LoopDetector::RelocalizationPrior prior;
+      {
+        std::lock_guard<std::mutex> state(s.mutex);
+        prior.T_world_camera = s.C_live * s.T_level_world * *T_world_camera_prior;
+      }
+      found = s.detector.relocalize(frame, s.detector_id(first), s.detector_id(count - 1), prior);
+    } else {
+      found = s.detector.relocalize(frame, s.detector_id(first), s.detector_id(count - 1));
+    }
   }
   if (!found) return std::nullopt;
   LoopRelocalization r;

@@ -202,6 +202,11 @@ std::optional<LoopCandidate> LoopDetector::relocalize(const LoopKeyFrame& frame,
   return relocalize_near(frame, &prior, 0, std::numeric_limits<map::Id>::max());
 }
 
+std::optional<LoopCandidate> LoopDetector::relocalize(const LoopKeyFrame& frame, map::Id min_id, map::Id max_id,
+                                                     const RelocalizationPrior& prior) const {
+  return relocalize_near(frame, &prior, min_id, max_id);
+}
+
 std::optional<LoopCandidate> LoopDetector::relocalize_near(const LoopKeyFrame& frame, const RelocalizationPrior* prior,
                                                           map::Id min_id, map::Id max_id) const {
   if (!frame.features) return std::nullopt;
@@ -217,7 +222,8 @@ std::optional<LoopCandidate> LoopDetector::relocalize_near(const LoopKeyFrame& f
     std::optional<Eigen::Isometry3d> T_match_query_prior;
     if (prior) T_match_query_prior = match->T_world_camera.inverse() * prior->T_world_camera;
     auto found = verify(frame, *match, candidates[i].score, options_.relocalization_min_inliers,
-                        options_.relocalization_min_off_plane_inliers, T_match_query_prior, &why);
+                        // A prior tells look-alike places apart as the off-plane rule would.
+                        prior ? 0 : options_.relocalization_min_off_plane_inliers, T_match_query_prior, &why);
     if (!found) continue;
     if (prior) {
       const Eigen::Isometry3d off = prior->T_world_camera.inverse() * match->T_world_camera * found->T_match_query;

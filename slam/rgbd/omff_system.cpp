@@ -174,7 +174,9 @@ class OmffSystem final : public System {
                     bool wheel_prior, std::vector<StageTime>* stages);
   std::optional<Eigen::Isometry3d> relocalize(const Frame& f);
   /// Relocalization against every keyframe of the run through the loop closer's database.
-  std::optional<loop::LoopRelocalization> relocalize_in_run(const Frame& f);
+  /// With `T_cw_prior` (the wheel odometry's prediction, when it covered the frame) only places
+  /// near it count.
+  std::optional<loop::LoopRelocalization> relocalize_in_run(const Frame& f, const Eigen::Isometry3d* T_cw_prior);
   bool need_keyframe(const Frame& f, const TrackResult& r, const LocalMap& lm) const;
   /// Inserts the keyframe and its new landmarks; returns its id (handed to local mapping by the
   /// caller once the frame's estimate is out, so that its time is not the frame's).
@@ -594,8 +596,9 @@ std::optional<Eigen::Isometry3d> OmffSystem::relocalize(const Frame& f) {
   return std::nullopt;
 }
 
-std::optional<loop::LoopRelocalization> OmffSystem::relocalize_in_run(const Frame& f) {
-  auto found = loop_->relocalize(f.t, f.features);
+std::optional<loop::LoopRelocalization> OmffSystem::relocalize_in_run(const Frame& f,
+                                                                     const Eigen::Isometry3d* T_cw_prior) {
+  auto found = T_cw_prior ? loop_->relocalize(f.t, f.features, T_cw_prior->inverse()) : loop_->relocalize(f.t, f.features);
   if (!found) return std::nullopt;
   bool known = false;
   map_->read([&](const map::MapData& m) { known = m.keyframe(found->match_source_id) != nullptr; });
@@ -818,7 +821,7 @@ void OmffSystem::push(const api::ImageFrame& image) {
     }
     if (!from_relocalization && loop_) {
       // Not near the newest keyframes: anywhere in the run.
-      if (auto found = relocalize_in_run(f)) {
+      if (auto found = relocalize_in_run(f, wheel_prior ? &T_pred : nullptr)) {
         const map::Id reference = reference_kf_;
         reference_kf_ = found->match_source_id;  // the local map around the place found
         TrackResult rr = track(f, found->T_world_camera.inverse(), std::nullopt, false, &e.stages);

@@ -245,13 +245,22 @@ TEST(LoopCloserRelocalization, PutsALostFrameWhereItIsAndMovesTheCorrection) {
   EXPECT_EQ(closer.stats().relocalizations, 1u);
 }
 
-TEST(LoopCloserRelocalization, RefusesAViewOfOnePlaneOnly) {
+TEST(LoopCloserRelocalization, AViewOfOnePlaneOnlyNeedsAPrior) {
   // All inliers on one plane fix the pose only up to the symmetries of its texture (tiles
   // repeat): no relocalization, however many inliers.
   const Scene scene(true);
   LoopCloser closer(shared_default_vocabulary(), calibration_for(scene.camera), synchronous());
   scene.drive(&closer, 25, 1.0);
   EXPECT_FALSE(closer.relocalize(api::Time::from_seconds(30.0), scene.view(Scene::pose(0.5), 99)));
+  // With a prior (the wheels carried the pose through the loss) the plane will do: only places
+  // near the prior count, so a look-alike further away cannot win.
+  Eigen::Isometry3d prior = Scene::pose(0.5);
+  prior.translation() += Eigen::Vector3d(0.15, 0.05, 0.0);
+  const auto found = closer.relocalize(api::Time::from_seconds(30.0), scene.view(Scene::pose(0.5), 99), prior);
+  ASSERT_TRUE(found);
+  EXPECT_LT((found->T_world_camera.translation() - Scene::pose(0.5).translation()).norm(), 0.02);
+  prior.translation() += Eigen::Vector3d(1.0, 0.0, 0.0);  // 1.15 m off: nothing near it matches
+  EXPECT_FALSE(closer.relocalize(api::Time::from_seconds(30.0), scene.view(Scene::pose(0.5), 99), prior));
 }
 
 TEST(LoopCloserRelocalization, ARestartedRunLocalizesInTheSavedMap) {

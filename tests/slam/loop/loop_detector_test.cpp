@@ -121,7 +121,7 @@ TEST_F(LoopDetectorOnSim, SecondPassClosesALoopWithTheTruePose) {
 
 TEST_F(LoopDetectorOnSim, RelocalizesInTheMapOfTheFirstPass) {
   // These frames see the tiled floor alone, which the off-plane rule refuses for relocalization
-  // (LoopCloserRelocalization.RefusesAViewOfOnePlaneOnly); here the PnP itself is under test.
+  // (LoopCloserRelocalization.AViewOfOnePlaneOnlyNeedsAPrior); here the PnP itself is under test.
   LoopDetectorOptions o;
   o.relocalization_min_off_plane_inliers = 0;
   LoopDetector detector(shipped_vocabulary(), first_->camera, o);

@@ -139,15 +139,22 @@ class LoopCloser {
   /// a loaded map's), or nothing (no place verified, or the loop thread busy). Does not change
   /// anything: the pipeline calls accept_relocalization() once it tracks again from there.
   std::optional<LoopRelocalization> relocalize(api::Time t, std::shared_ptr<const map::FrameFeatures> features) const;
+  /// As above with a prior: where the pipeline's odometry puts the camera (its own frame), e.g.
+  /// the wheel odometry carried on through the loss; only places within 0.5 m / 0.3 rad of it
+  /// count, and a view of one plane only may then relocalize (the prior tells its look-alikes
+  /// apart).
+  std::optional<LoopRelocalization> relocalize(api::Time t, std::shared_ptr<const map::FrameFeatures> features,
+                                               const Eigen::Isometry3d& T_world_camera_prior) const;
   /// The pipeline tracks again at `T_world_camera` (its odometry frame) after `found`: the
   /// correction becomes the one that puts this frame where the match says, and the next
   /// keyframe is linked to the matched one. Emits a kRelocalization event.
   void accept_relocalization(const LoopRelocalization& found, api::Time t, const Eigen::Isometry3d& T_world_camera);
 
   /// For a pipeline that keeps its own pose while lost (IMS: the IMU's prediction): relocalizes
-  /// `frame` (features, or the image to extract them from) on the loop thread and, when a place
-  /// is verified, accepts it with the frame's own pose (frame.T_world_camera). Queued as
-  /// keyframes are; does not add the frame to the map.
+  /// `frame` (features, or the image to extract them from) on the loop thread, with the frame's
+  /// own pose (frame.T_world_camera, the prediction through the loss) as the prior, and, when a
+  /// place is verified, accepts it with that pose. Queued as keyframes are; does not add the
+  /// frame to the map.
   void relocalize_async(LoopKeyFrameInput frame);
 
   /// Processes what is queued and joins the loop thread; add_keyframe() after it is ignored.

@@ -195,6 +195,10 @@ class LoopDetector {
   /// is what tells them apart, as the drift check does for loops. The prior also gives the
   /// essential-matrix path its scale where there is no depth.
   std::optional<LoopCandidate> relocalize(const LoopKeyFrame& frame, const RelocalizationPrior& prior) const;
+  /// Both: the prior, among the ids in [min_id, max_id]. With a prior the off-plane rule
+  /// (relocalization_min_off_plane_inliers) is not applied: the prior does its work.
+  std::optional<LoopCandidate> relocalize(const LoopKeyFrame& frame, map::Id min_id, map::Id max_id,
+                                          const RelocalizationPrior& prior) const;
 
   /// Why the last process() gave what it gave.
   LoopRejection last_rejection() const { return last_rejection_; }
