@@ -12,8 +12,8 @@
 #include <thread>
 
 #include "estimator.hpp"
-#include "slam/loop/loop_closer.hpp"
 #include "slam/klt/tracker.hpp"
+#include "slam/loop/loop_closer.hpp"
 #include "slam/odometry/encoder_twist.hpp"
 #include "slam/odometry/slip_detector.hpp"
 #include "slam/vio/preintegration.hpp"
