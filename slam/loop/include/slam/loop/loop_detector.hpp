@@ -6,7 +6,7 @@
 /// to the query's keypoints, or, where the candidate has too few of them, the essential matrix
 /// with triangulation and a metric scale from the depth there is or from tracking. Emits
 /// verified loops with the relative camera pose, for the 4-DoF pose graph (pose_graph.hpp).
-/// Not wired into the pipelines yet (docs/loop.md).
+/// Run for a pipeline by LoopCloser (loop_closer.hpp, docs/loop.md).
 ///
 /// Threads: one owner (the loop-closure thread) calls process(); not synchronized. OpenCV stays
 /// inside the library.
