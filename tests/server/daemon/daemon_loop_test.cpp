@@ -23,6 +23,7 @@
 #include <thread>
 #include <unistd.h>
 
+#include "drive_for.hpp"
 #include "server/daemon/daemon.hpp"
 #include "server/daemon/testing/loop_injector.hpp"
 #include "server/http/handlers.hpp"
@@ -81,13 +82,7 @@ struct WsClient {
   websocket::stream<tcp::socket> ws;
 };
 
-void drive_for(Daemon& d, double v_mps, double omega_radps, std::chrono::milliseconds duration) {
-  const auto end = std::chrono::steady_clock::now() + duration;
-  while (std::chrono::steady_clock::now() < end) {
-    d.arbiter().teleop(api::TeleopCommand{v_mps, omega_radps});
-    std::this_thread::sleep_for(100ms);
-  }
-}
+using server::daemon::test::drive_for;
 
 // The robot stands when its ground truth and its estimate stay put for a while.
 bool wait_until_still(Daemon& d, std::chrono::seconds timeout) {

@@ -14,6 +14,7 @@
 #include <string>
 #include <thread>
 
+#include "drive_for.hpp"
 #include "server/daemon/daemon.hpp"
 
 namespace {
@@ -32,14 +33,7 @@ double planar_distance(const api::StampedPose& a, const api::StampedPose& b) {
   return std::hypot(a.p.x() - b.p.x(), a.p.y() - b.p.y());
 }
 
-// Sends teleop at 10 Hz for `duration`.
-void drive_for(Daemon& d, double v_mps, double omega_radps, std::chrono::milliseconds duration) {
-  const auto end = std::chrono::steady_clock::now() + duration;
-  while (std::chrono::steady_clock::now() < end) {
-    d.arbiter().teleop(api::TeleopCommand{v_mps, omega_radps});
-    std::this_thread::sleep_for(100ms);
-  }
-}
+using server::daemon::test::drive_for;
 
 // Waits (bounded) until the robot's ground truth stands still.
 bool wait_until_still(Daemon& d, std::chrono::seconds timeout) {
