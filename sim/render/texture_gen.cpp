@@ -159,7 +159,11 @@ constexpr std::array<Color, 6> kCarPaint = {{{200, 20, 30},  {20, 40, 110},  {22
 Texture solid(Color c) { return Canvas(4, 4, c).finish(); }
 
 Texture floor_tiles(Rng& rng, std::uint64_t seed) {
-  constexpr int kSize = 256, kTile = 64, kGrout = 3;
+  // 32 x 32 tiles, each with its own shade and chips: the grout grid repeats every tile (0.30 m
+  // at the indoor scale), the picture only every 9.6 m, beyond any indoor world. (256 texels
+  // before: the floor looked the same every 1.2 m, which no real floor does, and place
+  // recognition matched the look-alikes; in_alias still repeats whole rooms on purpose.)
+  constexpr int kSize = 2048, kTile = 64, kGrout = 3;
   const std::array<Color, 4> families = {{{205, 195, 175}, {185, 185, 182}, {170, 120, 90},
                                           {215, 210, 200}}};
   const Color a = pick(rng, families);
@@ -404,7 +408,9 @@ Texture asphalt(Rng& rng, std::uint64_t seed) {
 }
 
 Texture pavement(Rng& rng, std::uint64_t seed) {
-  constexpr int kSize = 256, kSlab = 64;
+  // 64 x 64 slabs of their own shade: the joints repeat every slab (0.5 m outdoors), the picture
+  // every 32 m (it repeated every 2 m before, as no real paving does).
+  constexpr int kSize = 4096, kSlab = 64;
   const Color base = shade(rng, {170, 165, 158}, 8);
   Canvas c(kSize, kSize, base);
   for (int y = 0; y < kSize; y += kSlab)

@@ -193,9 +193,12 @@ World make_alias_world(SurfaceStyle style, std::uint64_t seed, const AliasWorldO
   const int n = options.rooms;
   const double length = n * kPitch;
   SceneBuilder b(style, seed);
-  // One floor under everything, its texture anchored at the origin: the floor tiles repeat every
-  // 1.2 m (256 texels of 0.30/64 m), and the pitch is 3 of them, so every room's floor is the same.
-  b.add_ground(box(-1.0, -kPitch / 2 - 0.5, length + 1.0, kPitch / 2 + 0.5), Role::kFloor);
+  // The floor beyond the first and the last room (the vestibules); each room has its own floor,
+  // copied with the room below, so that every room's floor is the same picture (the floor
+  // texture itself repeats only every 9.6 m).
+  constexpr double kFloorY = kPitch / 2 + 0.5;
+  b.add_ground(box(-1.0, -kFloorY, 0.0, kFloorY), Role::kFloor);
+  b.add_ground(box(length, -kFloorY, length + 1.0, kFloorY), Role::kFloor);
   // The end vestibules beyond the outer doorways, closed: 0.6 m deep, with a closed door decal.
   b.add_ceiling(box(-0.6, -0.9, 0.0, 0.9), kH);
   b.add_ceiling(box(length, -0.9, length + 0.6, 0.9), kH);
@@ -213,6 +216,7 @@ World make_alias_world(SurfaceStyle style, std::uint64_t seed, const AliasWorldO
   // (neighbouring rooms' walls meet at x = k * 3.6: a 0.24 m wall between rooms); doorways
   // 1.2 m wide, 2.05 m high, centred on y = 0 in the west and east walls.
   const std::size_t first = b.scene().object_count();
+  b.add_ground(box(0.0, -kFloorY, kPitch, kFloorY), Role::kFloor);
   b.add_ceiling(box(kT, -kHalf, kPitch - kT, kHalf), kH);
   RoomOptions room;
   room.height_m = kH;

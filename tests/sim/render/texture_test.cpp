@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <stdexcept>
 
 #include "sim/render/rng.hpp"
@@ -62,6 +63,30 @@ TEST(TextureTest, SameSpecGivesIdenticalBytesAndSeedsDiffer) {
   }
 }
 
+// Place recognition on the simulator's floors needs a floor that does not look the same a few
+// tiles on (the 256-texel floor before repeated every 1.2 m indoors and 2 m outdoors): every
+// 64-texel tile of the floor and pavement textures differs from the first one in most texels.
+TEST(TextureTest, FloorAndPavementTilesAreAllDifferent) {
+  for (TextureKind kind : {TextureKind::kFloorTiles, TextureKind::kPavement}) {
+    const Texture t = make_texture({kind, 5});
+    ASSERT_GE(t.width(), 2048) << static_cast<int>(kind);
+    constexpr int kTile = 64;
+    int tiles = 0, worst_differing = kTile * kTile;
+    for (int ty = 0; ty < t.height(); ty += kTile)
+      for (int tx = 0; tx < t.width(); tx += kTile) {
+        if (tx == 0 && ty == 0) continue;
+        int differing = 0;
+        for (int y = 0; y < kTile; ++y)
+          for (int x = 0; x < kTile; ++x) differing += t.texel(tx + x, ty + y) != t.texel(x, y);
+        worst_differing = std::min(worst_differing, differing);
+        ++tiles;
+      }
+    EXPECT_GT(tiles, 1000) << static_cast<int>(kind);
+    // The grout / joint lines are alike in every tile; the rest is not.
+    EXPECT_GT(worst_differing, kTile * kTile / 2) << static_cast<int>(kind);
+  }
+}
+
 // Texture bytes are produced with integer arithmetic only: the same on every platform. These
 // checksums pin them; update them deliberately when a generator changes.
 TEST(TextureTest, GoldenChecksumsArePortable) {
@@ -74,7 +99,7 @@ TEST(TextureTest, GoldenChecksumsArePortable) {
   const std::uint64_t poster = checksum(make_texture({TextureKind::kPoster, 1}));
   RecordProperty("tiles", std::to_string(tiles));
   RecordProperty("poster", std::to_string(poster));
-  EXPECT_EQ(tiles, 5098347517184536766ULL) << "tiles checksum";
+  EXPECT_EQ(tiles, 6427924003058986439ULL) << "tiles checksum";
   EXPECT_EQ(poster, 17935221130279439600ULL) << "poster checksum";
 }
 

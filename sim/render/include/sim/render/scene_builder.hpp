@@ -285,8 +285,8 @@ struct AliasWorldOptions {
 /// neighbours are separated by a 0.24 m wall centred on x = 3.6 k; doorways 1.2 m wide and
 /// 2.05 m high centred on y = 0 in every room's west and east walls; furniture in the 0.6 m
 /// strips along the walls (clear of the doorways). The outermost doorways open into closed
-/// vestibules 0.6 m deep. One floor under everything (its tiles repeat every 1.2 m, the pitch is
-/// three of them). Free driving: the segment (0.9, 0) -> (3.6 n - 0.9, 0), open,
+/// vestibules 0.6 m deep. Each room has its own floor, copied with the room, so the floors look
+/// alike too. Free driving: the segment (0.9, 0) -> (3.6 n - 0.9, 0), open,
 /// free_half_width_m = 0.45 (0.6 m to the doorway jambs, 0.78 m to the end walls, 1.0 m to the
 /// furniture strips). Start (0.9, 0) heading +x.
 World make_alias_world(SurfaceStyle style, std::uint64_t seed, const AliasWorldOptions& options = {});
