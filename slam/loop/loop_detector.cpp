@@ -6,6 +6,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/SVD>
 #include <algorithm>
+#include <functional>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -20,6 +21,7 @@ namespace slam::loop {
 
 struct LoopDetector::Stored {
   map::Id id = map::kNoId;
+  api::Time t;
   Eigen::Isometry3d T_world_camera = Eigen::Isometry3d::Identity();
   double path_m = 0.0;  // camera path length from the first keyframe (m)
   std::shared_ptr<const map::FrameFeatures> features;
@@ -73,7 +75,8 @@ LoopDetector::LoopDetector(std::shared_ptr<const Vocabulary> vocabulary, const a
   if (!(camera_.fx > 0 && camera_.fy > 0) || camera_.width <= 0 || camera_.height <= 0) {
     throw std::invalid_argument("loop detector: bad camera intrinsics");
   }
-  if (options_.consistency < 1 || options_.island_id_radius < 0 || options_.min_inliers < 4 || options_.relocalization_min_inliers < 4 ||
+  if (options_.consistency < 1 || options_.island_id_radius < 0 || options_.neighbour_consistency < 0 ||
+      !(options_.neighbour_agreement_m >= 0) || !(options_.neighbour_agreement_rad >= 0) || options_.min_inliers < 4 || options_.relocalization_min_inliers < 4 ||
       options_.ransac_iterations < 1 || !(options_.ransac_reprojection_px > 0) ||
       !(options_.relative_score >= 0 && options_.relative_score <= 1) || !(options_.max_depth_m > options_.min_depth_m) ||
       !(options_.essential_threshold_px > 0) || !(options_.min_parallax_rad >= 0) || options_.min_scale_points < 1 ||
@@ -101,7 +104,8 @@ std::optional<LoopCandidate> LoopDetector::process(const LoopKeyFrame& keyframe)
                       : (keyframe.T_world_camera.translation() - keyframes_.back().T_world_camera.translation()).norm();
   if (!std::isfinite(step_m)) step_m = 0.0;
   const double path_m = keyframes_.empty() ? 0.0 : keyframes_.back().path_m + step_m;
-  keyframes_.push_back({keyframe.id, keyframe.T_world_camera, path_m, keyframe.features});
+  keyframes_.push_back({keyframe.id, keyframe.t, keyframe.T_world_camera, path_m, keyframe.features});
+  ++keyframes_since_loop_;
 
   if (candidates.empty()) {
     islands_.clear();
@@ -127,41 +131,115 @@ std::optional<LoopCandidate> LoopDetector::process(const LoopKeyFrame& keyframe)
     if (count >= options_.consistency) consistent.push_back(&c);
   }
   islands_ = std::move(next);
-  if (consistent.empty()) {
-    last_rejection_ = LoopRejection::kNotConsistent;
-    return std::nullopt;
-  }
 
   // The furthest any candidate got, for last_rejection().
-  LoopRejection why = LoopRejection::kTooFewMatches;
+  LoopRejection why = consistent.empty() ? LoopRejection::kNotConsistent : LoopRejection::kTooFewMatches;
   auto note = [&why](LoopRejection r) { why = static_cast<int>(r) > static_cast<int>(why) ? r : why; };
   for (const Candidate* c : consistent) {
     const Stored* it = find(c->id);
     if (!it) continue;
-    LoopRejection reason = LoopRejection::kNone;
-    const Eigen::Isometry3d T_tracked = it->T_world_camera.inverse() * keyframe.T_world_camera;
-    auto loop = verify(keyframe, *it, c->score, options_.min_inliers, options_.min_off_plane_inliers, T_tracked, &reason);
-    if (!loop) {
-      note(reason);
-      continue;
+    if (auto loop = verify_plausible(keyframes_.size() - 1, *it, c->score, nullptr, note)) {
+      islands_.clear();  // a new loop needs a new run of consistent keyframes
+      keyframes_since_loop_ = 0;
+      last_rejection_ = LoopRejection::kNone;
+      return loop;
     }
-    // The correction the loop asks for: the measured pose of the query in the match's frame
-    // against tracking's.
-    const Eigen::Isometry3d correction = T_tracked.inverse() * loop->T_match_query;
-    const double travelled_m = keyframes_.back().path_m - it->path_m;
-    if (!(correction.translation().norm() <=
-          std::min(options_.max_correction_floor_m + options_.max_correction_fraction * travelled_m,
-                   options_.max_correction_cap_m)) ||
-        !(Eigen::AngleAxisd(correction.linear()).angle() <= options_.max_rotation_correction_rad)) {
-      note(LoopRejection::kImplausible);
-      continue;
+  }
+  // Geometric instead of temporal consistency (ORB-SLAM3 checks a candidate with the query's
+  // covisible keyframes the same way): the best candidates not yet seen by enough consecutive
+  // queries are verified, and accepted when the query's previous keyframes also verify against
+  // the candidate's neighbourhood with the same correction. A revisit that lasts a keyframe or
+  // two (the end of a run, back at its start) is closed this way.
+  // Not right after a loop, though: a revisit that goes on closes its next loops by temporal
+  // consistency, one per `consistency` keyframes at most, as before.
+  if (options_.neighbour_consistency > 0 && keyframes_since_loop_ >= options_.consistency) {
+    std::size_t tried = 0;
+    for (const Candidate& c : candidates) {
+      if (tried >= options_.neighbour_check_candidates) break;
+      if (std::find_if(consistent.begin(), consistent.end(), [&](const Candidate* k) { return k->id == c.id; }) !=
+          consistent.end()) {
+        continue;  // verified above
+      }
+      ++tried;
+      const Stored* it = find(c.id);
+      if (!it) continue;
+      Eigen::Isometry3d correction;
+      auto loop = verify_plausible(keyframes_.size() - 1, *it, c.score, &correction, note);
+      if (!loop) continue;
+      if (neighbours_agree(c.id, correction)) {
+        islands_.clear();
+        keyframes_since_loop_ = 0;
+        last_rejection_ = LoopRejection::kNone;
+        return loop;
+      }
     }
-    islands_.clear();  // a new loop needs a new run of consistent keyframes
-    last_rejection_ = LoopRejection::kNone;
-    return loop;
   }
   last_rejection_ = why;
   return std::nullopt;
+}
+
+std::optional<LoopCandidate> LoopDetector::verify_plausible(std::size_t query_index, const Stored& match, double score,
+                                                           Eigen::Isometry3d* correction_out,
+                                                           const std::function<void(LoopRejection)>& note) const {
+  const Stored& query = keyframes_[query_index];
+  LoopKeyFrame q;
+  q.id = query.id;
+  q.T_world_camera = query.T_world_camera;
+  q.features = query.features;
+  LoopRejection reason = LoopRejection::kNone;
+  const Eigen::Isometry3d T_tracked = match.T_world_camera.inverse() * query.T_world_camera;
+  auto loop = verify(q, match, score, options_.min_inliers, options_.min_off_plane_inliers, T_tracked, &reason);
+  if (!loop) {
+    note(reason);
+    return std::nullopt;
+  }
+  // The correction the loop asks for: the measured pose of the query in the match's frame
+  // against tracking's.
+  const Eigen::Isometry3d correction = T_tracked.inverse() * loop->T_match_query;
+  const double travelled_m = query.path_m - match.path_m;
+  if (!(correction.translation().norm() <=
+        std::min(options_.max_correction_floor_m + options_.max_correction_fraction * travelled_m,
+                 options_.max_correction_cap_m)) ||
+      !(Eigen::AngleAxisd(correction.linear()).angle() <= options_.max_rotation_correction_rad)) {
+    note(LoopRejection::kImplausible);
+    return std::nullopt;
+  }
+  if (correction_out) *correction_out = correction;
+  return loop;
+}
+
+bool LoopDetector::neighbours_agree(map::Id match_id, const Eigen::Isometry3d& correction) const {
+  // The query is keyframes_.back(); its predecessors, newest first.
+  const std::size_t n = keyframes_.size();
+  const std::size_t previous = std::min<std::size_t>(n - 1, static_cast<std::size_t>(std::max(options_.consistency - 1, 1)));
+  int agreeing = 0;
+  auto ignore = [](LoopRejection) {};
+  for (std::size_t j = 1; j <= previous; ++j) {
+    const std::size_t qi = n - 1 - j;
+    // Against the match or a keyframe within island_id_radius of it, older than the query's
+    // predecessor itself (near in time is no loop).
+    for (const Stored& m : keyframes_) {
+      if (m.id + options_.island_id_radius < match_id) continue;
+      if (m.id > match_id + options_.island_id_radius) break;
+      const Stored& p = keyframes_[qi];
+      const map::Id id_gap = p.id > m.id ? p.id - m.id : m.id - p.id;
+      if (id_gap <= options_.database.min_id_gap ||
+          std::abs(static_cast<double>(p.t.ns() - m.t.ns())) < options_.database.min_time_gap_s * 1e9) {
+        continue;
+      }
+      Eigen::Isometry3d c;
+      if (!verify_plausible(qi, m, 0.0, &c, ignore)) continue;
+      // The same drift seen from a neighbouring keyframe: the corrections agree.
+      const Eigen::Isometry3d d = correction.inverse() * c;
+      if (d.translation().norm() <= options_.neighbour_agreement_m &&
+          Eigen::AngleAxisd(d.linear()).angle() <= options_.neighbour_agreement_rad) {
+        ++agreeing;
+        break;
+      }
+    }
+    if (agreeing >= options_.neighbour_consistency) return true;
+  }
+  return false;
 }
 
 void LoopDetector::insert(const LoopKeyFrame& keyframe, BowVector bow) {
@@ -175,7 +253,7 @@ void LoopDetector::insert(const LoopKeyFrame& keyframe, BowVector bow) {
       keyframes_.empty() ? 0.0
                          : keyframes_.back().path_m +
                                (keyframe.T_world_camera.translation() - keyframes_.back().T_world_camera.translation()).norm();
-  keyframes_.push_back({keyframe.id, keyframe.T_world_camera, path_m, keyframe.features});
+  keyframes_.push_back({keyframe.id, keyframe.t, keyframe.T_world_camera, path_m, keyframe.features});
 }
 
 void LoopDetector::set_pose(map::Id id, const Eigen::Isometry3d& T_world_camera) {

@@ -96,8 +96,9 @@ TEST_F(LoopDetectorOnSim, SecondPassClosesALoopWithTheTruePose) {
     EXPECT_LT(error.translation().norm(), 0.01) << "loop " << kf.id << " -> " << loop->match_id;
     EXPECT_LT(Eigen::AngleAxisd(error.linear()).angle(), 0.01) << "loop " << kf.id << " -> " << loop->match_id;
   }
-  // Measured: 6 loops over 20 keyframes, PnP within 1 mm of the truth (the simulator is exact).
-  // Consistency needs 3 keyframes in a row, after which a loop follows at every third one.
+  // Measured: 6-7 loops over 20 keyframes, PnP within 1 mm of the truth (the simulator is
+  // exact). The first comes at the pass's second keyframe (geometric consistency with its
+  // predecessor), then one per 3 keyframes at most (temporal consistency).
   EXPECT_GE(loops, 3);
   EXPECT_LE(loops, static_cast<int>(second.keyframes.size()) / 3 + 1);
   for (const auto& kf : elsewhere.keyframes) {
@@ -117,6 +118,46 @@ TEST_F(LoopDetectorOnSim, SecondPassClosesALoopWithTheTruePose) {
     implausible += aliased.last_rejection() == LoopRejection::kImplausible;
   }
   EXPECT_GE(implausible, 3);
+}
+
+// A revisit of two keyframes (a run that ends where it started): too short for temporal
+// consistency (3 keyframes in a row), closed by geometric consistency, the second keyframe's
+// predecessor seeing the same place with the same correction.
+TEST_F(LoopDetectorOnSim, ARevisitOfTwoKeyframesClosesByNeighbourConsistency) {
+  for (const int neighbour_consistency : {1, 0}) {
+    LoopDetectorOptions o;
+    o.neighbour_consistency = neighbour_consistency;
+    LoopDetector detector(shipped_vocabulary(), first_->camera, o);
+    for (const auto& kf : first_->keyframes) detector.process(kf);
+    ASSERT_GE(second_->keyframes.size(), 2u);
+    EXPECT_FALSE(detector.process(second_->keyframes[0]))
+        << "its predecessor is near the matches in time: nothing to agree with";
+    const auto loop = detector.process(second_->keyframes[1]);
+    if (neighbour_consistency == 0) {
+      EXPECT_FALSE(loop) << "temporal consistency alone needs 3 keyframes";
+      EXPECT_EQ(detector.last_rejection(), LoopRejection::kNotConsistent);
+      continue;
+    }
+    ASSERT_TRUE(loop);
+    EXPECT_EQ(loop->query_id, second_->keyframes[1].id);
+    ASSERT_LT(loop->match_id, 100);
+    const Eigen::Isometry3d truth = first_->keyframes[static_cast<std::size_t>(loop->match_id)].T_world_camera.inverse() *
+                                    second_->keyframes[1].T_world_camera;
+    EXPECT_LT((truth.inverse() * loop->T_match_query).translation().norm(), 0.01);
+    // And not again right after: the next loops need temporal consistency.
+    EXPECT_FALSE(detector.process(second_->keyframes[2]));
+  }
+
+  // The predecessor must ask for the same correction: with tracking's pose of the second
+  // keyframe 0.25 m off (within the drift bound, so the loop itself verifies) and its
+  // predecessor's not, they disagree by 0.25 m and the loop is refused.
+  LoopDetector detector(shipped_vocabulary(), first_->camera);
+  for (const auto& kf : first_->keyframes) detector.process(kf);
+  detector.process(second_->keyframes[0]);
+  LoopKeyFrame shifted = second_->keyframes[1];
+  shifted.T_world_camera.translation() += Eigen::Vector3d(0.0, 0.25, 0.0);
+  EXPECT_FALSE(detector.process(shifted));
+  EXPECT_EQ(detector.last_rejection(), LoopRejection::kNotConsistent) << "verified, but its predecessor disagrees";
 }
 
 TEST_F(LoopDetectorOnSim, RelocalizesInTheMapOfTheFirstPass) {

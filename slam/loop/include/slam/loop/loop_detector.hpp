@@ -14,6 +14,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <cstddef>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -42,6 +43,19 @@ struct LoopDetectorOptions {
   /// 3, as ORB-SLAM)
   int consistency = 3;
   map::Id island_id_radius = 3;  ///< (default: 3 keyframes)
+  /// Geometric consistency, for a revisit too short for temporal consistency (the last
+  /// keyframes of a run back at its start): the best neighbour_check_candidates candidates that
+  /// are not yet consistent are verified (PnP and the drift check), and accepted when at least
+  /// neighbour_consistency of the query's consistency - 1 previous keyframes also verify against
+  /// the candidate or a keyframe within island_id_radius of it, asking for the same correction
+  /// (within neighbour_agreement_m and _rad). As ORB-SLAM3 checks a candidate with the query's
+  /// covisible keyframes. Not within `consistency` keyframes after an accepted loop (a revisit
+  /// that goes on closes its next loops by temporal consistency). 0: temporal consistency only.
+  /// (default: 1, 2, 0.1 m, 0.05 rad)
+  int neighbour_consistency = 1;
+  std::size_t neighbour_check_candidates = 2;
+  double neighbour_agreement_m = 0.1;
+  double neighbour_agreement_rad = 0.05;
   /// Candidates whose score is below this fraction of the best candidate's are ignored (DBoW2's
   /// candidate filtering). (default: 0.75)
   double relative_score = 0.75;
@@ -219,6 +233,13 @@ class LoopDetector {
   std::optional<LoopCandidate> verify_essential(const LoopKeyFrame& query, const Stored& match, int min_inliers,
                                                const std::optional<Eigen::Isometry3d>& T_match_query_tracked,
                                                LoopRejection* why) const;
+  // verify() and the drift check of the stored keyframe query_index against match; reports
+  // the reason of a refusal to note, and the correction the loop asks for.
+  std::optional<LoopCandidate> verify_plausible(std::size_t query_index, const Stored& match, double score,
+                                               Eigen::Isometry3d* correction,
+                                               const std::function<void(LoopRejection)>& note) const;
+  // Whether the newest keyframe's predecessors see the place of match_id with the same correction.
+  bool neighbours_agree(map::Id match_id, const Eigen::Isometry3d& correction) const;
   const Stored* find(map::Id id) const;
   std::optional<LoopCandidate> relocalize_near(const LoopKeyFrame& frame, const RelocalizationPrior* prior,
                                               map::Id min_id, map::Id max_id) const;
@@ -230,6 +251,7 @@ class LoopDetector {
   std::vector<Stored> keyframes_;  // by insertion; ids increase
   std::vector<Island> islands_;    // consistency of the previous query's candidates
   LoopRejection last_rejection_ = LoopRejection::kNone;
+  int keyframes_since_loop_ = 1 << 20;  // process() calls since the last accepted loop
 };
 
 }  // namespace slam::loop
