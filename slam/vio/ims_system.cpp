@@ -365,21 +365,25 @@ class ImsSystem final : public System {
   }
 
   // Keyframes for loop closure: a tracked frame once the camera moved or turned enough since
-  // the last one (the window's own keyframes are chosen for parallax and leave it
-  // unannounced). Lost frames ask for relocalization, every tenth.
+  // the last one, or a second passed (a robot that stopped at a place it knows gets more
+  // chances to recognize it: the looped scenarios end standing at their start; the window's own
+  // keyframes are chosen for parallax and leave it unannounced). Lost frames ask for
+  // relocalization, every tenth.
   void feed_loop_closure(const api::ImageFrame& frame, const Estimate& e) {
     if (e.state == TrackingState::kTracking) {
       lost_frames_ = 0;
       const bool first = !last_loop_keyframe_;
       const Eigen::Isometry3d d = first ? Eigen::Isometry3d::Identity() : last_loop_keyframe_->inverse() * e.T_world_camera;
       if (first || d.translation().norm() >= kLoopKeyframeDistanceM ||
-          Eigen::AngleAxisd(d.linear()).angle() >= kLoopKeyframeAngleRad) {
+          Eigen::AngleAxisd(d.linear()).angle() >= kLoopKeyframeAngleRad ||
+          frame.t.seconds() - last_loop_keyframe_t_.seconds() >= kLoopKeyframeIntervalS) {
         loop::LoopKeyFrameInput kf;
         kf.t = frame.t;
         kf.T_world_camera = e.T_world_camera;
         kf.image = frame;  // shares the pixels; ORB runs on the loop thread
         loop_->add_keyframe(std::move(kf));
         last_loop_keyframe_ = e.T_world_camera;
+        last_loop_keyframe_t_ = frame.t;
       }
     } else if (e.state == TrackingState::kLost && lost_frames_++ % 10 == 0) {
       loop::LoopKeyFrameInput probe;
@@ -452,6 +456,8 @@ class ImsSystem final : public System {
   int lost_frames_ = 0;
   static constexpr double kLoopKeyframeDistanceM = 0.25;
   static constexpr double kLoopKeyframeAngleRad = 0.26;  // 15 degrees
+  static constexpr double kLoopKeyframeIntervalS = 1.0;
+  api::Time last_loop_keyframe_t_;
 
   // Shared with the window thread.
   std::mutex mutex_;
