@@ -3,8 +3,12 @@
 // State: one node per keyframe, with the pipeline's own pose (P_odom, body, levelled frame) and
 // the corrected one (P_corr); the correction of a node is C = P_corr * P_odom^-1. The live
 // correction is the newest node's (or a relocalization's). Nodes and edges change on the loop
-// thread only, under mutex_; the detector is used under detector_mutex_ (the loop thread, and
-// relocalize() from the tracking thread when it is free).
+// thread only (or the synchronous caller), while it holds work_mutex (one keyframe's processing,
+// start to end) and, for each change, mutex; so a reader holding either sees them stable, and one
+// holding work_mutex sees them between two keyframes: consistent (every node has its words, every
+// loop edge its optimization). The detector is used under detector_mutex (the loop thread, and
+// relocalize() from the tracking thread when it is free). Lock order: work_mutex, detector_mutex,
+// mutex.
 
 #include "slam/loop/loop_closer.hpp"
 
@@ -156,16 +160,20 @@ struct LoopCloser::Impl {
       Queued q;
       {
         std::unique_lock<std::mutex> lock(mutex);
-        work.wait(lock, [&] { return stop || !queue.empty(); });
+        // A map save waiting for the state between two keyframes goes first (it only copies).
+        work.wait(lock, [&] { return (stop || !queue.empty()) && snapshots_waiting == 0; });
         if (queue.empty()) return;
         q = std::move(queue.front());
         queue.pop_front();
         busy = true;
       }
-      if (q.relocalize_only) {
-        relocalize_frame(std::move(q.keyframe));
-      } else {
-        process(std::move(q.keyframe));
+      {
+        std::lock_guard<std::mutex> work_lock(work_mutex);
+        if (q.relocalize_only) {
+          relocalize_frame(std::move(q.keyframe));
+        } else {
+          process(std::move(q.keyframe));
+        }
       }
       {
         std::lock_guard<std::mutex> lock(mutex);
@@ -392,6 +400,12 @@ struct LoopCloser::Impl {
   geometry::PinholeCamera distorted;
   Eigen::Isometry3d T_body_camera, T_camera_body, T_level_world, T_world_level;
 
+  // Held by whoever processes a keyframe (the loop thread, or add_keyframe() when synchronous)
+  // and by a map save's snapshot (see the file comment).
+  mutable std::mutex work_mutex;
+  // One map save at a time (they may share a path and its temporary file).
+  mutable std::mutex save_mutex;
+
   // Loop thread only (or under detector_mutex).
   mutable std::mutex detector_mutex;
   LoopDetector detector;
@@ -406,6 +420,7 @@ struct LoopCloser::Impl {
   std::condition_variable work, idle;
   std::deque<Queued> queue;
   bool busy = false, stop = false, finished = false;
+  int snapshots_waiting = 0;  // map saves waiting for work_mutex: the loop thread lets them go first
   std::vector<Node> nodes;
   std::vector<PoseGraphEdge> edges;
   std::size_t segment_start = 0;
@@ -456,6 +471,7 @@ void LoopCloser::add_keyframe(LoopKeyFrameInput keyframe) {
     }
   }
   if (s.options.synchronous) {
+    std::lock_guard<std::mutex> work_lock(s.work_mutex);
     s.process(std::move(keyframe));
   } else {
     s.work.notify_one();
@@ -569,6 +585,7 @@ void LoopCloser::relocalize_async(LoopKeyFrameInput frame) {
     }
   }
   if (s.options.synchronous) {
+    std::lock_guard<std::mutex> work_lock(s.work_mutex);
     s.relocalize_frame(std::move(frame));
   } else {
     s.work.notify_one();
@@ -597,29 +614,59 @@ LoopCloserStats LoopCloser::stats() const {
   std::lock_guard<std::mutex> lock(impl_->mutex);
   LoopCloserStats st = impl_->stats;
   st.map_keyframes = impl_->loaded_nodes;
+  st.nodes = impl_->nodes.size();
   return st;
 }
 
-void LoopCloser::save_map(const std::filesystem::path& path) const {
-  const Impl& s = *impl_;
+MapSaveSummary LoopCloser::save_map(const std::filesystem::path& path) const {
+  Impl& s = *impl_;  // the map is only read; the save's counters and the hand-over with the loop thread change
+  std::lock_guard<std::mutex> one_save(s.save_mutex);
+  const auto t0 = std::chrono::steady_clock::now();
   internal::MapContents map;
   map.vocabulary_fingerprint = s.vocabulary->fingerprint();
   map.camera = s.camera;
   map.T_body_camera = s.T_body_camera;
   {
-    std::lock_guard<std::mutex> lock(s.mutex);
-    map.nodes.reserve(s.nodes.size());
-    for (const auto& n : s.nodes) {
-      // Loaded keyframes keep the stamps of their own run.
-      map.nodes.push_back({n.loaded ? n.file_t : n.t, n.P_corr, n.features, n.bow});
+    // The state between two keyframes: the loop thread finishes the one it is on (and then
+    // waits for this copy); the tracking thread is not held up (add_keyframe() takes `mutex`
+    // only). Features are shared, immutable; the words and poses are copied.
+    {
+      std::lock_guard<std::mutex> lock(s.mutex);
+      ++s.snapshots_waiting;
     }
-    map.edges = s.edges;
+    {
+      std::lock_guard<std::mutex> work_lock(s.work_mutex);
+      map.nodes.reserve(s.nodes.size());
+      for (const auto& n : s.nodes) {
+        // Loaded keyframes keep the stamps of their own run.
+        map.nodes.push_back({n.loaded ? n.file_t : n.t, n.P_corr, n.features, n.bow});
+      }
+      map.edges = s.edges;
+    }
+    {
+      std::lock_guard<std::mutex> lock(s.mutex);
+      --s.snapshots_waiting;
+    }
+    s.work.notify_all();
   }
   // A map saved after a map was loaded holds both runs; their stamps need not increase.
   for (std::size_t i = 1; i < map.nodes.size(); ++i) {
     if (map.nodes[i].t <= map.nodes[i - 1].t) map.nodes[i].t = api::Time::from_ns(map.nodes[i - 1].t.ns() + 1);
   }
   internal::write_map_file(path, map);
+  MapSaveSummary out;
+  out.keyframes = map.nodes.size();
+  out.edges = map.edges.size();
+  std::error_code ec;
+  const std::uintmax_t bytes = std::filesystem::file_size(path, ec);
+  out.bytes = ec ? 0 : bytes;
+  out.milliseconds = ms_since(t0);
+  std::lock_guard<std::mutex> lock(s.mutex);
+  ++s.stats.map_saves;
+  s.stats.map_saved_keyframes = out.keyframes;
+  s.stats.map_saved_bytes = out.bytes;
+  s.stats.map_save_ms = out.milliseconds;
+  return out;
 }
 
 void LoopCloser::load_map(const std::filesystem::path& path) {
@@ -673,6 +720,7 @@ void LoopCloser::load_map(const std::filesystem::path& path) {
       nodes.push_back(std::move(n));
     }
   }
+  std::lock_guard<std::mutex> work_lock(s.work_mutex);
   std::lock_guard<std::mutex> lock(s.mutex);
   s.nodes = std::move(nodes);
   s.edges = std::move(map.edges);
@@ -693,6 +741,11 @@ std::map<std::string, double> to_counters(const LoopCloserStats& s) {
           {"map_keyframes_loaded", static_cast<double>(s.map_keyframes)},
           {"map_load_ms", s.map_load_ms},
           {"localized_in_map", s.localized_in_map ? 1.0 : 0.0},
+          {"loop_map_keyframes", static_cast<double>(s.nodes)},
+          {"map_saves", static_cast<double>(s.map_saves)},
+          {"map_saved_keyframes", static_cast<double>(s.map_saved_keyframes)},
+          {"map_saved_bytes", static_cast<double>(s.map_saved_bytes)},
+          {"map_save_ms", s.map_save_ms},
           {"loop_rejected_no_candidate", static_cast<double>(s.no_candidate)},
           {"loop_rejected_not_consistent", static_cast<double>(s.not_consistent)},
           {"loop_rejected_too_few_matches", static_cast<double>(s.too_few_matches)},

@@ -1,18 +1,22 @@
 // The loop closer: a drifted second pass over a recorded place is corrected by the loops it
 // finds (ATE lower with loops than without); relocalization re-anchors a frame; the map file
-// round-trips and every kind of bad file is a clear error that changes nothing.
+// round-trips (also saved while keyframes come in) and every kind of bad file is a clear error
+// that changes nothing.
 
 #include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <cmath>
+#include <condition_variable>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <memory>
+#include <mutex>
 #include <random>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "sim/recorder.hpp"
@@ -306,30 +310,33 @@ class LoopCloserMap : public ::testing::Test {
   }
   void TearDown() override { fs::remove_all(dir_); }
 
+  // Keyframe k of a made-up run: random ORB-like features, along a line.
+  static LoopKeyFrameInput made_up_keyframe(std::mt19937& rng, int k) {
+    std::uniform_real_distribution<double> u(0.0, 639.0), v(0.0, 479.0), z(0.5, 5.0);
+    auto f = std::make_shared<map::FrameFeatures>();
+    for (int i = 0; i < 200; ++i) {
+      map::KeyPointObs o;
+      o.uv_px = Eigen::Vector2d(u(rng), v(rng));
+      o.depth_m = i % 5 == 0 ? 0.0 : z(rng);
+      o.octave = i % 8;
+      o.scale = std::pow(1.2, o.octave);
+      f->points.push_back(o);
+      map::Descriptor d;
+      for (auto& b : d) b = static_cast<std::uint8_t>(rng());
+      f->point_descriptors.push_back(d);
+    }
+    LoopKeyFrameInput in;
+    in.t = api::Time::from_seconds(1.0 + 0.5 * k);
+    in.T_world_camera.translation() = Eigen::Vector3d(0.3 * k, 0.0, 0.0);
+    in.features = std::move(f);
+    return in;
+  }
+
   // A closer fed with `n` keyframes of random ORB-like features along a line.
   std::unique_ptr<LoopCloser> made_up_run(int n) {
     auto closer = std::make_unique<LoopCloser>(shared_default_vocabulary(), calibration_for(camera_), synchronous());
     std::mt19937 rng(7);
-    std::uniform_real_distribution<double> u(0.0, 639.0), v(0.0, 479.0), z(0.5, 5.0);
-    for (int k = 0; k < n; ++k) {
-      auto f = std::make_shared<map::FrameFeatures>();
-      for (int i = 0; i < 200; ++i) {
-        map::KeyPointObs o;
-        o.uv_px = Eigen::Vector2d(u(rng), v(rng));
-        o.depth_m = i % 5 == 0 ? 0.0 : z(rng);
-        o.octave = i % 8;
-        o.scale = std::pow(1.2, o.octave);
-        f->points.push_back(o);
-        map::Descriptor d;
-        for (auto& b : d) b = static_cast<std::uint8_t>(rng());
-        f->point_descriptors.push_back(d);
-      }
-      LoopKeyFrameInput in;
-      in.t = api::Time::from_seconds(1.0 + 0.5 * k);
-      in.T_world_camera.translation() = Eigen::Vector3d(0.3 * k, 0.0, 0.0);
-      in.features = std::move(f);
-      closer->add_keyframe(std::move(in));
-    }
+    for (int k = 0; k < n; ++k) closer->add_keyframe(made_up_keyframe(rng, k));
     closer->finish();
     return closer;
   }
@@ -348,6 +355,74 @@ TEST_F(LoopCloserMap, SaveLoadSaveGivesTheSameFile) {
   const auto a = read_bytes(dir_ / "a.map");
   EXPECT_GT(a.size(), 30u * 200u * 40u);
   EXPECT_EQ(a, read_bytes(dir_ / "b.map"));
+}
+
+// save_map() from another thread while the tracking thread adds keyframes and the loop thread
+// works on them: each file is a map that loads (with the keyframes its save reported, never fewer
+// than the save before) and saves again to the same bytes; the first save is taken half-way
+// through the run, the last one after finish() has every keyframe.
+TEST_F(LoopCloserMap, AMapSavedWhileKeyframesComeInLoads) {
+  LoopCloserOptions o;  // the loop thread runs
+  o.queue_capacity = 1000;  // none dropped: the final count is known
+  LoopCloser closer(shared_default_vocabulary(), calibration_for(camera_), o);
+  constexpr int kKeyframes = 40;
+  std::mutex mutex;
+  std::condition_variable changed;
+  int added = 0;
+  bool first_saved = false;
+  std::thread tracking([&] {
+    std::mt19937 rng(11);
+    for (int k = 0; k < kKeyframes; ++k) {
+      if (k == kKeyframes / 2) {  // half-way: wait until the first save is out
+        std::unique_lock<std::mutex> lock(mutex);
+        changed.wait(lock, [&] { return first_saved; });
+      }
+      closer.add_keyframe(made_up_keyframe(rng, k));
+      std::lock_guard<std::mutex> lock(mutex);
+      ++added;
+      changed.notify_all();
+    }
+  });
+  std::vector<MapSaveSummary> saves;
+  for (int i = 0; i < 6; ++i) {
+    {
+      std::unique_lock<std::mutex> lock(mutex);
+      changed.wait(lock, [&] { return added >= (i + 1) * kKeyframes / 8; });
+    }
+    saves.push_back(closer.save_map(dir_ / ("live" + std::to_string(i) + ".map")));
+    if (i == 0) {
+      std::lock_guard<std::mutex> lock(mutex);
+      first_saved = true;
+      changed.notify_all();
+    }
+  }
+  tracking.join();
+  closer.finish();
+  saves.push_back(closer.save_map(dir_ / "final.map"));
+  ASSERT_EQ(saves.size(), 7u);
+  EXPECT_LE(saves.front().keyframes, static_cast<std::size_t>(kKeyframes / 2)) << "the first save was not half-way";
+  EXPECT_EQ(saves.back().keyframes, static_cast<std::size_t>(kKeyframes));
+  EXPECT_EQ(closer.stats().map_saves, 7u);
+  EXPECT_EQ(closer.stats().map_saved_keyframes, static_cast<std::size_t>(kKeyframes));
+  EXPECT_EQ(closer.stats().nodes, static_cast<std::size_t>(kKeyframes));
+  for (std::size_t i = 0; i < saves.size(); ++i) {
+    const fs::path file = dir_ / (i + 1 < saves.size() ? "live" + std::to_string(i) + ".map" : std::string("final.map"));
+    SCOPED_TRACE(file.string());
+    if (i > 0) {
+      EXPECT_GE(saves[i].keyframes, saves[i - 1].keyframes);
+    }
+    EXPECT_EQ(saves[i].bytes, fs::file_size(file));
+    EXPECT_FALSE(fs::exists(file.string() + ".tmp"));
+    if (saves[i].keyframes > 1) {
+      EXPECT_GE(saves[i].edges, saves[i].keyframes - 1);  // sequential edges
+    }
+    LoopCloser loaded(shared_default_vocabulary(), calibration_for(camera_), synchronous());
+    ASSERT_NO_THROW(loaded.load_map(file));
+    EXPECT_EQ(loaded.stats().map_keyframes, saves[i].keyframes);
+    const fs::path again = dir_ / "again.map";
+    loaded.save_map(again);
+    EXPECT_EQ(read_bytes(again), read_bytes(file));
+  }
 }
 
 TEST_F(LoopCloserMap, BadFilesAreClearErrorsAndChangeNothing) {

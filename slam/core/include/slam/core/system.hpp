@@ -159,9 +159,14 @@ class System {
   /// The pipeline's own counters by name (OMFF: the map's keyframes and landmarks, points made by
   /// triangulation); none by default. Any thread; a snapshot.
   virtual std::map<std::string, double> counters() const { return {}; }
-  /// Writes the pipeline's map (loop closure's keyframes and pose graph) to `path`; throws
-  /// std::runtime_error when the pipeline has no loop closure or the file cannot be written.
-  /// After finish().
+  /// Writes the pipeline's map (loop closure's keyframes and pose graph) to `path` (through a
+  /// temporary file and a rename); throws std::runtime_error when the pipeline has no loop
+  /// closure or the file cannot be written. Any thread, also while the pipeline runs: the map is
+  /// a consistent snapshot (the keyframes up to the one the loop-closure thread is on, the pose
+  /// graph as last optimized; docs/loop.md "Map file"), the tracking thread is not held up, and
+  /// pushes go on meanwhile. After finish(): the whole run. What the last save wrote is in
+  /// counters() (map_saved_keyframes, map_saved_bytes, map_save_ms); loop_map_keyframes is what
+  /// a save would write now.
   virtual void save_map(const std::string& path) const;
   /// The pipeline's name as slam_run's --pipeline takes it.
   virtual std::string name() const = 0;

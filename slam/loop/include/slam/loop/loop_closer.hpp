@@ -17,11 +17,13 @@
 /// accept_relocalization() and stats() may be called from the tracking thread while the
 /// loop-closure thread works; add_keyframe() never waits for the loop thread (a full queue drops
 /// its oldest keyframe, counted). relocalize() only tries when the loop thread is not using the
-/// detector (it returns nothing otherwise, so tracking is never held up). With `synchronous`,
+/// detector (it returns nothing otherwise, so tracking is never held up). save_map() may be
+/// called from any thread meanwhile (a consistent snapshot, see there). With `synchronous`,
 /// keyframes are processed inside add_keyframe() (repeatable runs, tests).
 
 #include <Eigen/Geometry>
 #include <cstddef>
+#include <cstdint>
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -114,6 +116,19 @@ struct LoopCloserStats {
   std::size_t map_keyframes = 0;        ///< keyframes loaded from a map file
   double map_load_ms = 0.0;             ///< load_map(): reading, checking and indexing (wall, ms)
   bool localized_in_map = false;        ///< anchored in the loaded map (false: no map loaded)
+  std::size_t nodes = 0;                ///< keyframes in the map now (loaded + this run's): what save_map() writes
+  std::size_t map_saves = 0;            ///< save_map() calls that wrote their file
+  std::size_t map_saved_keyframes = 0;  ///< keyframes the last save_map() wrote
+  std::uintmax_t map_saved_bytes = 0;   ///< size of the file the last save_map() wrote (bytes)
+  double map_save_ms = 0.0;             ///< the last save_map(): snapshot and file (wall, ms)
+};
+
+/// What LoopCloser::save_map() wrote.
+struct MapSaveSummary {
+  std::size_t keyframes = 0;  ///< nodes in the file
+  std::size_t edges = 0;      ///< pose-graph edges in the file
+  std::uintmax_t bytes = 0;   ///< file size (bytes)
+  double milliseconds = 0.0;  ///< snapshot and writing (wall, ms)
 };
 
 class LoopCloser {
@@ -163,8 +178,12 @@ class LoopCloser {
 
   /// Writes keyframes (pose, keypoints with depth and descriptors, BoW words), the pose graph's
   /// edges and the vocabulary's fingerprint to `path` (versioned, checksummed; docs/loop.md
-  /// "Map file"), through a temporary file. Throws std::runtime_error when it cannot write.
-  void save_map(const std::filesystem::path& path) const;
+  /// "Map file"), through a temporary file and a rename. Any thread, any time, also while
+  /// keyframes come in: the snapshot is the state between two keyframes (the loop thread
+  /// finishes the one it is on, then waits for the copy); the tracking thread never waits for
+  /// it (in synchronous mode: for the copy); the file is written outside every lock. One save
+  /// at a time. Throws std::runtime_error when it cannot write.
+  MapSaveSummary save_map(const std::filesystem::path& path) const;
   /// Reads a map before the first keyframe: its keyframes join the database and the graph, held
   /// fixed, and this run localizes itself in it (LoopCorrection kMapLocalized). Throws
   /// std::runtime_error naming the file and the fault (not a map, another version, truncated,
@@ -179,8 +198,9 @@ class LoopCloser {
 
 /// The stats as System::counters() entries: loop_keyframes, loop_keyframes_dropped,
 /// loops_accepted, loop_relocalizations, loop_graph_optimizations, loop_graph_max_ms,
-/// loop_keyframe_max_ms, map_keyframes_loaded, map_load_ms, localized_in_map (0/1), and the
-/// rejections
+/// loop_keyframe_max_ms, map_keyframes_loaded, map_load_ms, localized_in_map (0/1),
+/// loop_map_keyframes (LoopCloserStats::nodes), map_saves, map_saved_keyframes, map_saved_bytes,
+/// map_save_ms, and the rejections
 /// loop_rejected_{no_candidate,not_consistent,too_few_matches,geometry,implausible}.
 std::map<std::string, double> to_counters(const LoopCloserStats& stats);
 
