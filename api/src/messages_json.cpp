@@ -189,6 +189,10 @@ json to_json(const LoopEvent& e) {
           {"trajectory_revision", e.trajectory_revision}};
 }
 
+json to_json(const MapSaved& m) {
+  return {{"path", m.path}, {"keyframes", m.keyframes}, {"bytes", m.bytes}, {"milliseconds", m.milliseconds}};
+}
+
 json to_json(const ApiError& e) {
   return {{"error", {{"code", to_string(e.code)}, {"message", e.message}}}};
 }

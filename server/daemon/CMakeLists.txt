@@ -13,7 +13,8 @@ target_compile_definitions(server_daemon PRIVATE
 robot_add_executable(robotd SOURCES robotd_main.cpp DEPS robot::server_daemon robot::server_http robot::server_dds)
 target_compile_definitions(robotd PRIVATE ROBOTD_OPENAPI_PATH="${PROJECT_SOURCE_DIR}/api/openapi.yaml")
 
-# Test seams of the daemon (header-only): LoopInjector puts loop corrections into the SLAM path.
+# Test seams of the daemon (header-only): LoopInjector puts loop corrections into the SLAM path;
+# ScriptedPipelines stands in for the pipeline with estimates a test emits by hand.
 add_library(server_daemon_testing INTERFACE)
 add_library(robot::server_daemon_testing ALIAS server_daemon_testing)
 target_include_directories(server_daemon_testing INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/testing/include)

@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <limits>
 #include <mutex>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
@@ -165,6 +166,12 @@ struct Daemon::Impl {
   std::optional<api::StampedPose> T_odom_body;      // latest, the pipeline's own (C^-1 T_pipeline_body)
   Eigen::Isometry3d C_latest = Eigen::Isometry3d::Identity();  // C of the latest estimate
   std::uint64_t generation = 0;   // pipeline (re)starts: a correction applies to its own run only
+  // The SlamRunner epoch of the pipeline this state belongs to: set with every reset of the state
+  // (reset_slam, use_intrinsics), under odo_mutex, to what SlamRunner::reset() returned; an
+  // estimate of another epoch (an old pipeline still finishing, or its loop thread) is dropped
+  // and counted, so it can neither anchor nor move the new run.
+  std::uint64_t slam_epoch = 0;
+  std::uint64_t stale_estimates = 0;
   std::uint64_t corrections = 0;  // loop corrections received (all runs): their index
   std::uint64_t correction_in_force = 0;  // index of the correction in the latest estimate
   struct PendingLoop {
@@ -225,6 +232,8 @@ struct Daemon::Impl {
   std::thread nav_thread;
 
   bool slam_seeded = false;  // use_intrinsics has run once (under odo_mutex)
+  // One map save at a time (POST /slam/map/save, the one on stop): they write the same file.
+  std::mutex map_save_mutex;
   std::atomic<bool> stop_threads{false};
   std::atomic<bool> running{false};
   bool started = false;
@@ -273,10 +282,14 @@ struct Daemon::Impl {
     slam->push(f);
   }
 
-  // Runs on the SLAM thread. A loop correction is only noted here (the re-expression of the
-  // trajectory runs on the publisher thread, so the tracker is not held up).
-  void on_estimate(const slam::Estimate& e) {
+  // Runs on the SLAM thread (or a pipeline's own). A loop correction is only noted here (the
+  // re-expression of the trajectory runs on the publisher thread, so the tracker is not held up).
+  void on_estimate(const slam::Estimate& e, std::uint64_t epoch) {
     std::lock_guard<std::mutex> lock(odo_mutex);
+    if (epoch != slam_epoch) {
+      ++stale_estimates;
+      return;
+    }
     tracking = e.state;
     if (e.relocalized) relocalized_recently = true;
     slip_factor = e.slip_factor;
@@ -461,7 +474,8 @@ struct Daemon::Impl {
         throw ConfigError("slam.save_map: the folder " + folder.string() + " does not exist");
     }
     try {
-      slam = std::make_unique<SlamRunner>(so, calibration, [this](const slam::Estimate& e) { on_estimate(e); });
+      slam = std::make_unique<SlamRunner>(
+          so, calibration, [this](const slam::Estimate& e, std::uint64_t epoch) { on_estimate(e, epoch); });
     } catch (const std::invalid_argument& e) {
       throw ConfigError(std::string("pipeline: ") + e.what());
     } catch (const std::runtime_error& e) {  // the map file or the vocabulary
@@ -537,7 +551,6 @@ struct Daemon::Impl {
   // A live camera's intrinsics (CameraInfo; the calibration file's for v4l2), before the first
   // frame that uses them: the pipeline restarts with them when they differ from its own.
   void use_intrinsics(const api::CameraIntrinsics& k) {
-    api::Calibration next;
     {
       std::lock_guard<std::mutex> lock(odo_mutex);
       const api::CameraIntrinsics& c = calibration.camera;
@@ -545,19 +558,24 @@ struct Daemon::Impl {
           c.cy == k.cy && c.distortion == k.distortion && slam_seeded)
         return;
       calibration.camera = k;
-      next = calibration;
       slam_seeded = true;
-      anchored = false;  // a new pipeline: anchored again at its first estimate
-      ++generation;
-      T_pipeline_body.reset();
-      T_odom_body.reset();
-      C_latest = Eigen::Isometry3d::Identity();
+      reset_run_state();  // a new pipeline: anchored again at its first estimate
+      slam_epoch = slam->reset(calibration);  // under odo_mutex: the old pipeline's estimates are stale from here
     }
     std::ostringstream o;
     o << "camera intrinsics " << k.width << "x" << k.height << " fx " << k.fx << " fy " << k.fy << " cx " << k.cx
       << " cy " << k.cy << " (" << k.distortion.size() << " distortion coefficients): pipeline (re)started with them";
     log.info(o.str());
-    slam->reset(next);
+  }
+
+  // A new run's state, before the pipeline restarts (under odo_mutex): unanchored, no pose.
+  void reset_run_state() {
+    anchored = false;
+    ++generation;
+    T_pipeline_body.reset();
+    T_odom_body.reset();
+    C_latest = Eigen::Isometry3d::Identity();
+    tracking = slam::TrackingState::kNotInitialized;
   }
 
   void build_drive() {
@@ -955,6 +973,7 @@ void Daemon::stop() {
   // 3. Outputs.
   if (!m.config.slam.save_map.empty()) {
     try {
+      std::lock_guard<std::mutex> lock(m.map_save_mutex);  // after a save still under way
       m.slam->save_map(m.config.slam.save_map);
       m.log.info("slam: map written to " + m.config.slam.save_map);
     } catch (const std::exception& e) {
@@ -987,19 +1006,59 @@ const Config& Daemon::config() const { return impl_->config; }
 
 void Daemon::reset_slam() {
   Impl& m = *impl_;
-  const auto est = m.estimate();
   {
+    // One critical section with the estimates (on_estimate): the anchor is the latest estimate,
+    // and from the state reset on only the new pipeline's epoch counts (lock order: odo_mutex,
+    // then the runner's; the runner calls on_estimate under neither of its locks).
     std::lock_guard<std::mutex> lock(m.odo_mutex);
-    if (est) m.anchor = to_isometry(*est);
-    m.anchored = false;
-    ++m.generation;
-    m.T_pipeline_body.reset();
-    m.T_odom_body.reset();
-    m.C_latest = Eigen::Isometry3d::Identity();
-    m.tracking = slam::TrackingState::kNotInitialized;
+    if (m.T_pipeline_body) m.anchor = m.T_world_pipeline * to_isometry(*m.T_pipeline_body);
+    m.reset_run_state();
+    m.slam_epoch = m.slam->reset();
   }
-  m.slam->reset();
   m.log.info("estimator reset (anchored at the current estimated pose)");
+}
+
+std::variant<api::MapSaved, api::ApiError> Daemon::save_map() {
+  Impl& m = *impl_;
+  const Config& c = m.config;
+  const auto refuse = [](std::string why) { return api::ApiError{api::ErrorCode::kConflict, std::move(why)}; };
+  if (c.pipeline == Pipeline::kOdometry)
+    return refuse("loop closure is off (pipeline \"odometry\"): there is no map to save");
+  if (!c.slam.loop) return refuse("loop closure is off (slam.loop false): there is no map to save");
+  if (c.slam.save_map.empty())
+    return refuse("no slam.save_map path is configured: the map is written there and nowhere else");
+  std::lock_guard<std::mutex> lock(m.map_save_mutex);
+  if (!m.running.load()) return refuse("robotd is not running");
+  const auto count = [&](const char* name) -> std::optional<double> {
+    const auto counters = m.slam->pipeline_counters();
+    const auto it = counters.find(name);
+    if (it == counters.end()) return std::nullopt;
+    return it->second;
+  };
+  const std::optional<double> keyframes = count("loop_map_keyframes");
+  if (!keyframes) return refuse("the " + m.slam->pipeline() + " pipeline keeps no loop-closure map");
+  if (*keyframes < 1.0)
+    return refuse("the pipeline has no keyframes yet (it makes them once it tracks): nothing to save");
+  const auto t0 = std::chrono::steady_clock::now();
+  try {
+    m.slam->save_map(c.slam.save_map);
+  } catch (const std::exception& e) {
+    m.log.error(std::string("slam.save_map: cannot write the map: ") + e.what());
+    return api::ApiError{api::ErrorCode::kInternal, std::string("cannot write the map: ") + e.what()};
+  }
+  api::MapSaved out;
+  out.milliseconds = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  out.path = c.slam.save_map;
+  out.keyframes = static_cast<std::uint64_t>(count("map_saved_keyframes").value_or(*keyframes));
+  std::error_code ec;
+  out.bytes = std::filesystem::file_size(c.slam.save_map, ec);  // ours: saves are serialized
+  if (ec) out.bytes = 0;
+  std::ostringstream o;
+  o.precision(4);
+  o << "slam: map saved while running to " << out.path << " (" << out.keyframes << " keyframes, " << out.bytes
+    << " bytes, " << out.milliseconds << " ms)";
+  m.log.info(o.str());
+  return out;
 }
 
 std::string Daemon::start_goal(const api::Goal& goal) { return impl_->start_goal(goal); }
@@ -1057,10 +1116,15 @@ std::string Daemon::metrics_text() const {
   counter("map_load_failures", "Pipeline restarts that could not load slam.load_map (they ran without it).",
           sc.map_load_failures);
   std::array<std::uint64_t, 3> loops{};
+  std::uint64_t stale = 0;
   {
     std::lock_guard<std::mutex> lock(m.odo_mutex);
     loops = m.loop_counts;
+    stale = m.stale_estimates;
   }
+  counter("stale_estimates",
+          "Estimates of a pipeline already reset (POST /slam/reset, new intrinsics) that came after the reset: dropped.",
+          stale);
   o << "# HELP robotd_slam_loop_corrections_total Loop-closure corrections of the estimate, by kind.\n"
        "# TYPE robotd_slam_loop_corrections_total counter\n";
   for (const auto kind : {slam::LoopCorrection::Kind::kLoop, slam::LoopCorrection::Kind::kRelocalization,

@@ -13,31 +13,38 @@ std::int64_t stamp_ns(const SlamRunner::Sample& s) {
 
 }  // namespace
 
-SlamRunner::SlamRunner(SlamRunnerOptions options, api::Calibration calibration, slam::EstimateCallback on_estimate)
+SlamRunner::SlamRunner(SlamRunnerOptions options, api::Calibration calibration, EpochEstimateCallback on_estimate)
     : options_(std::move(options)), calibration_(std::move(calibration)), on_estimate_(std::move(on_estimate)) {
-  system_ = make_system(options_.system);  // throws for a bad map file: the daemon's start fails
+  system_ = make_system(options_.system, 0);  // throws for a bad map file: the daemon's start fails
 }
 
 SlamRunner::~SlamRunner() { stop(); }
 
-std::unique_ptr<slam::System> SlamRunner::make_system(const slam::SystemOptions& options) {
-  auto on_estimate = [this](const slam::Estimate& e) {
+std::shared_ptr<slam::System> SlamRunner::make_system(const slam::SystemOptions& options, std::uint64_t epoch) {
+  // The pipeline's estimates, from whichever of its threads, carry the epoch it was built for.
+  auto on_estimate = [this, epoch](const slam::Estimate& e) {
     {
       std::lock_guard lock(mutex_);
       ++counters_.estimates;
     }
-    if (on_estimate_) on_estimate_(e);
+    if (on_estimate_) on_estimate_(e, epoch);
   };
   if (options_.factory) return options_.factory(options, calibration_, std::move(on_estimate));
   return slam::create_system(options, calibration_, std::move(on_estimate));
 }
 
-void SlamRunner::save_map(const std::string& path) const {
-  {
-    std::lock_guard lock(mutex_);
-    if (!stop_ || thread_.joinable()) throw std::logic_error("SlamRunner::save_map before stop()");
-  }
-  system_->save_map(path);
+std::shared_ptr<slam::System> SlamRunner::current_system() const {
+  std::lock_guard lock(mutex_);
+  return system_;
+}
+
+void SlamRunner::save_map(const std::string& path) const { current_system()->save_map(path); }
+
+std::map<std::string, double> SlamRunner::pipeline_counters() const { return current_system()->counters(); }
+
+std::uint64_t SlamRunner::epoch() const {
+  std::lock_guard lock(mutex_);
+  return epoch_;
 }
 
 void SlamRunner::start() {
@@ -88,10 +95,12 @@ void SlamRunner::push(Sample sample) {
   wake_.notify_one();
 }
 
-void SlamRunner::reset(std::optional<api::Calibration> calibration) {
+std::uint64_t SlamRunner::reset(std::optional<api::Calibration> calibration) {
+  std::uint64_t epoch = 0;
   {
     std::lock_guard lock(mutex_);
     reset_requested_ = true;
+    epoch = ++epoch_;
     if (calibration) next_calibration_ = std::move(calibration);
     // Discarded now, so that what is pushed after this call reaches the new pipeline.
     pending_.clear();
@@ -100,6 +109,7 @@ void SlamRunner::reset(std::optional<api::Calibration> calibration) {
     newest_ns_ = INT64_MIN;
   }
   wake_.notify_one();
+  return epoch;
 }
 
 SlamRunnerCounters SlamRunner::counters() const {
@@ -119,23 +129,30 @@ void SlamRunner::loop() {
         calibration_ = std::move(*next_calibration_);
         next_calibration_.reset();
       }
+      // The latest reset's number: resets that came meanwhile are served by this one build.
+      const std::uint64_t epoch = epoch_;
       lock.unlock();
       system_->finish();
       // The map loaded at start may be gone or changed since: the new pipeline then runs
       // without it (counted) rather than the thread dying.
       slam::SystemOptions so = options_.system;
       if (map_unloadable_) so.load_map.clear();
+      std::shared_ptr<slam::System> next;
+      bool map_failed = false;
       try {
-        system_ = make_system(so);
+        next = make_system(so, epoch);
       } catch (const std::runtime_error&) {
         if (so.load_map.empty()) throw;
         map_unloadable_ = true;
+        map_failed = true;
         so.load_map.clear();
-        system_ = make_system(so);
-        lock.lock();
-        ++counters_.map_load_failures;
-        lock.unlock();
+        next = make_system(so, epoch);
       }
+      lock.lock();
+      if (map_failed) ++counters_.map_load_failures;
+      system_.swap(next);
+      lock.unlock();
+      next.reset();  // the old pipeline goes (not under the lock), unless a save_map() still uses it
       lock.lock();
       continue;
     }

@@ -4,6 +4,11 @@
 // puts them in time order (a short reorder window, since the streams come from different
 // threads) and pushes them into the slam::System. A tracker slower than the camera loses the
 // oldest pending frames, counted, never the IMU or wheel samples.
+//
+// Epochs: each pipeline instance has a number (0 for the first, one more per reset()), and
+// every estimate goes out with the number of the instance that made it, whichever thread it
+// comes from (the runner's, or a pipeline's own: loop corrections). reset() returns the number
+// of the instance it asks for, so that a consumer can drop what an older one still emits.
 
 #include <condition_variable>
 #include <cstdint>
@@ -40,6 +45,9 @@ struct SlamRunnerOptions {
   double reorder_window_s = 0.03;
 };
 
+/// An estimate and the epoch of the pipeline instance that made it (see the file comment).
+using EpochEstimateCallback = std::function<void(const slam::Estimate&, std::uint64_t epoch)>;
+
 struct SlamRunnerCounters {
   std::uint64_t samples_in = 0;        ///< samples handed over
   std::uint64_t frames_dropped = 0;    ///< frames dropped because the tracker was behind
@@ -54,9 +62,10 @@ class SlamRunner {
  public:
   using Sample = std::variant<api::ImageFrame, api::ImuSample, api::WheelSample>;
 
-  /// Builds the pipeline (throws std::invalid_argument for an unknown one, as create_system).
-  /// `on_estimate` runs on the runner's thread.
-  SlamRunner(SlamRunnerOptions options, api::Calibration calibration, slam::EstimateCallback on_estimate);
+  /// Builds the pipeline, epoch 0 (throws std::invalid_argument for an unknown one, as
+  /// create_system). `on_estimate` runs on the runner's thread, or on a pipeline's own thread
+  /// (loop corrections), never under the runner's lock.
+  SlamRunner(SlamRunnerOptions options, api::Calibration calibration, EpochEstimateCallback on_estimate);
   ~SlamRunner();  ///< stop()
   SlamRunner(const SlamRunner&) = delete;
   SlamRunner& operator=(const SlamRunner&) = delete;
@@ -69,12 +78,20 @@ class SlamRunner {
   void push(Sample sample);
   /// Rebuilds the pipeline on the runner's thread. The samples pending now are discarded, the
   /// ones pushed after the call go to the new pipeline. With a calibration (a live camera's
-  /// CameraInfo), the new pipeline uses it.
-  void reset(std::optional<api::Calibration> calibration = std::nullopt);
+  /// CameraInfo), the new pipeline uses it. Returns the new pipeline's epoch: estimates with
+  /// another one come from an older pipeline (still finishing). Takes the runner's lock only
+  /// (a caller may hold its own).
+  std::uint64_t reset(std::optional<api::Calibration> calibration = std::nullopt);
+  /// The epoch the latest reset() asked for (0 before any).
+  std::uint64_t epoch() const;
 
   SlamRunnerCounters counters() const;
-  /// Writes the pipeline's map (System::save_map) after stop(); throws std::runtime_error (no
-  /// map in this pipeline, cannot write) or std::logic_error before stop().
+  /// The current pipeline's counters (System::counters(): loop closure's, map saves').
+  std::map<std::string, double> pipeline_counters() const;
+  /// Writes the current pipeline's map (System::save_map) to `path`, any time: while running, a
+  /// consistent snapshot the pipeline takes without holding up its tracking; during a reset, the
+  /// old pipeline's; after stop(), the last one's. Throws std::runtime_error (no map in this
+  /// pipeline, cannot write).
   void save_map(const std::string& path) const;
   std::string pipeline() const { return options_.system.pipeline; }
 
@@ -84,13 +101,17 @@ class SlamRunner {
     std::chrono::steady_clock::time_point arrived;
   };
   void loop();
-  std::unique_ptr<slam::System> make_system(const slam::SystemOptions& options);
+  std::shared_ptr<slam::System> make_system(const slam::SystemOptions& options, std::uint64_t epoch);
+  std::shared_ptr<slam::System> current_system() const;
 
   const SlamRunnerOptions options_;
   api::Calibration calibration_;  // the runner's thread's (a reset's new one is handed over under mutex_)
   std::optional<api::Calibration> next_calibration_;  // under mutex_
-  const slam::EstimateCallback on_estimate_;
-  std::unique_ptr<slam::System> system_;  // touched by the runner's thread only (after start)
+  const EpochEstimateCallback on_estimate_;
+  // Used by the runner's thread without the lock (it is the only one to replace it, under
+  // mutex_); other threads take a reference under mutex_ (save_map), which keeps a replaced
+  // pipeline alive until they are done.
+  std::shared_ptr<slam::System> system_;
 
   mutable std::mutex mutex_;
   std::condition_variable wake_;
@@ -99,6 +120,7 @@ class SlamRunner {
   std::int64_t newest_ns_ = INT64_MIN;     // newest stamp handed over
   std::int64_t processed_ns_ = INT64_MIN;  // stamp of the last sample pushed into the engine
   bool reset_requested_ = false;
+  std::uint64_t epoch_ = 0;  // of the pipeline the latest reset() asked for (under mutex_)
   bool stop_ = false;
   SlamRunnerCounters counters_;
   bool map_unloadable_ = false;  // a restart could not load system.load_map: later ones go without

@@ -171,6 +171,14 @@ struct LoopEvent {
 };
 const char* to_string(LoopEvent::Kind kind);  ///< "loop", "relocalization", "map_localized"
 
+/// POST /slam/map/save's answer: the loop closure's map, written while the pipeline runs.
+struct MapSaved {
+  std::string path;              ///< the configured slam.save_map, as configured
+  std::uint64_t keyframes = 0;   ///< keyframes in the file (a loaded map's included)
+  std::uint64_t bytes = 0;       ///< file size
+  double milliseconds = 0.0;     ///< snapshot and writing (wall, ms)
+};
+
 /// Stable error codes of the error body; each maps to one HTTP status (http_status()).
 enum class ErrorCode : std::uint8_t {
   kBadRequest,        ///< 400 "bad_request": malformed JSON, wrong type, out of range, unknown key

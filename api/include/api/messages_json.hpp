@@ -38,6 +38,8 @@ nlohmann::json to_json(const TrajectoryPoint& p);
 nlohmann::json to_json(const SlipPoint& p);
 /// {"seq","kind","t","match_t","inliers","shift_m","yaw_change_rad","trajectory_revision"}
 nlohmann::json to_json(const LoopEvent& e);
+/// {"path","keyframes","bytes","milliseconds"}
+nlohmann::json to_json(const MapSaved& m);
 nlohmann::json to_json(const ApiError& e);
 
 /// Requests: every field required, ranges as documented on the structs.

@@ -1,4 +1,4 @@
-robot_add_test(server_daemon_test SOURCES config_test.cpp daemon_test.cpp DEPS robot::server_daemon)
+robot_add_test(server_daemon_test SOURCES config_test.cpp daemon_test.cpp DEPS robot::server_daemon robot::server_daemon_testing)
 target_compile_definitions(server_daemon_test PRIVATE ROBOT_DOCS_DIR="${PROJECT_SOURCE_DIR}/docs")
 
 # docker/Dockerfile's runtime stage installs the packages scripts/runtime-packages names for robotd

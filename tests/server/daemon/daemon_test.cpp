@@ -1,6 +1,7 @@
 // The composition in sim mode, end to end without HTTP: teleop through the CommandArbiter moves the
 // simulated robot over the simulated CiA 402 drives, the estimate follows the ground truth, the
-// deadman and the e-stop stop it, stop() leaves the wheels at zero and writes the trajectory.
+// deadman and the e-stop stop it, stop() leaves the wheels at zero and writes the trajectory; a
+// reset is not undone by a late estimate of the pipeline it replaced.
 // Generous waits, no timing assertions.
 
 #include <gtest/gtest.h>
@@ -11,11 +12,14 @@
 #include <filesystem>
 #include <fstream>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 
 #include "drive_for.hpp"
 #include "server/daemon/daemon.hpp"
+#include "server/daemon/testing/scripted_pipelines.hpp"
+#include "slam/geometry/stamped_pose.hpp"
 
 namespace {
 
@@ -177,6 +181,94 @@ TEST(DaemonTest, AGoalIsDrivenToAndTheEstopEndsTheNext) {
   for (int i = 0; i < 30 && !reached("g-3", api::GoalStatus::kCanceled); ++i) std::this_thread::sleep_for(100ms);
   EXPECT_TRUE(reached("g-3", api::GoalStatus::kCanceled));
   EXPECT_TRUE(wait_until_still(d, 5s));
+  d.stop();
+}
+
+}  // namespace
+
+namespace {
+
+using server::daemon::testing::ScriptedPipelines;
+
+Eigen::Isometry3d planar(double x, double y, double yaw) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(x, y, 0.0);
+  return T;
+}
+
+// The published state once it carries the estimate stamped `t` (the publisher runs at 30 Hz;
+// the wait is a bound, not a timing assertion).
+std::optional<api::RobotState> state_at(Daemon& d, api::Time t) {
+  for (int i = 0; i < 200; ++i) {
+    const api::RobotState s = d.state_bus().state().value;
+    if (s.stamp == t) return s;
+    std::this_thread::sleep_for(20ms);
+  }
+  return std::nullopt;
+}
+
+void expect_at(const api::RobotState& s, const Eigen::Isometry3d& want, const std::string& what) {
+  EXPECT_NEAR(s.pose.x, want.translation().x(), 1e-6) << what;
+  EXPECT_NEAR(s.pose.y, want.translation().y(), 1e-6) << what;
+  EXPECT_NEAR(std::remainder(s.pose.yaw - std::atan2(want.linear()(1, 0), want.linear()(0, 0)), 2 * M_PI), 0.0, 1e-6)
+      << what;
+}
+
+std::uint64_t metric(const std::string& text, const std::string& name) {
+  const auto at = text.find("\n" + name + " ");
+  if (at == std::string::npos) return UINT64_MAX;
+  return std::stoull(text.substr(at + name.size() + 2));
+}
+
+// POST /slam/reset while the old pipeline still emits (its loop-closure thread, while the SLAM
+// thread finishes it): that late estimate is dropped and counted, and the new run is anchored
+// at the new pipeline's first estimate, at the pose the reset kept. Deterministic: the old
+// pipeline is held inside finish() until its late estimate is out.
+TEST(DaemonResetTest, AnOldPipelinesEstimateAfterAResetDoesNotAnchorTheNewRun) {
+  Config c;
+  c.nav_enabled = false;
+  c.source.render = false;
+  ScriptedPipelines pipelines;
+  Daemon d(c, quiet_logger(), pipelines.seams());
+  ASSERT_EQ(d.start(), "");
+  ASSERT_TRUE(pipelines.wait_built(0));
+  const Eigen::Isometry3d start = slam::geometry::to_isometry(*d.ground_truth());  // run 0's anchor
+
+  // Run 0: anchored at its first estimate, then it moves 1 m and turns.
+  const Eigen::Isometry3d A = planar(3.0, -2.0, 0.4);
+  pipelines.emit(0, api::Time::from_seconds(100.0), A);
+  const auto s1 = state_at(d, api::Time::from_seconds(100.0));
+  ASSERT_TRUE(s1);
+  expect_at(*s1, start, "run 0 anchored at the start pose");
+  pipelines.emit(0, api::Time::from_seconds(101.0), A * planar(1.0, 0.0, 0.3));
+  const auto s2 = state_at(d, api::Time::from_seconds(101.0));
+  ASSERT_TRUE(s2);
+  const Eigen::Isometry3d kept = start * planar(1.0, 0.0, 0.3);
+  expect_at(*s2, kept, "run 0 moved");
+
+  // The reset; pipeline 0 is finished by the SLAM thread and emits once more meanwhile, from
+  // another thread, after the daemon's state was reset.
+  pipelines.hold_finish(0);
+  d.reset_slam();
+  ASSERT_TRUE(pipelines.wait_finishing(0));
+  std::thread loop_thread([&] { pipelines.emit(0, api::Time::from_seconds(102.0), A * planar(5.0, 4.0, -1.2)); });
+  loop_thread.join();
+  pipelines.release_finish(0);
+
+  // The new pipeline, in a frame of its own: its first estimate is the pose the reset kept.
+  ASSERT_TRUE(pipelines.wait_built(1));
+  const Eigen::Isometry3d B = planar(-7.0, 1.0, 2.0);
+  pipelines.emit(1, api::Time::from_seconds(103.0), B);
+  const auto s3 = state_at(d, api::Time::from_seconds(103.0));
+  ASSERT_TRUE(s3);
+  expect_at(*s3, kept, "run 1 anchored at its own first estimate");
+  pipelines.emit(1, api::Time::from_seconds(104.0), B * planar(0.5, 0.0, 0.0));
+  const auto s4 = state_at(d, api::Time::from_seconds(104.0));
+  ASSERT_TRUE(s4);
+  expect_at(*s4, kept * planar(0.5, 0.0, 0.0), "run 1 moved");
+  EXPECT_EQ(metric(d.metrics_text(), "robotd_slam_stale_estimates_total"), 1u) << d.metrics_text();
+  EXPECT_EQ(metric(d.metrics_text(), "robotd_slam_resets_total"), 1u);
   d.stop();
 }
 

@@ -11,7 +11,9 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <variant>
 
+#include "api/messages.hpp"
 #include "api/samples.hpp"
 #include "drive/wheel_driver.hpp"
 #include "server/command_arbiter.hpp"
@@ -57,6 +59,13 @@ class Daemon {
   /// Restarts the estimator, anchored at the current estimated pose (POST /slam/reset).
   void reset_slam();
   std::function<void()> slam_reset_callback() { return [this] { reset_slam(); }; }
+  /// Writes the loop closure's map to slam.save_map now, while the pipeline runs (POST
+  /// /slam/map/save): a consistent snapshot (slam::System::save_map), through a temporary file
+  /// and a rename; the tracking thread is not held up, the caller waits for the file. Never
+  /// another path. An api::ErrorCode::kConflict error when loop closure is off, no
+  /// slam.save_map is configured, the pipeline has no keyframes yet or robotd is not running;
+  /// kInternal when the file cannot be written. One save at a time (also with the one on stop).
+  std::variant<api::MapSaved, api::ApiError> save_map();
   /// A new goal for the navigator (HandlerOptions::start_goal): "" when it takes it, else why
   /// not (no navigator, outside the map, inside an obstacle, not tracking...).
   std::string start_goal(const api::Goal& goal);
@@ -81,8 +90,8 @@ class Daemon {
   std::array<double, 2> sim_wheel_speeds_radps() const;
   /// The daemon's own /metrics lines (Prometheus text): teleop-in to wheel-command-out latency
   /// (arbiter decision to the drive's RPDO frames written, over the last 4096 teleop commands)
-  /// and the SLAM thread's counters (frames dropped when behind, late samples, estimates, loop
-  /// corrections by kind).
+  /// and the SLAM thread's counters (frames dropped when behind, late samples, estimates, stale
+  /// estimates of a pipeline already reset, loop corrections by kind).
   std::string metrics_text() const;
 
  private:

@@ -7,6 +7,7 @@
 /// was called, folds the given correction into every estimate (T_world_body, T_world_camera,
 /// T_world_odom) and sets Estimate::loop on the first one, as a pipeline with loop closure does.
 
+#include <map>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -64,6 +65,8 @@ class LoopInjector {
     void push(const api::WheelSample& s) override { inner_->push(s); }
     void finish() override { inner_->finish(); }
     void save_map(const std::string& path) const override { inner_->save_map(path); }
+    std::vector<slam::SlipEvent> slip_events() const override { return inner_->slip_events(); }
+    std::map<std::string, double> counters() const override { return inner_->counters(); }
     std::string name() const override { return inner_->name(); }
 
    private:
