@@ -974,8 +974,16 @@ void Daemon::stop() {
   if (!m.config.slam.save_map.empty()) {
     try {
       std::lock_guard<std::mutex> lock(m.map_save_mutex);  // after a save still under way
-      m.slam->save_map(m.config.slam.save_map);
-      m.log.info("slam: map written to " + m.config.slam.save_map);
+      const auto counters = m.slam->pipeline_counters();
+      const auto keyframes = counters.find("loop_map_keyframes");
+      if (keyframes != counters.end() && keyframes->second < 1.0) {
+        // An empty map would replace what a POST /slam/map/save (or an earlier run) wrote there.
+        m.log.warn("slam.save_map: not written on stop: the pipeline has no keyframes (" + m.config.slam.save_map +
+                   " keeps what it had)");
+      } else {
+        m.slam->save_map(m.config.slam.save_map);
+        m.log.info("slam: map written to " + m.config.slam.save_map);
+      }
     } catch (const std::exception& e) {
       m.log.error(std::string("slam.save_map: cannot write the map: ") + e.what());
     }

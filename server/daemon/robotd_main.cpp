@@ -101,6 +101,7 @@ int main(int argc, char** argv) {
     ho.simulation = config.source.kind == SourceKind::kSim;
     ho.openapi_path = ROBOTD_OPENAPI_PATH;
     ho.slam_reset = daemon.slam_reset_callback();
+    ho.slam_save_map = [&daemon] { return daemon.save_map(); };
     server::dds::BridgeSlot dds;  // started below, once the goal registry (handlers) exists
     ho.extra_metrics = [&daemon, &dds] { return daemon.metrics_text() + dds.metrics_text(); };
     ho.start_goal = [&daemon](const api::Goal& g) { return daemon.start_goal(g); };
@@ -111,7 +112,11 @@ int main(int argc, char** argv) {
                                                    const std::string& reason, double distance_m, double eta_s) {
       handlers.update_goal(id, status, reason, distance_m, eta_s);
     });
-    server::http::Server http(listen_options(config.api.listen, config.api.doc_root), handlers);
+    server::http::ServerOptions http_options = listen_options(config.api.listen, config.api.doc_root);
+    // A map save (POST /slam/map/save) answers once its file is written: a second io thread
+    // serves teleop, the WebSocket and the rest meanwhile (sessions run on strands).
+    http_options.threads = 2;
+    server::http::Server http(http_options, handlers);
     std::thread http_thread([&http] { http.run(); });
     struct StopDds {  // the bridge goes before the handlers it hands goals to, on every path
       server::dds::BridgeSlot& slot;

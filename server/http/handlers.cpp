@@ -338,7 +338,7 @@ std::string ApiHandlers::metrics_text() const {
 std::string ApiHandlers::route_label(std::string_view path) {
   static const std::set<std::string, std::less<>> kRoutes = {
       "/health", "/state", "/trajectory", "/slip", "/map", "/metrics", "/openapi.yaml", "/stream",
-      "/teleop", "/goals", "/estop", "/estop/release", "/slam/reset"};
+      "/teleop", "/goals", "/estop", "/estop/release", "/slam/reset", "/slam/map/save"};
   if (path.substr(0, kPrefix.size()) != kPrefix) return "unknown";
   const std::string_view sub = path.substr(kPrefix.size());
   if (kRoutes.count(sub)) return std::string(path);
@@ -363,7 +363,7 @@ Response ApiHandlers::route(const Request& req, std::string& label) {
       sub == "/map" || sub == "/metrics" || sub == "/openapi.yaml" || sub == "/stream") {
     allow = "GET";
   } else if (sub == "/teleop" || sub == "/goals" || sub == "/estop" || sub == "/estop/release" ||
-             sub == "/slam/reset") {
+             sub == "/slam/reset" || sub == "/slam/map/save") {
     allow = "POST";
     command = sub != "/estop";
   } else if (sub.rfind("/goals/", 0) == 0 && sub.size() > 7 && sub.find('/', 7) == std::string::npos) {
@@ -547,6 +547,20 @@ Response ApiHandlers::route(const Request& req, std::string& label) {
     }
     options_.slam_reset();
     return json_response(202, {{"accepted", true}});
+  }
+  if (sub == "/slam/map/save") {
+    if (!req.body.empty())
+      return error(ErrorCode::kBadRequest,
+                   "POST /slam/map/save takes no body: the map is written to the configured slam.save_map only");
+    if (!options_.slam_save_map) {
+      Response r;
+      r.status = 503;
+      r.body = json{{"error", {{"code", "unavailable"}, {"message", "no SLAM engine attached"}}}}.dump();
+      return r;
+    }
+    const auto result = options_.slam_save_map();
+    if (const auto* e = std::get_if<api::ApiError>(&result)) return error(e->code, e->message);
+    return json_response(200, api::to_json(std::get<api::MapSaved>(result)));
   }
   return error(ErrorCode::kNotFound, "no route " + p);
 }

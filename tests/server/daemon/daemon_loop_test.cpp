@@ -4,7 +4,8 @@
 // (GET /api/v1/trajectory: same seqs, new revision), reaches a WebSocket client as a "loop"
 // event, is counted in /metrics and corrects output.trajectory_path; the published pose moves
 // by the correction and nothing more; after a pipeline restart a correction touches only the new
-// run's points. Generous waits, no timing assertions.
+// run's points. The map saved while running (POST /slam/map/save) loads, and its refusals are
+// clear. Generous waits, no timing assertions.
 
 #include <gtest/gtest.h>
 
@@ -22,10 +23,13 @@
 #include <string>
 #include <thread>
 #include <unistd.h>
+#include <variant>
+#include <vector>
 
 #include "drive_for.hpp"
 #include "server/daemon/daemon.hpp"
 #include "server/daemon/testing/loop_injector.hpp"
+#include "server/daemon/testing/scripted_pipelines.hpp"
 #include "server/http/handlers.hpp"
 #include "server/http/server.hpp"
 #include "slam/geometry/stamped_pose.hpp"
@@ -321,8 +325,8 @@ std::string config_error(const Config& c) {
   return "";
 }
 
-// slam.save_map writes the visual pipeline's map when the daemon stops, and slam.load_map takes
-// it at the next start; a file that is not a map, or a save_map folder that does not exist, stops
+// slam.save_map writes the visual pipeline's map when the daemon stops (not an empty one over it),
+// and slam.load_map takes it at the next start; a file that is not a map, or a save_map folder that does not exist, stops
 // the daemon before it starts, naming the key.
 TEST(DaemonMapTest, TheMapIsSavedOnStopAndLoadsAtTheNextStart) {
   namespace fs = std::filesystem;
@@ -339,11 +343,22 @@ TEST(DaemonMapTest, TheMapIsSavedOnStopAndLoadsAtTheNextStart) {
     ASSERT_EQ(d.start(), "");
     for (int i = 0; i < 200 && d.state_bus().state().value.tracking != api::TrackingState::kTracking; ++i)
       std::this_thread::sleep_for(100ms);
-    std::this_thread::sleep_for(1500ms);  // a few keyframes
+    drive_for(d, 0.2, 0.3, 1500ms);  // a few keyframes (OMFF makes them as the camera moves)
     d.stop();
   }
   ASSERT_TRUE(fs::exists(c.slam.save_map));
   EXPECT_GT(fs::file_size(c.slam.save_map), 0u);
+  const std::uintmax_t saved_bytes = fs::file_size(c.slam.save_map);
+
+  // A run that made no keyframe (standing still, so OMFF makes none) does not replace the map
+  // with an empty one on stop.
+  {
+    Daemon d(c, quiet_logger());
+    ASSERT_EQ(d.start(), "");
+    std::this_thread::sleep_for(500ms);
+    d.stop();
+  }
+  EXPECT_EQ(fs::file_size(c.slam.save_map), saved_bytes);
 
   Config next = c;
   next.slam.load_map = c.slam.save_map;
@@ -363,6 +378,201 @@ TEST(DaemonMapTest, TheMapIsSavedOnStopAndLoadsAtTheNextStart) {
   next.slam.save_map = (dir / "no_such_folder" / "x.map").string();
   EXPECT_NE(config_error(next).find("slam.save_map: the folder"), std::string::npos) << config_error(next);
   fs::remove_all(dir);
+}
+
+}  // namespace
+
+namespace {
+
+using server::daemon::testing::ScriptedPipelines;
+
+struct HttpReply {
+  int status = 0;
+  json body;
+};
+
+HttpReply http_post(std::uint16_t port, const std::string& target, const std::string& body = "",
+                    const std::string& token = "secret") {
+  net::io_context ioc;
+  tcp::socket socket(ioc);
+  socket.connect(tcp::endpoint(net::ip::make_address("127.0.0.1"), port));
+  bhttp::request<bhttp::string_body> req{bhttp::verb::post, target, 11};
+  req.set(bhttp::field::host, "127.0.0.1");
+  if (!token.empty()) req.set(bhttp::field::authorization, "Bearer " + token);
+  if (!body.empty()) req.set(bhttp::field::content_type, "application/json");
+  req.body() = body;
+  req.prepare_payload();
+  bhttp::write(socket, req);
+  beast::flat_buffer buffer;
+  bhttp::response<bhttp::string_body> res;
+  bhttp::read(socket, buffer, res);
+  return {static_cast<int>(res.result_int()), json::parse(res.body())};
+}
+
+// The REST server robotd runs, on loopback: the daemon's commands wired as robotd_main does.
+struct Api {
+  explicit Api(Daemon& d) : handlers(options(d), d.state_bus(), d.arbiter()), http(server_options(), handlers) {
+    thread = std::thread([this] { http.run(); });
+  }
+  ~Api() {
+    http.stop();
+    thread.join();
+  }
+  static server::http::HandlerOptions options(Daemon& d) {
+    server::http::HandlerOptions ho;
+    ho.token = "secret";
+    ho.extra_metrics = [&d] { return d.metrics_text(); };
+    ho.slam_reset = d.slam_reset_callback();
+    ho.slam_save_map = [&d] { return d.save_map(); };
+    return ho;
+  }
+  static server::http::ServerOptions server_options() {
+    server::http::ServerOptions so;
+    so.host = "127.0.0.1";
+    so.port = 0;
+    so.threads = 2;  // as robotd: a save does not hold the other requests up
+    return so;
+  }
+  std::uint16_t port() { return http.port(); }
+  server::http::ApiHandlers handlers;
+  server::http::Server http;
+  std::thread thread;
+};
+
+std::string message_of(const HttpReply& r) { return r.body.at("error").at("message").get<std::string>(); }
+
+class DaemonMapSave : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = std::filesystem::path(::testing::TempDir()) / ("robotd_map_save_test_" + std::to_string(::getpid()));
+    std::filesystem::remove_all(dir_);
+    std::filesystem::create_directories(dir_);
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+  std::filesystem::path dir_;
+};
+
+// POST /slam/map/save refuses clearly, and writes nothing, when there is nothing to save or
+// nowhere configured; a body naming a path is refused (the map only goes to slam.save_map); a
+// failure to write is a 500 naming the cause. The pipeline is scripted (no camera needed).
+TEST_F(DaemonMapSave, RefusalsAreClearAndOnlyTheConfiguredPathIsWritten) {
+  Config c;
+  c.pipeline = server::daemon::Pipeline::kOmff;
+  c.source.render = false;
+  c.nav_enabled = false;
+  c.slam.save_map = (dir_ / "live.map").string();
+  ScriptedPipelines pipelines;
+  Daemon d(c, quiet_logger(), pipelines.seams());
+  ASSERT_EQ(d.start(), "");
+  Api api(d);
+
+  EXPECT_EQ(http_post(api.port(), "/api/v1/slam/map/save", "", "").status, 401);
+  HttpReply r = http_post(api.port(), "/api/v1/slam/map/save");  // no loop-closure counters at all
+  EXPECT_EQ(r.status, 409);
+  EXPECT_NE(message_of(r).find("keeps no loop-closure map"), std::string::npos) << r.body;
+  pipelines.set_counters({{"loop_map_keyframes", 0.0}});
+  r = http_post(api.port(), "/api/v1/slam/map/save");
+  EXPECT_EQ(r.status, 409);
+  EXPECT_EQ(r.body["error"]["code"], "conflict");
+  EXPECT_NE(message_of(r).find("no keyframes yet"), std::string::npos) << r.body;
+  EXPECT_TRUE(pipelines.saved_paths().empty());
+
+  pipelines.set_counters({{"loop_map_keyframes", 7.0}, {"map_saved_keyframes", 7.0}});
+  const std::string elsewhere = (dir_ / "elsewhere.map").string();
+  r = http_post(api.port(), "/api/v1/slam/map/save", json{{"path", elsewhere}}.dump());
+  EXPECT_EQ(r.status, 400);
+  EXPECT_FALSE(std::filesystem::exists(elsewhere));
+  EXPECT_TRUE(pipelines.saved_paths().empty());
+
+  r = http_post(api.port(), "/api/v1/slam/map/save");
+  ASSERT_EQ(r.status, 200) << r.body;
+  EXPECT_EQ(r.body["path"], c.slam.save_map);
+  EXPECT_EQ(r.body["keyframes"], 7);
+  EXPECT_EQ(r.body["bytes"], std::string(ScriptedPipelines::contents).size());
+  EXPECT_GE(r.body["milliseconds"].get<double>(), 0.0);
+  EXPECT_EQ(pipelines.saved_paths(), std::vector<std::string>{c.slam.save_map});
+
+  pipelines.set_save_error("disk full");
+  r = http_post(api.port(), "/api/v1/slam/map/save");
+  EXPECT_EQ(r.status, 500);
+  EXPECT_NE(message_of(r).find("disk full"), std::string::npos) << r.body;
+  d.stop();
+
+  // Nowhere configured, or no loop closure: nothing is asked of the pipeline.
+  for (const bool loop : {true, false}) {
+    Config other = c;
+    other.slam.save_map.clear();
+    other.slam.loop = loop;
+    ScriptedPipelines p2;
+    p2.set_counters({{"loop_map_keyframes", 7.0}});
+    Daemon d2(other, quiet_logger(), p2.seams());
+    ASSERT_EQ(d2.start(), "");
+    const auto result = d2.save_map();
+    ASSERT_TRUE(std::holds_alternative<api::ApiError>(result));
+    const auto& e = std::get<api::ApiError>(result);
+    EXPECT_EQ(e.code, api::ErrorCode::kConflict);
+    EXPECT_NE(e.message.find(loop ? "no slam.save_map path" : "loop closure is off"), std::string::npos) << e.message;
+    EXPECT_TRUE(p2.saved_paths().empty());
+    d2.stop();
+  }
+  Config odometry;
+  odometry.nav_enabled = false;
+  odometry.source.render = false;
+  odometry.slam.save_map = c.slam.save_map;
+  Daemon d3(odometry, quiet_logger());
+  const auto result = d3.save_map();
+  ASSERT_TRUE(std::holds_alternative<api::ApiError>(result));
+  EXPECT_NE(std::get<api::ApiError>(result).message.find("loop closure is off"), std::string::npos);
+}
+
+// The real OMFF pipeline on the simulator: POST /slam/map/save while it runs answers with the
+// file (its size as on disk), the pipeline goes on estimating, a later save has at least as
+// many keyframes, and the saved map is one robotd loads (slam.load_map) at the next start.
+TEST_F(DaemonMapSave, AMapSavedWhileRunningLoadsAndTheRunGoesOn) {
+  Config c;
+  c.pipeline = server::daemon::Pipeline::kOmff;
+  c.source.render = true;  // OMFF needs camera frames
+  c.nav_enabled = false;
+  c.slam.save_map = (dir_ / "live.map").string();
+  Daemon d(c, quiet_logger());
+  ASSERT_EQ(d.start(), "");
+  Api api(d);
+  for (int i = 0; i < 200 && d.state_bus().state().value.tracking != api::TrackingState::kTracking; ++i)
+    std::this_thread::sleep_for(100ms);
+  ASSERT_EQ(d.state_bus().state().value.tracking, api::TrackingState::kTracking);
+  drive_for(d, 0.2, 0.3, 1500ms);  // a few keyframes
+
+  HttpReply first;
+  for (int i = 0; i < 100; ++i) {  // until the loop closer has its first keyframe
+    first = http_post(api.port(), "/api/v1/slam/map/save");
+    if (first.status != 409) break;
+    EXPECT_NE(message_of(first).find("no keyframes yet"), std::string::npos) << first.body;
+    std::this_thread::sleep_for(100ms);
+  }
+  ASSERT_EQ(first.status, 200) << first.body;
+  EXPECT_EQ(first.body["path"], c.slam.save_map);
+  EXPECT_GE(first.body["keyframes"].get<int>(), 1);
+  EXPECT_EQ(first.body["bytes"].get<std::uintmax_t>(), std::filesystem::file_size(c.slam.save_map));
+  EXPECT_GT(first.body["milliseconds"].get<double>(), 0.0);
+  EXPECT_FALSE(std::filesystem::exists(c.slam.save_map + ".tmp"));
+  const std::filesystem::path copy = dir_ / "first.map";
+  std::filesystem::copy_file(c.slam.save_map, copy);
+
+  // The run goes on.
+  const std::uint64_t estimates = metric(http_body(api.port(), "/api/v1/metrics"), "robotd_slam_estimates_total");
+  drive_for(d, 0.2, -0.3, 1500ms);
+  EXPECT_GT(metric(http_body(api.port(), "/api/v1/metrics"), "robotd_slam_estimates_total"), estimates);
+  EXPECT_EQ(d.state_bus().state().value.tracking, api::TrackingState::kTracking);
+  const HttpReply second = http_post(api.port(), "/api/v1/slam/map/save");
+  ASSERT_EQ(second.status, 200) << second.body;
+  EXPECT_GE(second.body["keyframes"].get<int>(), first.body["keyframes"].get<int>());
+  d.stop();
+
+  // The map saved while running loads at the next start (the pipeline is built with it).
+  Config next = c;
+  next.slam.load_map = copy.string();
+  next.slam.save_map.clear();
+  EXPECT_EQ(config_error(next), "");
 }
 
 }  // namespace

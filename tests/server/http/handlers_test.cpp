@@ -279,6 +279,38 @@ TEST(ApiHandlers, SlamResetForwardsOr503) {
   EXPECT_EQ(resets, 1);
 }
 
+// POST /slam/map/save: a command (token), no body (the path is never the client's), the
+// composition's answer as 200 {path, keyframes, bytes, milliseconds} or its error; 503 unwired.
+TEST(ApiHandlers, SlamMapSaveAnswersWithTheFileOrWhyNot) {
+  Fixture f;
+  EXPECT_EQ(f.call("POST", "/api/v1/slam/map/save", "", true).status, 503);
+  auto o = Fixture::make_options();
+  int saves = 0;
+  std::variant<api::MapSaved, api::ApiError> next = api::MapSaved{"/maps/lab.map", 42, 123456, 17.5};
+  o.slam_save_map = [&] {
+    ++saves;
+    return next;
+  };
+  Fixture g(o);
+  EXPECT_EQ(g.call("POST", "/api/v1/slam/map/save").status, 401);
+  EXPECT_EQ(g.call("GET", "/api/v1/slam/map/save", "", true).status, 405);
+  const Response body = g.call("POST", "/api/v1/slam/map/save", R"({"path":"/tmp/elsewhere.map"})", true);
+  EXPECT_EQ(body.status, 400);
+  EXPECT_NE(json::parse(body.body)["error"]["message"].get<std::string>().find("slam.save_map"), std::string::npos);
+  EXPECT_EQ(saves, 0) << "a request with a body saved";
+  const Response ok = g.call("POST", "/api/v1/slam/map/save", "", true);
+  ASSERT_EQ(ok.status, 200) << ok.body;
+  EXPECT_EQ(json::parse(ok.body), json::parse(R"({"path":"/maps/lab.map","keyframes":42,"bytes":123456,"milliseconds":17.5})"));
+  next = api::ApiError{api::ErrorCode::kConflict, "the pipeline has no keyframes yet"};
+  const Response no = g.call("POST", "/api/v1/slam/map/save", "", true);
+  EXPECT_EQ(no.status, 409);
+  EXPECT_EQ(code_of(no), "conflict");
+  EXPECT_EQ(json::parse(no.body)["error"]["message"], "the pipeline has no keyframes yet");
+  EXPECT_EQ(saves, 2);
+  EXPECT_NE(g.call("GET", "/api/v1/metrics").body.find("route=\"/api/v1/slam/map/save\",status=\"409\""),
+            std::string::npos);
+}
+
 TEST(ApiHandlers, OpenApiIsServed) {
   Fixture f;
   auto r = f.call("GET", "/api/v1/openapi.yaml");

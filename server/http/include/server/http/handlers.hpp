@@ -17,6 +17,7 @@
 #include <set>
 #include <string>
 #include <string_view>
+#include <variant>
 #include <vector>
 
 #include "api/messages.hpp"
@@ -44,7 +45,8 @@ struct Response {
 
 /// Construction options of ApiHandlers.
 struct HandlerOptions {
-  /// Bearer token every command needs (teleop, goals POST/DELETE, estop/release, slam/reset).
+  /// Bearer token every command needs (teleop, goals POST/DELETE, estop/release, slam/reset,
+  /// slam/map/save).
   /// Empty: every command is refused with 401 (fail closed); the daemon always sets one.
   std::string token;
   /// Request bodies and WebSocket messages above this are refused (413). (default: 16 KiB)
@@ -58,6 +60,10 @@ struct HandlerOptions {
   std::string openapi_path;
   /// Called (on the request's thread) by POST /slam/reset; unset -> 503.
   std::function<void()> slam_reset;
+  /// Called (on the request's thread, which waits for the file) by POST /slam/map/save: the map
+  /// written to the configured path (200 with it) or why not (its error code and message).
+  /// Unset -> 503. The request carries no body: the path is never the client's.
+  std::function<std::variant<api::MapSaved, api::ApiError>()> slam_save_map;
   /// Time base of goal stamps; unset -> steady clock since construction.
   std::function<api::Time()> clock;
   /// More /metrics lines (Prometheus text) from the composition (daemon, DDS bridge, nav);
