@@ -391,6 +391,37 @@ paths:
         '503':
           description: no SLAM engine attached (code `unavailable`)
           content: {application/json: {schema: {$ref: '#/components/schemas/Error'}}}
+  /slam/map/save:
+    post:
+      summary: >-
+        write the loop closure's map to the configured slam.save_map now, while the pipeline runs
+        (a consistent snapshot; temporary file and rename); no request body (the path is never the
+        client's)
+      security: [{bearer: []}]
+      responses:
+        '200':
+          description: written
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [path, keyframes, bytes, milliseconds]
+                properties:
+                  path: {type: string, description: the configured slam.save_map}
+                  keyframes: {type: integer, description: keyframes in the file (a loaded map's included)}
+                  bytes: {type: integer, description: file size}
+                  milliseconds: {type: number, description: snapshot and writing (wall)}
+        '400': {$ref: '#/components/responses/BadRequest'}
+        '401': {$ref: '#/components/responses/Unauthorized'}
+        '409':
+          description: loop closure off, no slam.save_map configured, no keyframes yet, or not running
+          content: {application/json: {schema: {$ref: '#/components/schemas/Error'}}}
+        '500':
+          description: the file cannot be written (the message names the cause)
+          content: {application/json: {schema: {$ref: '#/components/schemas/Error'}}}
+        '503':
+          description: no SLAM engine attached (code `unavailable`)
+          content: {application/json: {schema: {$ref: '#/components/schemas/Error'}}}
   /metrics:
     get:
       summary: Prometheus text format

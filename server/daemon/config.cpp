@@ -561,7 +561,7 @@ std::vector<std::string> describe(const Config& c) {
   add("slam.loop", !visual ? std::string(c.slam.loop ? "true" : "false") + " (unused: the odometry has no loop closure)"
                            : c.slam.loop ? "true" : "false");
   add("slam.load_map", c.slam.load_map.empty() ? "(none)" : c.slam.load_map);
-  add("slam.save_map", c.slam.save_map.empty() ? "(none)" : c.slam.save_map + " (written on stop)");
+  add("slam.save_map", c.slam.save_map.empty() ? "(none)" : c.slam.save_map + " (written on stop and on POST /slam/map/save)");
   add("drive.transport", to_string(c.drive.transport));
   add("drive.interface", c.drive.interface);
   add("drive.udp_bind", c.drive.udp_bind);

@@ -118,8 +118,9 @@ struct SlamSection {
   /// A map file written by slam.save_map (System::save_map) to localize in at start and after
   /// each pipeline restart; "": none. omff/ims with slam.loop only. (default: "")
   std::string load_map;
-  /// Where the pipeline's map is written when robotd stops; "": not written. omff/ims with
-  /// slam.loop only; its folder must exist. (default: "")
+  /// Where the pipeline's map is written when robotd stops (unless it has no keyframe) and on
+  /// POST /slam/map/save while it runs; "": not written. omff/ims with slam.loop only; its
+  /// folder must exist. (default: "")
   std::string save_map;
 };
 
