@@ -156,6 +156,7 @@ TEST(DaemonLoopTest, ALoopCorrectionReachesTheWebSocketAndTheServedTrajectoryFol
   server::http::ServerOptions so;
   so.host = "127.0.0.1";
   so.port = 0;
+  so.threads = 2;  // as robotd runs it
   server::http::Server http(so, handlers);
   std::thread http_thread([&http] { http.run(); });
   const std::uint16_t port = http.port();
