@@ -42,11 +42,6 @@ void SlamRunner::save_map(const std::string& path) const { current_system()->sav
 
 std::map<std::string, double> SlamRunner::pipeline_counters() const { return current_system()->counters(); }
 
-std::uint64_t SlamRunner::epoch() const {
-  std::lock_guard lock(mutex_);
-  return epoch_;
-}
-
 void SlamRunner::start() {
   if (thread_.joinable()) return;
   thread_ = std::thread([this] { loop(); });

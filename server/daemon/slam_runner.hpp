@@ -82,8 +82,6 @@ class SlamRunner {
   /// another one come from an older pipeline (still finishing). Takes the runner's lock only
   /// (a caller may hold its own).
   std::uint64_t reset(std::optional<api::Calibration> calibration = std::nullopt);
-  /// The epoch the latest reset() asked for (0 before any).
-  std::uint64_t epoch() const;
 
   SlamRunnerCounters counters() const;
   /// The current pipeline's counters (System::counters(): loop closure's, map saves').
