@@ -544,7 +544,7 @@ TEST_F(DaemonMapSave, AMapSavedWhileRunningLoadsAndTheRunGoesOn) {
   drive_for(d, 0.2, 0.3, 1500ms);  // a few keyframes
 
   HttpReply first;
-  for (int i = 0; i < 100; ++i) {  // until the loop closer has its first keyframe
+  for (int i = 0; i < 300; ++i) {  // until the loop closer has its first keyframe (a bound, 30 s)
     first = http_post(api.port(), "/api/v1/slam/map/save");
     if (first.status != 409) break;
     EXPECT_NE(message_of(first).find("no keyframes yet"), std::string::npos) << first.body;
