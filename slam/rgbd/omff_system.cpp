@@ -183,6 +183,8 @@ class OmffSystem final : public System {
   map::Id create_keyframe(const Frame& f, const Eigen::Isometry3d& T_cw, const LocalMap& lm, const Matches& m,
                           const PoseResult& pose);
   void update_counters(const LocalMap& lm, const TrackResult& r);
+  /// A map keyframe to the loop closer (when loop closure is on), after the frame's estimate.
+  void hand_to_loop_closer(const Frame& f, const Eigen::Isometry3d& T_cw, map::Id keyframe);
 
   OmffOptions options_;
   api::Calibration calibration_;
@@ -779,7 +781,8 @@ void OmffSystem::push(const api::ImageFrame& image) {
   e.features.manhattan = mf.R_camera_manhattan.has_value();
 
   if (state_ == TrackingState::kNotInitialized) {
-    if (initialize(f)) {
+    const bool initialized = initialize(f);
+    if (initialized) {
       state_ = TrackingState::kTracking;
       T_cw_last_ = Eigen::Isometry3d::Identity();
       odometry_last_ = options_.use_wheel_prior ? odometry_track_.at(image.t) : std::nullopt;
@@ -789,6 +792,8 @@ void OmffSystem::push(const api::ImageFrame& image) {
     }
     e.state = state_;
     emit(e, T_cw_last_);
+    // The first keyframe is the start of the run: the place a looped run comes back to.
+    if (initialized) hand_to_loop_closer(f, T_cw_last_, reference_kf_);
     return;
   }
 
@@ -871,15 +876,18 @@ void OmffSystem::push(const api::ImageFrame& image) {
   emit(e, T_cw);
   if (new_keyframe != map::kNoId) {
     mapper_.insert(new_keyframe);
-    if (loop_) {
-      loop::LoopKeyFrameInput kf;
-      kf.t = f.t;
-      kf.T_world_camera = T_cw.inverse();
-      kf.features = f.features;
-      kf.source_id = new_keyframe;
-      loop_->add_keyframe(std::move(kf));
-    }
+    hand_to_loop_closer(f, T_cw, new_keyframe);
   }
+}
+
+void OmffSystem::hand_to_loop_closer(const Frame& f, const Eigen::Isometry3d& T_cw, map::Id keyframe) {
+  if (!loop_ || keyframe == map::kNoId) return;
+  loop::LoopKeyFrameInput kf;
+  kf.t = f.t;
+  kf.T_world_camera = T_cw.inverse();
+  kf.features = f.features;
+  kf.source_id = keyframe;
+  loop_->add_keyframe(std::move(kf));
 }
 
 }  // namespace
