@@ -976,10 +976,12 @@ void Daemon::stop() {
       std::lock_guard<std::mutex> lock(m.map_save_mutex);  // after a save still under way
       const auto counters = m.slam->pipeline_counters();
       const auto keyframes = counters.find("loop_map_keyframes");
-      if (keyframes != counters.end() && keyframes->second < 1.0) {
-        // An empty map would replace what a POST /slam/map/save (or an earlier run) wrote there.
-        m.log.warn("slam.save_map: not written on stop: the pipeline has no keyframes (" + m.config.slam.save_map +
-                   " keeps what it had)");
+      if (keyframes != counters.end() && keyframes->second < 2.0) {
+        // An empty map, or one of the start keyframe alone (a robot that never moved), would
+        // replace what a POST /slam/map/save (or an earlier run) wrote there.
+        m.log.warn("slam.save_map: not written on stop: the pipeline has " +
+                   std::to_string(static_cast<int>(keyframes->second)) + " keyframe(s), no map worth keeping (" +
+                   m.config.slam.save_map + " keeps what it had)");
       } else {
         m.slam->save_map(m.config.slam.save_map);
         m.log.info("slam: map written to " + m.config.slam.save_map);

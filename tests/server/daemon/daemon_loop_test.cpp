@@ -351,8 +351,8 @@ TEST(DaemonMapTest, TheMapIsSavedOnStopAndLoadsAtTheNextStart) {
   EXPECT_GT(fs::file_size(c.slam.save_map), 0u);
   const std::uintmax_t saved_bytes = fs::file_size(c.slam.save_map);
 
-  // A run that made no keyframe (standing still, so OMFF makes none) does not replace the map
-  // with an empty one on stop.
+  // A run that made no keyframe but its first (standing still, so OMFF makes no more) does not
+  // replace the map with a near-empty one on stop.
   {
     Daemon d(c, quiet_logger());
     ASSERT_EQ(d.start(), "");
