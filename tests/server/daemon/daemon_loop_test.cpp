@@ -317,6 +317,21 @@ TEST(DaemonLoopTest, ALoopCorrectionReachesTheWebSocketAndTheServedTrajectoryFol
 
 namespace {
 
+// OMFF on the rendered simulator camera, without navigation, writing its map to `save_map`.
+Config omff_map_config(const std::string& save_map) {
+  Config c;
+  c.pipeline = server::daemon::Pipeline::kOmff;
+  c.source.render = true;  // OMFF needs camera frames
+  c.nav_enabled = false;
+  c.slam.save_map = save_map;
+  return c;
+}
+
+void wait_until_tracking(Daemon& d) {
+  for (int i = 0; i < 200 && d.state_bus().state().value.tracking != api::TrackingState::kTracking; ++i)
+    std::this_thread::sleep_for(100ms);
+}
+
 std::string config_error(const Config& c) {
   try {
     Daemon d(c, quiet_logger());
@@ -334,16 +349,11 @@ TEST(DaemonMapTest, TheMapIsSavedOnStopAndLoadsAtTheNextStart) {
   const fs::path dir = fs::path(::testing::TempDir()) / ("robotd_map_test_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir);
-  Config c;
-  c.pipeline = server::daemon::Pipeline::kOmff;
-  c.source.render = true;  // OMFF needs camera frames
-  c.nav_enabled = false;
-  c.slam.save_map = (dir / "run1.map").string();
+  const Config c = omff_map_config((dir / "run1.map").string());
   {
     Daemon d(c, quiet_logger());
     ASSERT_EQ(d.start(), "");
-    for (int i = 0; i < 200 && d.state_bus().state().value.tracking != api::TrackingState::kTracking; ++i)
-      std::this_thread::sleep_for(100ms);
+    wait_until_tracking(d);
     drive_for(d, 0.2, 0.3, 1500ms);  // a few keyframes (OMFF makes them as the camera moves)
     d.stop();
   }
@@ -530,16 +540,11 @@ TEST_F(DaemonMapSave, RefusalsAreClearAndOnlyTheConfiguredPathIsWritten) {
 // file (its size as on disk), the pipeline goes on estimating, a later save has at least as
 // many keyframes, and the saved map is one robotd loads (slam.load_map) at the next start.
 TEST_F(DaemonMapSave, AMapSavedWhileRunningLoadsAndTheRunGoesOn) {
-  Config c;
-  c.pipeline = server::daemon::Pipeline::kOmff;
-  c.source.render = true;  // OMFF needs camera frames
-  c.nav_enabled = false;
-  c.slam.save_map = (dir_ / "live.map").string();
+  const Config c = omff_map_config((dir_ / "live.map").string());
   Daemon d(c, quiet_logger());
   ASSERT_EQ(d.start(), "");
   Api api(d);
-  for (int i = 0; i < 200 && d.state_bus().state().value.tracking != api::TrackingState::kTracking; ++i)
-    std::this_thread::sleep_for(100ms);
+  wait_until_tracking(d);
   ASSERT_EQ(d.state_bus().state().value.tracking, api::TrackingState::kTracking);
   drive_for(d, 0.2, 0.3, 1500ms);  // a few keyframes
 
