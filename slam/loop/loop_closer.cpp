@@ -262,7 +262,8 @@ struct LoopCloser::Impl {
 
   void relocalize_frame(LoopKeyFrameInput in);
   std::optional<LoopRelocalization> relocalize(api::Time t, std::shared_ptr<const map::FrameFeatures> features,
-                                               const Eigen::Isometry3d* T_world_camera_prior) const;
+                                               const Eigen::Isometry3d* T_world_camera_prior,
+                                               const RelocalizationBounds& bounds) const;
 
   Eigen::Isometry3d body_edge(const LoopCandidate& c) const { return T_body_camera * c.T_match_query * T_camera_body; }
 
@@ -426,9 +427,21 @@ void LoopCloser::Impl::relocalize_frame(LoopKeyFrameInput in) {
   const Eigen::Isometry3d T_world_camera = in.T_world_camera;
   // The loop thread itself: relocalize() never finds the detector busy here.
   // The pipeline's own pose is its prediction through the loss: the prior.
-  if (auto found = owner->relocalize(t, std::move(in.features), T_world_camera)) {
+  if (auto found = owner->relocalize(t, std::move(in.features), T_world_camera, in.prior_bounds)) {
     owner->accept_relocalization(*found, t, T_world_camera);
   }
+}
+
+RelocalizationBounds relocalization_bounds(double travelled_m, double turned_rad) {
+  // An odometry that is not finite says nothing: bounds that accept nothing.
+  if (!std::isfinite(travelled_m) || !std::isfinite(turned_rad)) return RelocalizationBounds{0.0, 0.0, 0.0, 0.0};
+  const RelocalizationBounds cap;
+  RelocalizationBounds b;
+  b.max_distance_m = std::min(cap.max_distance_m, 0.2 + 0.05 * std::abs(travelled_m));
+  b.max_rotation_rad = std::min(cap.max_rotation_rad, 0.05 + 0.05 * std::abs(turned_rad) + 0.01 * std::abs(travelled_m));
+  b.search_distance_m = std::min(b.max_distance_m, 0.05 + 0.02 * std::abs(travelled_m));
+  b.search_rotation_rad = std::min(b.max_rotation_rad, 0.02 + 0.02 * std::abs(turned_rad) + 0.005 * std::abs(travelled_m));
+  return b;
 }
 
 LoopCloser::LoopCloser(std::shared_ptr<const Vocabulary> vocabulary, const api::Calibration& calibration,
@@ -482,17 +495,19 @@ void LoopCloser::correct(Estimate* e) {
 
 std::optional<LoopRelocalization> LoopCloser::relocalize(api::Time t,
                                                          std::shared_ptr<const map::FrameFeatures> features) const {
-  return impl_->relocalize(t, std::move(features), nullptr);
+  return impl_->relocalize(t, std::move(features), nullptr, {});
 }
 
 std::optional<LoopRelocalization> LoopCloser::relocalize(api::Time t, std::shared_ptr<const map::FrameFeatures> features,
-                                                         const Eigen::Isometry3d& T_world_camera_prior) const {
-  return impl_->relocalize(t, std::move(features), &T_world_camera_prior);
+                                                         const Eigen::Isometry3d& T_world_camera_prior,
+                                                         const RelocalizationBounds& bounds) const {
+  return impl_->relocalize(t, std::move(features), &T_world_camera_prior, bounds);
 }
 
 std::optional<LoopRelocalization> LoopCloser::Impl::relocalize(api::Time t,
                                                                std::shared_ptr<const map::FrameFeatures> features,
-                                                               const Eigen::Isometry3d* T_world_camera_prior) const {
+                                                               const Eigen::Isometry3d* T_world_camera_prior,
+                                                               const RelocalizationBounds& bounds) const {
   const Impl& s = *this;
   if (!features) return std::nullopt;
   std::size_t first = 0, count = 0;
@@ -517,6 +532,10 @@ std::optional<LoopRelocalization> LoopCloser::Impl::relocalize(api::Time t,
         std::lock_guard<std::mutex> state(s.mutex);
         prior.T_world_camera = s.C_live * s.T_level_world * *T_world_camera_prior;
       }
+      prior.max_distance_m = bounds.max_distance_m;
+      prior.max_rotation_rad = bounds.max_rotation_rad;
+      prior.search_distance_m = bounds.search_distance_m;
+      prior.search_rotation_rad = bounds.search_rotation_rad;
       found = s.detector.relocalize(frame, s.detector_id(first), s.detector_id(count - 1), prior);
     } else {
       found = s.detector.relocalize(frame, s.detector_id(first), s.detector_id(count - 1));
@@ -561,6 +580,12 @@ void LoopCloser::relocalize_async(LoopKeyFrameInput frame) {
     std::lock_guard<std::mutex> lock(s.mutex);
     if (s.finished) return;
     if (!s.options.synchronous) {
+      // One probe waits at most: the newest (the older one's prior is staler).
+      const auto waiting = std::find_if(s.queue.begin(), s.queue.end(), [](const Impl::Queued& q) { return q.relocalize_only; });
+      if (waiting != s.queue.end()) {
+        waiting->keyframe = std::move(frame);
+        return;
+      }
       if (s.queue.size() >= s.options.queue_capacity) {
         s.queue.pop_front();
         ++s.stats.keyframes_dropped;

@@ -73,7 +73,7 @@ LoopDetector::LoopDetector(std::shared_ptr<const Vocabulary> vocabulary, const a
   if (!(camera_.fx > 0 && camera_.fy > 0) || camera_.width <= 0 || camera_.height <= 0) {
     throw std::invalid_argument("loop detector: bad camera intrinsics");
   }
-  if (options_.consistency < 1 || options_.island_id_radius < 0 || options_.min_inliers < 4 || options_.relocalization_min_inliers < 4 ||
+  if (options_.consistency < 1 || options_.island_id_radius < 0 || options_.min_inliers < 4 || options_.relocalization_min_inliers < 4 || options_.relocalization_prior_min_inliers < 4 ||
       options_.ransac_iterations < 1 || !(options_.ransac_reprojection_px > 0) ||
       !(options_.relative_score >= 0 && options_.relative_score <= 1) || !(options_.max_depth_m > options_.min_depth_m) ||
       !(options_.essential_threshold_px > 0) || !(options_.min_parallax_rad >= 0) || options_.min_scale_points < 1 ||
@@ -190,6 +190,11 @@ const LoopDetector::Stored* LoopDetector::find(map::Id id) const {
   return it == keyframes_.end() || it->id != id ? nullptr : &*it;
 }
 
+int count_off_plane_points(const std::vector<Eigen::Vector3d>& points, double plane_threshold_m,
+                           double off_plane_distance_m) {
+  return off_plane_count(points, plane_threshold_m, off_plane_distance_m);
+}
+
 std::optional<LoopCandidate> LoopDetector::relocalize(const LoopKeyFrame& frame) const {
   return relocalize_near(frame, nullptr, 0, std::numeric_limits<map::Id>::max());
 }
@@ -214,6 +219,21 @@ std::optional<LoopCandidate> LoopDetector::relocalize_near(const LoopKeyFrame& f
   candidates.erase(std::remove_if(candidates.begin(), candidates.end(),
                                   [&](const Candidate& c) { return c.id < min_id || c.id > max_id; }),
                    candidates.end());
+  if (prior) {
+    // Only the keyframes that could see what the prior's camera sees (written to refuse NaN).
+    const Eigen::Vector3d axis = prior->T_world_camera.linear().col(2);
+    candidates.erase(std::remove_if(candidates.begin(), candidates.end(),
+                                    [&](const Candidate& c) {
+                                      const Stored* kf = find(c.id);
+                                      if (!kf) return true;
+                                      const double d = (kf->T_world_camera.translation() -
+                                                        prior->T_world_camera.translation()).norm();
+                                      const double cos_axis = axis.dot(kf->T_world_camera.linear().col(2));
+                                      return !(d <= prior->max_keyframe_distance_m) ||
+                                             !(cos_axis >= std::cos(prior->max_keyframe_angle_rad));
+                                    }),
+                     candidates.end());
+  }
   std::optional<LoopCandidate> best;
   for (std::size_t i = 0; i < candidates.size() && i < options_.relocalization_candidates; ++i) {
     const Stored* match = find(candidates[i].id);
@@ -221,9 +241,10 @@ std::optional<LoopCandidate> LoopDetector::relocalize_near(const LoopKeyFrame& f
     LoopRejection why = LoopRejection::kNone;
     std::optional<Eigen::Isometry3d> T_match_query_prior;
     if (prior) T_match_query_prior = match->T_world_camera.inverse() * prior->T_world_camera;
-    auto found = verify(frame, *match, candidates[i].score, options_.relocalization_min_inliers,
+    auto found = verify(frame, *match, candidates[i].score,
+                        prior ? options_.relocalization_prior_min_inliers : options_.relocalization_min_inliers,
                         // A prior tells look-alike places apart as the off-plane rule would.
-                        prior ? 0 : options_.relocalization_min_off_plane_inliers, T_match_query_prior, &why);
+                        prior ? 0 : options_.relocalization_min_off_plane_inliers, T_match_query_prior, &why, prior);
     if (!found) continue;
     if (prior) {
       const Eigen::Isometry3d off = prior->T_world_camera.inverse() * match->T_world_camera * found->T_match_query;
@@ -262,12 +283,64 @@ double box_area(const std::vector<cv::Point2d>& uv) {
   return (u1 - u0) * (v1 - v0);
 }
 
+std::vector<features::Match> guided_matches(const map::FrameFeatures& q, const std::vector<std::size_t>& query_index,
+                                            const std::vector<map::Descriptor>& query_descriptors,
+                                            const std::vector<cv::Point3d>& points,
+                                            const std::vector<map::Descriptor>& descriptors,
+                                            const Eigen::Isometry3d& T_query_match,
+                                            const LoopDetector::RelocalizationPrior& bounds,
+                                            const api::CameraIntrinsics& camera_, const LoopDetectorOptions& options_) {
+  // Each point where the prior puts it in the query, give or take what the bounds allow: a
+  // translation error e moves a point at depth z by up to f e / z, a rotation error r by about
+  // f r (px). Within that window the best descriptor (Hamming, with the ratio test among the
+  // window's keypoints). On a floor whose texture repeats every 1.2 m, the window holds one
+  // copy of a pattern, not several: the prior chooses the place, the image measures it.
+  std::vector<features::Match> out;
+  const double f = std::max(camera_.fx, camera_.fy);
+  std::vector<int> best_for_query(query_descriptors.size(), -1), best_distance(query_descriptors.size(), 1 << 30);
+  for (std::size_t j = 0; j < points.size(); ++j) {
+    const Eigen::Vector3d X = T_query_match * Eigen::Vector3d(points[j].x, points[j].y, points[j].z);
+    if (!(X.z() > options_.min_depth_m)) continue;
+    const double u = camera_.fx * X.x() / X.z() + camera_.cx, v = camera_.fy * X.y() / X.z() + camera_.cy;
+    const double r = f * (bounds.max_distance_m / X.z() + bounds.max_rotation_rad) + 2.0 * options_.ransac_reprojection_px;
+    int best = -1, d1 = 1 << 30, d2 = 1 << 30;
+    for (std::size_t i = 0; i < query_index.size(); ++i) {
+      const Eigen::Vector2d& uv = q.points[query_index[i]].uv_px;
+      const double du = uv.x() - u, dv = uv.y() - v;
+      if (du * du + dv * dv > r * r) continue;
+      const int d = features::hamming_distance(descriptors[j], query_descriptors[i]);
+      if (d < d1) {
+        d2 = d1;
+        d1 = d;
+        best = static_cast<int>(i);
+      } else if (d < d2) {
+        d2 = d;
+      }
+    }
+    if (best < 0 || d1 > options_.max_hamming || !(d1 < options_.ratio * d2)) continue;
+    // One point per query keypoint: the closest descriptor wins.
+    if (d1 < best_distance[static_cast<std::size_t>(best)]) {
+      best_distance[static_cast<std::size_t>(best)] = d1;
+      best_for_query[static_cast<std::size_t>(best)] = static_cast<int>(j);
+    }
+  }
+  for (std::size_t i = 0; i < best_for_query.size(); ++i) {
+    if (best_for_query[i] < 0) continue;
+    features::Match m;
+    m.query_index = static_cast<int>(i);
+    m.train_index = best_for_query[i];
+    m.distance = best_distance[i];
+    out.push_back(m);
+  }
+  return out;
+}
+
 }  // namespace
 
 std::optional<LoopCandidate> LoopDetector::verify(const LoopKeyFrame& query, const Stored& match, double score,
                                                  int min_inliers, int min_off_plane,
                                                  const std::optional<Eigen::Isometry3d>& T_match_query_tracked,
-                                                 LoopRejection* why) const {
+                                                 LoopRejection* why, const RelocalizationPrior* guide) const {
   *why = LoopRejection::kTooFewMatches;
   if (!query.features || !match.features) return std::nullopt;
   const map::FrameFeatures& q = *query.features;
@@ -295,10 +368,18 @@ std::optional<LoopCandidate> LoopDetector::verify(const LoopKeyFrame& query, con
   features::MatchOptions mo;
   mo.max_distance = options_.max_hamming;
   mo.ratio = options_.ratio;
-  const auto matches = features::match_descriptors(query_descriptors, descriptors, mo);
+  const auto matches = guide && T_match_query_tracked
+                           ? guided_matches(q, query_index, query_descriptors, points, descriptors,
+                                            T_match_query_tracked->inverse(), *guide, camera_, options_)
+                           : features::match_descriptors(query_descriptors, descriptors, mo);
   if (static_cast<int>(matches.size()) < min_inliers) {
-    // Too few depth-backed points for PnP: the essential matrix needs no depth.
-    if (!options_.essential_fallback) return std::nullopt;
+    // Too few depth-backed points for PnP: the essential matrix needs no depth. Not when a
+    // prior guided the matching and the keyframe had the depth: the essential matrix matches
+    // without the prior's window, and on a repeating floor it finds the look-alike a period
+    // away (in_ge_quad: 2.4 m), which the prior then refuses while the right place waits.
+    if (!options_.essential_fallback || (guide && static_cast<int>(points.size()) >= min_inliers)) {
+      return std::nullopt;
+    }
     auto loop = verify_essential(query, match, min_inliers, T_match_query_tracked, why);
     if (loop) loop->score = score;
     return loop;

@@ -134,7 +134,12 @@ class OmffSystem final : public System {
     if (options_.use_wheel_prior) odometry_.push(imu);
   }
   void push(const api::WheelSample& wheels) override {
-    if (options_.use_wheel_prior) odometry_track_.push(odometry_.push(wheels));
+    if (!options_.use_wheel_prior) return;
+    // Samples further apart than the encoder's gap bound: the odometry spans the gap with a mean
+    // twist, which is no measurement of the path (a kidnap: slam_run --gap).
+    if (last_wheel_t_ && api::seconds_between(wheels.t, *last_wheel_t_) > kWheelGapS) wheel_gap_end_ = wheels.t;
+    if (!last_wheel_t_ || wheels.t > *last_wheel_t_) last_wheel_t_ = wheels.t;
+    odometry_track_.push(odometry_.push(wheels));
   }
   void finish() override {
     mapper_.finish();
@@ -172,11 +177,20 @@ class OmffSystem final : public System {
                     bool* from_wheels) const;
   TrackResult track(const Frame& f, const Eigen::Isometry3d& T_cw_guess, const std::optional<PosePrior>& prior,
                     bool wheel_prior, std::vector<StageTime>* stages);
-  std::optional<Eigen::Isometry3d> relocalize(const Frame& f);
+  /// Relocalization against the newest keyframes' points. With `T_cw_prior` (the wheel
+  /// odometry's prediction through the loss) only a pose within `bounds` of it counts; without,
+  /// the PnP inliers must not all lie on one plane (the off-plane rule, docs/loop.md).
+  std::optional<Eigen::Isometry3d> relocalize(const Frame& f, const Eigen::Isometry3d* T_cw_prior,
+                                              const loop::RelocalizationBounds& bounds);
   /// Relocalization against every keyframe of the run through the loop closer's database.
-  /// With `T_cw_prior` (the wheel odometry's prediction, when it covered the frame) only places
-  /// near it count.
-  std::optional<loop::LoopRelocalization> relocalize_in_run(const Frame& f, const Eigen::Isometry3d* T_cw_prior);
+  /// With `T_cw_prior` (the wheel odometry's prediction, when it covered every frame since the
+  /// loss) only places within `bounds` of it count.
+  std::optional<loop::LoopRelocalization> relocalize_in_run(const Frame& f, const Eigen::Isometry3d* T_cw_prior,
+                                                            const loop::RelocalizationBounds& bounds);
+  /// The keyframe whose camera is nearest the camera `T_cw` (within kNearKeyframeM, optical
+  /// axes within kNearKeyframeRad), or kNoId.
+  map::Id nearest_keyframe(const Eigen::Isometry3d& T_cw) const;
+  static constexpr double kNearKeyframeM = 1.5, kNearKeyframeRad = 0.8;
   bool need_keyframe(const Frame& f, const TrackResult& r, const LocalMap& lm) const;
   /// Inserts the keyframe and its new landmarks; returns its id (handed to local mapping by the
   /// caller once the frame's estimate is out, so that its time is not the frame's).
@@ -196,6 +210,12 @@ class OmffSystem final : public System {
   OdometryTrack odometry_track_;
   /// The odometry's pose at the frame of T_cw_last_ (none: the wheels did not cover it).
   std::optional<Eigen::Isometry3d> odometry_last_;
+  static constexpr double kWheelGapS = 0.5;  // odometry::EncoderTwistOptions::max_dt_s
+  std::optional<api::Time> last_wheel_t_, wheel_gap_end_;
+  /// Since the last tracked frame: the predicted camera's travel (m) and turn (rad), and whether
+  /// the wheels predicted every frame (else there is no prior for relocalization).
+  double lost_travel_m_ = 0.0, lost_turn_rad_ = 0.0;
+  bool lost_prior_ok_ = true;
 
   TrackingState state_ = TrackingState::kNotInitialized;
   std::optional<api::Time> last_t_;
@@ -530,7 +550,8 @@ TrackResult OmffSystem::track(const Frame& f, const Eigen::Isometry3d& T_guess, 
   return r;
 }
 
-std::optional<Eigen::Isometry3d> OmffSystem::relocalize(const Frame& f) {
+std::optional<Eigen::Isometry3d> OmffSystem::relocalize(const Frame& f, const Eigen::Isometry3d* T_cw_prior,
+                                                        const loop::RelocalizationBounds& bounds) {
   if (f.orb.size() < 20) return std::nullopt;
   struct Candidate {
     std::vector<map::Descriptor> descriptors;
@@ -591,19 +612,58 @@ std::optional<Eigen::Isometry3d> OmffSystem::relocalize(const Frame& f) {
                           options_.point_sigma_px * kp.scale});
     }
     const PoseResult pr = optimize_pose(p, T, options_.pose);
-    if (pr.point_inliers >= 15) return pr.T_camera_world;
+    if (pr.point_inliers < 15) continue;
+    if (T_cw_prior) {
+      // Written to refuse NaN.
+      const Eigen::Isometry3d off = *T_cw_prior * pr.T_camera_world.inverse();
+      if (!(off.translation().norm() <= bounds.max_distance_m) ||
+          !(Eigen::AngleAxisd(off.linear()).angle() <= bounds.max_rotation_rad)) {
+        continue;
+      }
+    } else {
+      // No prior: a view of one plane only (a tiled floor) fits its look-alikes as well.
+      std::vector<Eigen::Vector3d> inlier_points;
+      for (std::size_t i = 0; i < p.points.size() && i < pr.point_inlier.size(); ++i) {
+        if (pr.point_inlier[i]) inlier_points.push_back(p.points[i].p_world_m);
+      }
+      const loop::LoopDetectorOptions rule;  // the loop closer's relocalization rule
+      if (loop::count_off_plane_points(inlier_points, rule.plane_threshold_m, rule.off_plane_distance_m) <
+          rule.relocalization_min_off_plane_inliers) {
+        continue;
+      }
+    }
+    return pr.T_camera_world;
   }
   return std::nullopt;
 }
 
 std::optional<loop::LoopRelocalization> OmffSystem::relocalize_in_run(const Frame& f,
-                                                                     const Eigen::Isometry3d* T_cw_prior) {
-  auto found = T_cw_prior ? loop_->relocalize(f.t, f.features, T_cw_prior->inverse()) : loop_->relocalize(f.t, f.features);
+                                                                     const Eigen::Isometry3d* T_cw_prior,
+                                                                     const loop::RelocalizationBounds& bounds) {
+  auto found = T_cw_prior ? loop_->relocalize(f.t, f.features, T_cw_prior->inverse(), bounds)
+                          : loop_->relocalize(f.t, f.features);
   if (!found) return std::nullopt;
   bool known = false;
   map_->read([&](const map::MapData& m) { known = m.keyframe(found->match_source_id) != nullptr; });
   if (!known) return std::nullopt;  // culled since
   return found;
+}
+
+map::Id OmffSystem::nearest_keyframe(const Eigen::Isometry3d& T_cw) const {
+  const Eigen::Isometry3d T_wc = T_cw.inverse();
+  map::Id best = map::kNoId;
+  double best_d = kNearKeyframeM;
+  map_->read([&](const map::MapData& m) {
+    for (const auto& [id, kf] : m.keyframes()) {
+      const double d = (kf.T_world_camera.translation() - T_wc.translation()).norm();
+      const double cos_axis = kf.T_world_camera.linear().col(2).dot(T_wc.linear().col(2));
+      if (d <= best_d && cos_axis >= std::cos(kNearKeyframeRad)) {
+        best_d = d;
+        best = id;
+      }
+    }
+  });
+  return best;
 }
 
 bool OmffSystem::need_keyframe(const Frame& f, const TrackResult& r, const LocalMap& lm) const {
@@ -767,6 +827,7 @@ void OmffSystem::push(const api::ImageFrame& image) {
     emit(e, T_cw_last_);
     return;
   }
+  const std::optional<api::Time> previous_t = last_t_;
   last_t_ = image.t;
   ++frame_index_;
 
@@ -794,10 +855,21 @@ void OmffSystem::push(const api::ImageFrame& image) {
 
   const std::optional<Eigen::Isometry3d> odometry_now =
       options_.use_wheel_prior ? odometry_track_.at(image.t) : std::nullopt;
+  // A wheel gap since the last frame: no wheel prediction over it.
+  const bool wheel_gap = wheel_gap_end_ && previous_t && *wheel_gap_end_ > *previous_t;
+  if (wheel_gap) odometry_last_.reset();
   Eigen::Isometry3d T_pred;
   bool wheel_prior = false;
   const PosePrior prior = predict(odometry_now, &T_pred, &wheel_prior);
   odometry_last_ = odometry_now;
+  // The motion predicted since the last tracked frame, for the relocalization prior's bounds.
+  if (state_ == TrackingState::kTracking) {
+    lost_travel_m_ = lost_turn_rad_ = 0.0;
+    lost_prior_ok_ = true;
+  }
+  lost_prior_ok_ = lost_prior_ok_ && wheel_prior;
+  lost_travel_m_ += (T_pred.inverse().translation() - T_cw_last_.inverse().translation()).norm();
+  lost_turn_rad_ += Eigen::AngleAxisd(T_pred.linear() * T_cw_last_.linear().transpose()).angle();
   if (f.issues & kIssueBlackImage) {
     // Nothing to see: the pose is the prediction and the map is left alone.
     state_ = TrackingState::kLost;
@@ -812,20 +884,52 @@ void OmffSystem::push(const api::ImageFrame& image) {
   TrackResult r = track(f, T_pred, prior, wheel_prior, &e.stages);
   if (!r.tracked && was_lost) {
     const double t0 = thread_cpu_ms();
-    if (auto T = relocalize(f)) {
+    // The wheels' prediction is the prior when they predicted every frame since the loss; its
+    // bounds grow with the motion since.
+    const Eigen::Isometry3d* reloc_prior = lost_prior_ok_ ? &T_pred : nullptr;
+    const loop::RelocalizationBounds bounds = loop::relocalization_bounds(lost_travel_m_, lost_turn_rad_);
+    const auto within_bounds = [&](const Eigen::Isometry3d& T_cw_found) {
+      const Eigen::Isometry3d off = T_pred * T_cw_found.inverse();  // written to refuse NaN
+      return off.translation().norm() <= bounds.max_distance_m &&
+             Eigen::AngleAxisd(off.linear()).angle() <= bounds.max_rotation_rad;
+    };
+    if (reloc_prior) {
+      // The wheels carried the pose through the loss: track from their prediction against the
+      // map around the keyframe nearest to it (the place may have been mapped long ago, outside
+      // the local map). Matching by projection in the tracker's narrow window finds the place
+      // the prediction points at, not a look-alike a floor tile away.
+      const map::Id near = nearest_keyframe(T_pred);
+      if (near != map::kNoId && near != reference_kf_) {
+        const map::Id reference = reference_kf_;
+        reference_kf_ = near;
+        TrackResult rr = track(f, T_pred, prior, wheel_prior, &e.stages);
+        if (rr.tracked && rr.pose.point_inliers >= options_.relocalization_min_inliers &&
+            within_bounds(rr.pose.T_camera_world)) {
+          r = std::move(rr);
+          from_relocalization = true;
+        } else {
+          reference_kf_ = reference;
+        }
+      }
+    }
+    std::optional<Eigen::Isometry3d> T_found;
+    if (!from_relocalization) T_found = relocalize(f, reloc_prior, bounds);
+    if (auto T = T_found) {
       TrackResult rr = track(f, *T, std::nullopt, false, &e.stages);
-      if (rr.tracked && rr.pose.point_inliers >= options_.relocalization_min_inliers) {
+      if (rr.tracked && rr.pose.point_inliers >= options_.relocalization_min_inliers &&
+          (!reloc_prior || within_bounds(rr.pose.T_camera_world))) {
         r = std::move(rr);
         from_relocalization = true;
       }
     }
     if (!from_relocalization && loop_) {
       // Not near the newest keyframes: anywhere in the run.
-      if (auto found = relocalize_in_run(f, wheel_prior ? &T_pred : nullptr)) {
+      if (auto found = relocalize_in_run(f, reloc_prior, bounds)) {
         const map::Id reference = reference_kf_;
         reference_kf_ = found->match_source_id;  // the local map around the place found
         TrackResult rr = track(f, found->T_world_camera.inverse(), std::nullopt, false, &e.stages);
-        if (rr.tracked && rr.pose.point_inliers >= options_.relocalization_min_inliers) {
+        if (rr.tracked && rr.pose.point_inliers >= options_.relocalization_min_inliers &&
+            (!reloc_prior || within_bounds(rr.pose.T_camera_world))) {
           r = std::move(rr);
           from_relocalization = true;
           loop_->accept_relocalization(*found, f.t, r.pose.T_camera_world.inverse());

@@ -7,12 +7,26 @@
 //            [--slip-out SLIP.txt] [--encoder-weight slip|fixed|off] [--synchronous]
 //            [--estimates-out ESTIMATES.csv] [--wheel-prior on|off] [--loop on|off]
 //            [--save-map FILE] [--load-map FILE] [--loops-out LOOPS.txt]
-//            [--online-out TRAJ.txt] [--gap T0:T1]
+//            [--online-out TRAJ.txt] [--gap T0:T1] [--cover T0:T1]
 //
 // --gap T0:T1 withholds every sample stamped strictly between T0 and T1 (s): the robot is
 // carried away unseen (a forced tracking loss). The stats then say when tracking came back:
 // "gap" {"from_s", "to_s", "first_tracking_after_s", "first_relocalized_after_s"} (seconds after
 // T1; null: never).
+//
+// --cover T0:T1 covers the lens: every colour frame stamped strictly between T0 and T1 (s) is
+// delivered black (all zero, same size and format) with its depth zero (no valid pixel); the
+// IMU and wheel samples keep coming (a realistic forced loss: the robot knows how it moves but
+// sees nothing). The stats get "cover" {"from_s", "to_s", "estimates_covered" (stamped inside
+// the cover; the visual pipelines give one per frame), "covered_estimates_tracking" (those that
+// claimed kTracking: a blind camera must not), "first_tracking_after_s", "first_relocalized_after_s" (seconds after T1; null:
+// never; a relocalization is an estimate with Estimate::relocalized), and, when the dataset has
+// groundtruth.txt (visual pipelines), "relocalized_error_m" / "relocalized_error_rad" and
+// "tracking_error_m" / "tracking_error_rad": the error of the published pose at the first
+// relocalization (first tracking) after T1 relative to the last tracked pose before T0, i.e.
+// the estimated motion across the cover against the true one (a wrong anchor shows as a large
+// error; the drift before the cover does not count). --gap and --cover may be given together
+// (at different times).
 //
 // --loop (default on) runs loop closure in the visual pipelines (docs/loop.md). The trajectory
 // written to --out is then the final one: every pose re-expressed with the last correction of
@@ -40,7 +54,9 @@
 // the dataset's groundtruth.txt; the odometry pipelines write the body's, T_world_body, with the
 // world frame at the body's start pose: compare it with groundtruth_body.txt.
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <exception>
 #include <filesystem>
@@ -67,7 +83,7 @@ constexpr const char* kUsage =
     "                [--slip-out SLIP.txt] [--encoder-weight slip|fixed|off] [--synchronous]\n"
     "                [--estimates-out ESTIMATES.csv] [--wheel-prior on|off] [--loop on|off]\n"
     "                [--save-map FILE] [--load-map FILE] [--loops-out LOOPS.txt] [--online-out TRAJ.txt]\n"
-    "                [--gap T0:T1]\n";
+    "                [--gap T0:T1] [--cover T0:T1]\n";
 
 struct UsageError : std::runtime_error {
   using std::runtime_error::runtime_error;
@@ -83,19 +99,23 @@ struct Args {
   std::filesystem::path save_map;
   std::filesystem::path loops_out;
   std::filesystem::path online_out;
-  std::optional<std::pair<double, double>> gap;  // s
+  std::optional<std::pair<double, double>> gap;    // s
+  std::optional<std::pair<double, double>> cover;  // s
 };
 
-std::pair<double, double> parse_gap(const std::string& v) {
+/// T0:T1 (s) of --gap or --cover; a UsageError naming `option` otherwise.
+std::pair<double, double> parse_interval(const std::string& option, const std::string& v) {
   const auto colon = v.find(':');
   try {
     if (colon == std::string::npos) throw std::invalid_argument("no colon");
     std::size_t n0 = 0, n1 = 0;
     const double t0 = std::stod(v.substr(0, colon), &n0), t1 = std::stod(v.substr(colon + 1), &n1);
-    if (n0 != colon || n1 != v.size() - colon - 1 || !(t1 > t0)) throw std::invalid_argument("order");
+    if (n0 != colon || n1 != v.size() - colon - 1 || !std::isfinite(t0) || !std::isfinite(t1) || !(t1 > t0)) {
+      throw std::invalid_argument("order");
+    }
     return {t0, t1};
   } catch (const std::exception&) {
-    throw UsageError("--gap takes T0:T1 in seconds with T0 < T1, not '" + v + "'");
+    throw UsageError(option + " takes T0:T1 in seconds with T0 < T1, not '" + v + "'");
   }
 }
 
@@ -133,7 +153,8 @@ Args parse(int argc, char** argv) {
     else if (arg == "--load-map") a.system.load_map = value();
     else if (arg == "--loops-out") a.loops_out = value();
     else if (arg == "--online-out") a.online_out = value();
-    else if (arg == "--gap") a.gap = parse_gap(value());
+    else if (arg == "--gap") a.gap = parse_interval(arg, value());
+    else if (arg == "--cover") a.cover = parse_interval(arg, value());
     else if (arg == "--help" || arg == "-h") throw UsageError("help");
     else if (!arg.empty() && arg[0] == '-') throw UsageError("unknown option '" + arg + "'");
     else set_dataset(arg);
@@ -178,6 +199,50 @@ std::string estimate_csv_line(const slam::Estimate& e, bool camera_pose) {
   return e.t.to_string() + buf + issues + pos + "\n";
 }
 
+/// --cover: the frame as a covered lens gives it, black, its depth without a valid pixel.
+void cover_frame(api::ImageFrame* f) {
+  for (api::Image* img : {&f->color, &f->depth}) {
+    if (img->data) img->data = std::make_shared<const std::vector<std::uint8_t>>(img->data->size(), std::uint8_t{0});
+  }
+}
+
+/// What --cover records for the stats (see the header comment).
+struct CoverWatch {
+  std::size_t frames = 0, tracking = 0;
+  std::optional<api::StampedPose> before;  // the last tracked published pose at or before T0
+  std::optional<api::StampedPose> first_tracking, first_relocalized;
+};
+
+/// The ground-truth pose nearest to t, within 6 ms (the simulator writes it at 100 Hz).
+std::optional<Eigen::Isometry3d> truth_at(const std::vector<api::StampedPose>& truth, api::Time t) {
+  const auto it = std::lower_bound(truth.begin(), truth.end(), t,
+                                   [](const api::StampedPose& p, api::Time x) { return p.t < x; });
+  const api::StampedPose* best = nullptr;
+  double best_dt = 0.006;
+  for (auto c = it == truth.begin() ? it : std::prev(it); c != truth.end() && c <= it; ++c) {
+    const double dt = std::abs(api::seconds_between(c->t, t));
+    if (dt <= best_dt) {
+      best_dt = dt;
+      best = &*c;
+    }
+  }
+  if (!best) return std::nullopt;
+  return slam::geometry::to_isometry(*best);
+}
+
+/// The error of the estimated motion before -> after against the true one: {m, rad}, NaN when
+/// the ground truth does not cover both stamps.
+std::pair<double, double> motion_error(const std::vector<api::StampedPose>& truth, const api::StampedPose& before,
+                                       const api::StampedPose& after) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const auto gt_before = truth_at(truth, before.t), gt_after = truth_at(truth, after.t);
+  if (!gt_before || !gt_after) return {nan, nan};
+  const Eigen::Isometry3d est = slam::geometry::to_isometry(before).inverse() * slam::geometry::to_isometry(after);
+  const Eigen::Isometry3d gt = gt_before->inverse() * *gt_after;
+  const Eigen::Isometry3d err = gt.inverse() * est;
+  return {err.translation().norm(), Eigen::AngleAxisd(err.linear()).angle()};
+}
+
 int run(const Args& a) {
   slam::io::PlayerOptions po;
   po.decode_images = is_visual(a.system.pipeline);  // the odometry pipelines do not look at images
@@ -193,6 +258,7 @@ int run(const Args& a) {
   };
   std::vector<Published> published;
   std::optional<double> gap_tracking, gap_relocalized;  // s after the gap
+  CoverWatch cover;
   std::shared_ptr<const slam::LoopCorrection> last_correction;
   std::string loops_text = "# t match_t kind inliers tx ty tz qx qy qz qw\n";
   slam::RunStats stats;
@@ -222,14 +288,29 @@ int run(const Args& a) {
       if (e.state == slam::TrackingState::kTracking && !gap_tracking) gap_tracking = after;
       if (e.relocalized && !gap_relocalized) gap_relocalized = after;
     }
+    if (a.cover) {
+      const double t = e.t.seconds();
+      const bool tracking = e.state == slam::TrackingState::kTracking;
+      const auto pose = [&] { return slam::geometry::to_stamped_pose(e.t, camera_poses ? e.T_world_camera : e.T_world_body); };
+      if (t <= a.cover->first) {
+        if (tracking) cover.before = pose();
+      } else if (t < a.cover->second) {
+        ++cover.frames;
+        cover.tracking += tracking ? 1 : 0;
+      } else {
+        if (tracking && !cover.first_tracking) cover.first_tracking = pose();
+        if (e.relocalized && !cover.first_relocalized) cover.first_relocalized = pose();
+      }
+    }
     if (want_estimates) estimates_csv += estimate_csv_line(e, camera_poses);
   });
   const auto t0 = std::chrono::steady_clock::now();
   std::size_t imu = 0, wheels = 0, frames = 0;
   while (auto sample = player.next()) {
-    if (a.gap) {
-      const double t = std::visit([](const auto& s) { return s.t.seconds(); }, *sample);
-      if (t > a.gap->first && t < a.gap->second) continue;
+    const double t = std::visit([](const auto& s) { return s.t.seconds(); }, *sample);
+    if (a.gap && t > a.gap->first && t < a.gap->second) continue;
+    if (a.cover && t > a.cover->first && t < a.cover->second) {
+      if (auto* frame = std::get_if<api::ImageFrame>(&*sample)) cover_frame(frame);
     }
     std::visit([&](const auto& s) { system->push(s); }, *sample);
     if (std::holds_alternative<api::ImuSample>(*sample)) ++imu;
@@ -251,13 +332,37 @@ int run(const Args& a) {
   if (!a.loops_out.empty()) write_text(a.loops_out, loops_text);
   if (!a.save_map.empty()) system->save_map(a.save_map.string());
   const auto gap_json = [&]() -> std::map<std::string, std::map<std::string, double>> {
-    if (!a.gap) return {};
+    std::map<std::string, std::map<std::string, double>> out;
     const double never = std::numeric_limits<double>::quiet_NaN();
-    return {{"gap",
-             {{"from_s", a.gap->first},
-              {"to_s", a.gap->second},
-              {"first_tracking_after_s", gap_tracking.value_or(never)},
-              {"first_relocalized_after_s", gap_relocalized.value_or(never)}}}};
+    if (a.gap) {
+      out["gap"] = {{"from_s", a.gap->first},
+                    {"to_s", a.gap->second},
+                    {"first_tracking_after_s", gap_tracking.value_or(never)},
+                    {"first_relocalized_after_s", gap_relocalized.value_or(never)}};
+    }
+    if (a.cover) {
+      const auto after = [&](const std::optional<api::StampedPose>& p) {
+        return p ? p->t.seconds() - a.cover->second : never;
+      };
+      auto& c = out["cover"];
+      c = {{"from_s", a.cover->first},
+           {"to_s", a.cover->second},
+           {"estimates_covered", static_cast<double>(cover.frames)},
+           {"covered_estimates_tracking", static_cast<double>(cover.tracking)},
+           {"first_tracking_after_s", after(cover.first_tracking)},
+           {"first_relocalized_after_s", after(cover.first_relocalized)}};
+      const auto truth_file = a.dataset / "groundtruth.txt";
+      if (camera_poses && std::filesystem::exists(truth_file)) {
+        const auto truth = slam::io::read_tum_trajectory(truth_file);
+        for (const auto& [name, pose] : {std::pair{std::string("relocalized"), cover.first_relocalized},
+                                         std::pair{std::string("tracking"), cover.first_tracking}}) {
+          const auto err = cover.before && pose ? motion_error(truth, *cover.before, *pose) : std::pair{never, never};
+          c[name + "_error_m"] = err.first;
+          c[name + "_error_rad"] = err.second;
+        }
+      }
+    }
+    return out;
   };
   if (!a.stats.empty()) {
     write_text(a.stats, stats.to_json({{"pipeline", system->name()},

@@ -10,6 +10,7 @@
 #include <optional>
 #include <stdexcept>
 #include <thread>
+#include <utility>
 
 #include "estimator.hpp"
 #include "slam/klt/tracker.hpp"
@@ -350,6 +351,9 @@ class ImsSystem final : public System {
     if (e.state == TrackingState::kTracking || e.state == TrackingState::kLost) {
       detector_.set_gyro_bias(state.gyro_bias_radps);
     }
+    // A blind camera (a black or uniform frame: a covered lens): the IMU and the wheels carry
+    // the pose on, but that is a prediction, not tracking (a robot must stop when in doubt).
+    if ((e.issues & kIssueBlackImage) && e.state == TrackingState::kTracking) e.state = TrackingState::kLost;
     last_good_ = e;
     if (loop_) feed_loop_closure(frame, e);
     publish(std::move(e));
@@ -366,10 +370,61 @@ class ImsSystem final : public System {
 
   // Keyframes for loop closure: a tracked frame once the camera moved or turned enough since
   // the last one (the window's own keyframes are chosen for parallax and leave it
-  // unannounced). Lost frames ask for relocalization, every tenth.
+  // unannounced). Lost frames that can see ask for relocalization, every tenth; after a loss
+  // (a covered lens), the tracked frames ask every third until one relocalizes or
+  // kReanchorWindowS passed: the window tracks on from its prediction through the loss, and the
+  // map re-anchors it. The prior is the window's own pose, its bounds grown with the motion
+  // since the loss (loop::relocalization_bounds).
   void feed_loop_closure(const api::ImageFrame& frame, const Estimate& e) {
+    const bool blind = (e.issues & kIssueBlackImage) != 0;
+    const std::optional<api::Time> previous_t = std::exchange(last_frame_seen_t_, frame.t);
+    if (e.state == TrackingState::kLost || loss_) {
+      // The motion predicted since the last tracked frame before the loss.
+      if (!loss_) {
+        loss_ = Loss{};
+        loss_->last_pose = last_tracked_pose_.value_or(e.T_world_camera);
+        // That frame becomes a keyframe (unless one is close): the map then holds the view the
+        // camera had when it lost sight, the one it will most likely see again first (the
+        // floor ahead does not match across more than a few decimetres).
+        if (last_tracked_frame_ && last_loop_keyframe_ &&
+            (last_loop_keyframe_->inverse() * last_tracked_frame_->T_world_camera).translation().norm() >= 0.05) {
+          last_loop_keyframe_ = last_tracked_frame_->T_world_camera;
+          loop_->add_keyframe(std::move(*last_tracked_frame_));
+        }
+        last_tracked_frame_.reset();
+      }
+      const Eigen::Isometry3d d = loss_->last_pose.inverse() * e.T_world_camera;
+      loss_->travelled_m += d.translation().norm();
+      loss_->turned_rad += Eigen::AngleAxisd(d.linear()).angle();
+      loss_->last_pose = e.T_world_camera;
+      if (e.state == TrackingState::kLost) loss_->seen_since_s = 0.0;
+    }
+    const auto probe = [&] {
+      loop::LoopKeyFrameInput p;
+      p.t = frame.t;
+      p.T_world_camera = e.T_world_camera;
+      p.image = frame;
+      p.prior_bounds = loop::relocalization_bounds(loss_->travelled_m, loss_->turned_rad);
+      loop_->relocalize_async(std::move(p));
+    };
     if (e.state == TrackingState::kTracking) {
       lost_frames_ = 0;
+      last_tracked_pose_ = e.T_world_camera;
+      if (loss_) {
+        if (previous_t) loss_->seen_since_s += api::seconds_between(frame.t, *previous_t);
+        if (loss_->seen_since_s > kReanchorWindowS) {
+          loss_.reset();  // no mapped place in sight: loops may still find it later
+        } else {
+          if (loss_->tracked_frames++ % 3 == 0) probe();
+          // No keyframe until re-anchored: a probe would find it (a keyframe of its own drifted
+          // pose) and re-anchor on nothing.
+          return;
+        }
+      }
+      last_tracked_frame_ = loop::LoopKeyFrameInput{};
+      last_tracked_frame_->t = frame.t;
+      last_tracked_frame_->T_world_camera = e.T_world_camera;
+      last_tracked_frame_->image = frame;  // shares the pixels
       const bool first = !last_loop_keyframe_;
       const Eigen::Isometry3d d = first ? Eigen::Isometry3d::Identity() : last_loop_keyframe_->inverse() * e.T_world_camera;
       if (first || d.translation().norm() >= kLoopKeyframeDistanceM ||
@@ -381,18 +436,20 @@ class ImsSystem final : public System {
         loop_->add_keyframe(std::move(kf));
         last_loop_keyframe_ = e.T_world_camera;
       }
-    } else if (e.state == TrackingState::kLost && lost_frames_++ % 10 == 0) {
-      loop::LoopKeyFrameInput probe;
-      probe.t = frame.t;
-      probe.T_world_camera = e.T_world_camera;
-      probe.image = frame;
-      loop_->relocalize_async(std::move(probe));
+    } else if (e.state == TrackingState::kLost && !blind && lost_frames_++ % 10 == 0) {
+      probe();
     }
   }
 
   // Out with the loop closure's correction (the window keeps its own frame).
   void publish(Estimate e) {
-    if (loop_) loop_->correct(&e);
+    if (loop_) {
+      loop_->correct(&e);
+      if (e.loop && e.loop->kind == LoopCorrection::Kind::kRelocalization) {
+        e.relocalized = true;  // re-anchored on a mapped place (relocalize_async)
+        loss_.reset();
+      }
+    }
     if (on_estimate_) on_estimate_(e);
   }
 
@@ -450,6 +507,18 @@ class ImsSystem final : public System {
   std::unique_ptr<loop::LoopCloser> loop_;  // null: loop closure off
   std::optional<Eigen::Isometry3d> last_loop_keyframe_;
   int lost_frames_ = 0;
+  std::optional<Eigen::Isometry3d> last_tracked_pose_;  // the window's own frame
+  std::optional<loop::LoopKeyFrameInput> last_tracked_frame_;  // made a keyframe when a loss starts
+  std::optional<api::Time> last_frame_seen_t_;
+  /// A loss not yet re-anchored: the motion predicted since the last tracked frame (m, rad), the
+  /// time tracked since the frames could see again (s), tracked frames since.
+  struct Loss {
+    Eigen::Isometry3d last_pose = Eigen::Isometry3d::Identity();
+    double travelled_m = 0.0, turned_rad = 0.0, seen_since_s = 0.0;
+    int tracked_frames = 0;
+  };
+  std::optional<Loss> loss_;
+  static constexpr double kReanchorWindowS = 5.0;
   static constexpr double kLoopKeyframeDistanceM = 0.25;
   static constexpr double kLoopKeyframeAngleRad = 0.26;  // 15 degrees
 

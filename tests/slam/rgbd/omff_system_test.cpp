@@ -12,6 +12,7 @@
 #include "sim/recorder.hpp"
 #include "sim/scenario.hpp"
 #include "slam/eval/ate.hpp"
+#include "slam/geometry/stamped_pose.hpp"
 #include "slam/io/dataset.hpp"
 #include "slam/io/trajectory.hpp"
 #include "slam/rgbd/omff_system.hpp"
@@ -274,6 +275,69 @@ TEST(OmffSystem, RelocalizesAfterTheCameraIsMovedBack) {
     EXPECT_LT(e.T_world_camera.translation().norm(), 0.01) << i;
     EXPECT_LT(Eigen::AngleAxisd(e.T_world_camera.linear()).angle(), 0.01) << i;
   }
+}
+
+}  // namespace
+}  // namespace slam
+
+namespace slam {
+namespace {
+
+// The ground-truth camera pose nearest to t (the simulator writes it at 100 Hz).
+Eigen::Isometry3d truth_at(const std::vector<api::StampedPose>& truth, api::Time t) {
+  const api::StampedPose* best = &truth.front();
+  for (const auto& p : truth) {
+    if (std::abs(api::seconds_between(p.t, t)) < std::abs(api::seconds_between(best->t, t))) best = &p;
+  }
+  return geometry::to_isometry(*best);
+}
+
+// A covered lens (slam_run --cover): 1 s of black frames with no valid depth while the robot
+// drives on and the wheels and the IMU keep counting. OMFF must not claim tracking on them
+// (lost, the wheels' prediction as the pose) and must re-anchor in its map within 1 s of the
+// lens being free again, where the camera really is: the motion across the cover against the
+// true one within 3 cm / 0.02 rad (a floor tile away would be 1.2 m).
+TEST(OmffSystem, ACoveredLensIsLostThenRelocalizedWhereTheCameraIs) {
+  const fs::path dir = record("in_ge_quad");
+  const double kFrom = 3.3, kTo = 4.3;  // s; the robot drives at 0.4 m/s from ~2 s on
+  const auto covered = [&](const api::ImageFrame& f) { return f.t.seconds() > kFrom && f.t.seconds() < kTo; };
+  const Result r = run(dir, "all", Input::kAll, [&](int, api::ImageFrame& f) {
+    if (!covered(f)) return;
+    f.color.data = std::make_shared<std::vector<std::uint8_t>>(f.color.data->size(), 0);
+    if (f.depth.data) f.depth.data = std::make_shared<std::vector<std::uint8_t>>(f.depth.data->size(), 0);
+  });
+  ASSERT_EQ(r.estimates.size(), r.frames);
+  const auto truth = io::read_tum_trajectory(dir / "groundtruth.txt");
+  const Estimate* before = nullptr;
+  const Estimate* relocalized = nullptr;
+  int n_covered = 0;
+  for (const auto& e : r.estimates) {
+    ASSERT_TRUE(e.T_world_camera.matrix().allFinite());
+    const double t = e.t.seconds();
+    if (t <= kFrom && e.state == TrackingState::kTracking) before = &e;
+    if (t > kFrom && t < kTo) {
+      ++n_covered;
+      EXPECT_NE(e.state, TrackingState::kTracking) << "tracking claimed on a covered frame at " << t;
+    }
+    if (t >= kTo && e.relocalized && !relocalized) relocalized = &e;
+  }
+  ASSERT_GT(n_covered, 25);
+  ASSERT_NE(before, nullptr) << "not tracking before the cover";
+  ASSERT_NE(relocalized, nullptr) << "never relocalized after the cover";
+  const double latency = relocalized->t.seconds() - kTo;
+  const Eigen::Isometry3d est = before->T_world_camera.inverse() * relocalized->T_world_camera;
+  const Eigen::Isometry3d gt = truth_at(truth, before->t).inverse() * truth_at(truth, relocalized->t);
+  const Eigen::Isometry3d err = gt.inverse() * est;
+  std::printf("omff covered %.1f-%.1f s: relocalized %.3f s after, motion across the cover %.2f m, off by %.4f m "
+              "%.4f rad\n",
+              kFrom, kTo, latency, gt.translation().norm(), err.translation().norm(),
+              Eigen::AngleAxisd(err.linear()).angle());
+  EXPECT_LE(latency, 1.0);
+  EXPECT_GT(gt.translation().norm(), 0.25);  // the robot did move while covered
+  EXPECT_LT(err.translation().norm(), 0.03);
+  EXPECT_LT(Eigen::AngleAxisd(err.linear()).angle(), 0.02);
+  // And it tracks on to the end.
+  EXPECT_EQ(r.estimates.back().state, TrackingState::kTracking);
 }
 
 }  // namespace

@@ -361,3 +361,79 @@ TEST_F(ImsMovingStart, WindowIssuesReachTheEstimatesWithTheWindowOnItsThread) {
 
 }  // namespace
 }  // namespace slam
+
+namespace slam {
+namespace {
+
+// The ground-truth camera pose nearest to t (the simulator writes it at 100 Hz).
+Eigen::Isometry3d truth_at(const std::vector<api::StampedPose>& truth, api::Time t) {
+  const api::StampedPose* best = &truth.front();
+  for (const auto& p : truth) {
+    if (std::abs(api::seconds_between(p.t, t)) < std::abs(api::seconds_between(best->t, t))) best = &p;
+  }
+  return geometry::to_isometry(*best);
+}
+
+// A covered lens (slam_run --cover) on the 9 s in_ge_quad sequence, with loop closure: 1 s of
+// black frames without depth while the robot drives its first leg, the IMU and wheels still
+// counting. IMS must not claim tracking on them (lost: the IMU and wheels' prediction), and
+// after the cover it must re-anchor on the keyframes seen before it within 1 s (relocalized,
+// through the loop closer with its prediction as the prior), where the camera really is: the
+// motion across the cover against the true one within 3 cm / 0.02 rad.
+TEST(ImsCoveredLens, IsLostWhileCoveredThenRelocalizedWhereTheCameraIs) {
+  const fs::path dir = record_in_ge_quad("robotd_ims_test_in_ge_quad", 9.0, std::nullopt);
+  const double kFrom = 6.0, kTo = 7.0;  // s: the robot drives at 0.4 m/s from ~3 s on
+  PipelineRun r;
+  {
+    io::DatasetPlayer player(dir);
+    vio::ImsOptions o;
+    o.synchronous = true;
+    o.loop_closure = true;
+    auto sys = vio::create_ims_system(o, player.calibration(), [&](const Estimate& e) { r.estimates.push_back(e); });
+    while (auto sample = player.next()) {
+      if (auto* f = std::get_if<api::ImageFrame>(&*sample); f && f->t.seconds() > kFrom && f->t.seconds() < kTo) {
+        f->color.data = std::make_shared<std::vector<std::uint8_t>>(f->color.data->size(), 0);
+        if (f->depth.data) f->depth.data = std::make_shared<std::vector<std::uint8_t>>(f->depth.data->size(), 0);
+      }
+      std::visit([&](const auto& s) { sys->push(s); }, *sample);
+    }
+    sys->finish();
+  }
+  const auto truth = io::read_tum_trajectory(dir / "groundtruth.txt");
+  const Estimate* before = nullptr;
+  const Estimate* relocalized = nullptr;
+  int n_covered = 0;
+  for (const auto& e : r.estimates) {
+    ASSERT_TRUE(e.T_world_camera.matrix().allFinite());
+    const double t = e.t.seconds();
+    if (t <= kFrom && e.state == TrackingState::kTracking) before = &e;
+    if (t > kFrom && t < kTo) {
+      ++n_covered;
+      EXPECT_NE(e.state, TrackingState::kTracking) << "tracking claimed on a covered frame at " << t;
+      EXPECT_FALSE(e.relocalized) << t;
+    }
+    if (t >= kTo && e.relocalized && !relocalized) relocalized = &e;
+  }
+  ASSERT_GT(n_covered, 25);
+  ASSERT_NE(before, nullptr) << "not tracking before the cover";
+  ASSERT_NE(relocalized, nullptr) << "never relocalized after the cover";
+  ASSERT_TRUE(relocalized->loop);
+  // Re-anchored on a keyframe from before the cover, not on one of its own since.
+  EXPECT_LE(relocalized->loop->match_t.seconds(), kFrom);
+  const double latency = relocalized->t.seconds() - kTo;
+  const Eigen::Isometry3d est = before->T_world_camera.inverse() * relocalized->T_world_camera;
+  const Eigen::Isometry3d gt = truth_at(truth, before->t).inverse() * truth_at(truth, relocalized->t);
+  const Eigen::Isometry3d err = gt.inverse() * est;
+  std::printf("ims covered %.1f-%.1f s: relocalized %.3f s after (on the keyframe of %.2f s, %d inliers), motion "
+              "across the cover %.2f m, off by %.4f m %.4f rad\n",
+              kFrom, kTo, latency, relocalized->loop->match_t.seconds(), relocalized->loop->inliers,
+              gt.translation().norm(), err.translation().norm(), Eigen::AngleAxisd(err.linear()).angle());
+  EXPECT_LE(latency, 1.0);
+  EXPECT_GT(gt.translation().norm(), 0.3);  // the robot did move while covered
+  EXPECT_LT(err.translation().norm(), 0.03);
+  EXPECT_LT(Eigen::AngleAxisd(err.linear()).angle(), 0.02);
+  EXPECT_EQ(r.estimates.back().state, TrackingState::kTracking);
+}
+
+}  // namespace
+}  // namespace slam

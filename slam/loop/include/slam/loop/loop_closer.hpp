@@ -72,6 +72,27 @@ struct LoopCloserOptions {
   double map_anchor_tolerance_rad = 0.1;
 };
 
+/// How far from a relocalization prior the relocalized camera may be (LoopDetector::
+/// RelocalizationPrior's bounds). A pipeline widens them with what its odometry may have drifted
+/// since the loss; past about half the floor texture's period (1.2 m in the simulator) a
+/// look-alike tile would fit, so keep them at or under the defaults.
+struct RelocalizationBounds {
+  double max_distance_m = 0.5;    ///< (default: 0.5 m)
+  double max_rotation_rad = 0.3;  ///< (default: 0.3 rad)
+  /// The matching window (LoopDetector::RelocalizationPrior::search_*). (default: 0.1 m, 0.05 rad)
+  double search_distance_m = 0.1;
+  double search_rotation_rad = 0.05;
+};
+
+/// The bounds for a prior carried on by odometry since the loss: 0.2 m + 5% of the distance
+/// travelled, 0.05 rad + 5% of the turn + 0.01 rad per metre, capped at the defaults (0.5 m,
+/// 0.3 rad); the matching window 0.05 m + 2% of the distance, 0.02 rad + 2% of the turn +
+/// 0.005 rad per metre, within those. Wheels and gyro (or IMU and wheels) drift far less on the simulator's floors
+/// without slip (2-4 mm over a 7 s cover, bench/RESULTS.md); beyond the caps the prior cannot
+/// tell a floor tile from its neighbour (1.2 m) and the frame is better left lost. Non-finite
+/// input gives zero bounds (nothing is accepted).
+RelocalizationBounds relocalization_bounds(double travelled_m, double turned_rad);
+
 /// A keyframe for loop closure.
 struct LoopKeyFrameInput {
   api::Time t;
@@ -86,6 +107,8 @@ struct LoopKeyFrameInput {
   bool after_loss = false;
   /// The pipeline's own id of the keyframe (OMFF: its map's), returned by relocalize().
   map::Id source_id = map::kNoId;
+  /// relocalize_async() only: how far from T_world_camera (the prior) the place may be.
+  RelocalizationBounds prior_bounds;
 };
 
 /// Where relocalization put a lost frame.
@@ -144,7 +167,8 @@ class LoopCloser {
   /// count, and a view of one plane only may then relocalize (the prior tells its look-alikes
   /// apart).
   std::optional<LoopRelocalization> relocalize(api::Time t, std::shared_ptr<const map::FrameFeatures> features,
-                                               const Eigen::Isometry3d& T_world_camera_prior) const;
+                                               const Eigen::Isometry3d& T_world_camera_prior,
+                                               const RelocalizationBounds& bounds = {}) const;
   /// The pipeline tracks again at `T_world_camera` (its odometry frame) after `found`: the
   /// correction becomes the one that puts this frame where the match says, and the next
   /// keyframe is linked to the matched one. Emits a kRelocalization event.
@@ -154,7 +178,7 @@ class LoopCloser {
   /// `frame` (features, or the image to extract them from) on the loop thread, with the frame's
   /// own pose (frame.T_world_camera, the prediction through the loss) as the prior, and, when a
   /// place is verified, accepts it with that pose. Queued as keyframes are; does not add the
-  /// frame to the map.
+  /// frame to the map. At most one such frame waits: a newer one takes its place in the queue.
   void relocalize_async(LoopKeyFrameInput frame);
 
   /// Processes what is queued and joins the loop thread; add_keyframe() after it is ignored.

@@ -83,6 +83,10 @@ struct LoopDetectorOptions {
   /// relocalize(): candidates verified at most, and the PnP inliers needed. (default: 5, 50)
   std::size_t relocalization_candidates = 5;
   int relocalization_min_inliers = 50;
+  /// ... and with a RelocalizationPrior, whose matching window and bounds already rule the
+  /// look-alikes out: the floor ahead of a tilted camera matches across a few decimetres of
+  /// forward motion with 30-60 guided matches only (in_ge_quad). (default: 25)
+  int relocalization_prior_min_inliers = 25;
 
   /// Verification without depth: when fewer than min_inliers of the query's descriptor matches
   /// land on candidate points with depth in [min_depth_m, max_depth_m] (depth missing, or beyond
@@ -188,6 +192,21 @@ class LoopDetector {
     Eigen::Isometry3d T_world_camera = Eigen::Isometry3d::Identity();
     double max_distance_m = 0.5;    ///< how far the relocalized camera may be from it (default: 0.5 m)
     double max_rotation_rad = 0.3;  ///< and how far turned (default: 0.3 rad)
+    /// Only keyframes whose camera is within this distance of the prior's and whose optical
+    /// axis is within this angle of its are candidates (before the best
+    /// relocalization_candidates by score are verified): on a floor whose texture repeats, the
+    /// look-alike places far away outscore the right one, which then never gets verified.
+    /// (default: 3 m, 1.0 rad: the tilted camera sees the floor 1-3 m ahead)
+    double max_keyframe_distance_m = 3.0;
+    double max_keyframe_angle_rad = 1.0;
+    /// Where the keyframe has depth, its points are matched only within the window where the
+    /// prior projects them, as wide as this much error in the prior moves them (a translation
+    /// error e moves a point at depth z by f e / z px, a rotation error r by about f r): on a
+    /// floor whose texture repeats, the window holds one copy of a pattern, and the prior picks
+    /// the place. Too small for the prior's real error: no relocalization (the safe side).
+    /// (default: 0.1 m, 0.05 rad)
+    double search_distance_m = 0.1;
+    double search_rotation_rad = 0.05;
   };
   /// relocalize(frame), keeping only candidates whose relocalized camera (T_world_match *
   /// T_match_query) lies within the prior's bounds: in a world of look-alike places (in_alias:
@@ -211,11 +230,12 @@ class LoopDetector {
     int count = 0;
   };
   // T_match_query_tracked: tracking's relative pose (a scale for the essential-matrix path), none
-  // in relocalize().
+  // in relocalize() without a prior. `guide` (relocalization with a prior: its bounds): the
+  // descriptors are matched only within the window where the prior projects each point.
   std::optional<LoopCandidate> verify(const LoopKeyFrame& query, const Stored& match, double score, int min_inliers,
                                      int min_off_plane,
                                      const std::optional<Eigen::Isometry3d>& T_match_query_tracked,
-                                     LoopRejection* why) const;
+                                     LoopRejection* why, const RelocalizationPrior* guide = nullptr) const;
   std::optional<LoopCandidate> verify_essential(const LoopKeyFrame& query, const Stored& match, int min_inliers,
                                                const std::optional<Eigen::Isometry3d>& T_match_query_tracked,
                                                LoopRejection* why) const;
@@ -231,5 +251,12 @@ class LoopDetector {
   std::vector<Island> islands_;    // consistency of the previous query's candidates
   LoopRejection last_rejection_ = LoopRejection::kNone;
 };
+
+/// How many of `points` (m) lie further than `off_plane_distance_m` from the plane that holds
+/// most of them (3-point RANSAC with `plane_threshold_m`, deterministic): the off-plane rule of
+/// relocalization (LoopDetectorOptions::relocalization_min_off_plane_inliers), for a pipeline's
+/// own relocalizer.
+int count_off_plane_points(const std::vector<Eigen::Vector3d>& points, double plane_threshold_m,
+                           double off_plane_distance_m);
 
 }  // namespace slam::loop
