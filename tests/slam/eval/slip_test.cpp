@@ -360,3 +360,43 @@ TEST(SlipEvalCliTest, SlamRunEstimatesOutIsReadableByTheSlipPlotReader) {
 
 }  // namespace
 }  // namespace slam::eval
+
+namespace slam::eval {
+namespace {
+
+// slam_run --cover: a malformed interval is a usage error (exit 2) naming the option, never a
+// crash or a silent run; a good one puts the "cover" object into the stats (here on a
+// wheels-only dataset, whose estimates the cover does not blind: they keep tracking).
+TEST(SlamRunCoverTest, BadIntervalsAreUsageErrorsAndAGoodOneIsReported) {
+  TempDir dir;
+  const auto data = dir / "data";
+  std::filesystem::create_directories(data);
+  write_file(data / "calibration.json", "{}\n");
+  std::string wheels = "# timestamp left right\n";
+  for (int i = 0; i <= 100; ++i) {
+    char line[96];
+    std::snprintf(line, sizeof line, "%.9f %.6f %.6f\n", 1.0 + 0.01 * i, 0.05 * i, 0.06 * i);
+    wheels += line;
+  }
+  write_file(data / "wheels.txt", wheels);
+  const std::string base = std::string("'") + SLAM_RUN_BIN + "' --dataset '" + data.string() +
+                           "' --pipeline wheels --out '" + (dir / "t.txt").string() + "' --stats '" +
+                           (dir / "s.json").string() + "'";
+  for (const char* bad : {"1.5", "1.5:", ":1.5", "2:1", "1:1", "a:b", "1:2x", "nan:2", "1:inf", ""}) {
+    const auto err = dir / "err.txt";
+    EXPECT_EQ(run(base + " --cover '" + bad + "' > /dev/null 2> '" + err.string() + "'"), 2) << bad;
+    EXPECT_NE(read_text(err).find("--cover takes T0:T1"), std::string::npos) << bad << ": " << read_text(err);
+  }
+  EXPECT_EQ(run(base + " --cover > /dev/null 2>&1"), 2);  // no value
+  ASSERT_EQ(run(base + " --cover 1.2:1.5 > /dev/null"), 0);
+  const auto j = nlohmann::json::parse(read_text(dir / "s.json"));
+  ASSERT_TRUE(j.contains("cover")) << j.dump();
+  EXPECT_DOUBLE_EQ(j["cover"]["from_s"].get<double>(), 1.2);
+  EXPECT_DOUBLE_EQ(j["cover"]["to_s"].get<double>(), 1.5);
+  EXPECT_GT(j["cover"]["estimates_covered"].get<double>(), 20.0);  // one per wheel sample in (1.2, 1.5)
+  EXPECT_NEAR(j["cover"]["first_tracking_after_s"].get<double>(), 0.0, 1e-9);
+  EXPECT_TRUE(j["cover"]["first_relocalized_after_s"].is_null());  // never lost, never relocalized
+}
+
+}  // namespace
+}  // namespace slam::eval

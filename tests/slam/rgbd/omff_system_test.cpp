@@ -234,10 +234,13 @@ TEST(OmffSystem, TriangulatesKeypointsBeyondTheCloseDepth) {
   EXPECT_LT(with, ATE_BOUND_REGULAR_M);
 }
 
-// Teleporting the camera back to its first view (frame 0 pushed again after 4 s of driving) loses
-// the constant-velocity prediction; relocalization against the keyframes must find the first
-// keyframe's pose, which is the world frame.
-TEST(OmffSystem, RelocalizesAfterTheCameraIsMovedBack) {
+// Teleporting the camera back to its first view (frame 0 pushed again after 4 s of driving, no
+// wheels): a kidnap with no prior. That view is the tiled floor alone (its PnP inliers all lie on
+// one plane: 933 of them, none off it), whose texture repeats every 1.2 m, so a pose from it
+// could as well be a tile away: relocalization must refuse it (the off-plane rule,
+// docs/loop.md) and the frames stay lost, never tracked at a guessed place. (With a prior, the
+// covered-lens test below, the same kind of view relocalizes.)
+TEST(OmffSystem, AKidnapOntoAFloorOnlyViewStaysLost) {
   const fs::path dir = record("in_ge_quad");
   io::DatasetPlayer player(dir);
   std::vector<api::ImageFrame> frames;
@@ -261,19 +264,11 @@ TEST(OmffSystem, RelocalizesAfterTheCameraIsMovedBack) {
   const double moved = (estimates[119].T_world_camera.translation()).norm();
   std::printf("camera moved %.2f m before the jump back\n", moved);
   ASSERT_GT(moved, 0.3);  // far enough for the prediction to fail
-  int relocalized_at = -1;
+  EXPECT_EQ(estimates[119].state, TrackingState::kTracking);
   for (int i = 120; i < 125; ++i) {
-    if (estimates[static_cast<std::size_t>(i)].relocalized) {
-      relocalized_at = i;
-      break;
-    }
-  }
-  ASSERT_GE(relocalized_at, 120) << "never relocalized";
-  for (int i = relocalized_at; i < 125; ++i) {
     const Estimate& e = estimates[static_cast<std::size_t>(i)];
-    EXPECT_EQ(e.state, TrackingState::kTracking) << i;
-    EXPECT_LT(e.T_world_camera.translation().norm(), 0.01) << i;
-    EXPECT_LT(Eigen::AngleAxisd(e.T_world_camera.linear()).angle(), 0.01) << i;
+    EXPECT_EQ(e.state, TrackingState::kLost) << i;
+    EXPECT_FALSE(e.relocalized) << i;
   }
 }
 
