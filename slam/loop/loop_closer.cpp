@@ -427,7 +427,9 @@ void LoopCloser::Impl::relocalize_frame(LoopKeyFrameInput in) {
   const Eigen::Isometry3d T_world_camera = in.T_world_camera;
   // The loop thread itself: relocalize() never finds the detector busy here.
   // The pipeline's own pose is its prediction through the loss: the prior.
-  if (auto found = owner->relocalize(t, std::move(in.features), T_world_camera, in.prior_bounds)) {
+  auto found = in.no_prior ? owner->relocalize(t, std::move(in.features))
+                           : owner->relocalize(t, std::move(in.features), T_world_camera, in.prior_bounds);
+  if (found) {
     owner->accept_relocalization(*found, t, T_world_camera);
   }
 }

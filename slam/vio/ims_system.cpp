@@ -101,6 +101,9 @@ class ImsSystem final : public System {
         return;
       }
       if (nominal_imu_dt_ > 0.0 && dt > std::max(3.0 * nominal_imu_dt_, 0.02)) pending_issues_ |= kIssueImuGap;
+      // No IMU for this long: the window bridges it with one interval, which says nothing of
+      // the motion (a kidnap, slam_run --gap): lost until relocalized without a prior.
+      if (dt > kKidnapImuGapS) kidnapped_ = true;
       if (dt < 0.1) nominal_imu_dt_ = nominal_imu_dt_ > 0.0 ? 0.99 * nominal_imu_dt_ + 0.01 * dt : dt;
     }
     imu_.push_back(imu);
@@ -354,6 +357,7 @@ class ImsSystem final : public System {
     // A blind camera (a black or uniform frame: a covered lens): the IMU and the wheels carry
     // the pose on, but that is a prediction, not tracking (a robot must stop when in doubt).
     if ((e.issues & kIssueBlackImage) && e.state == TrackingState::kTracking) e.state = TrackingState::kLost;
+    if (kidnapped_ && e.state == TrackingState::kTracking) e.state = TrackingState::kLost;
     last_good_ = e;
     if (loop_) feed_loop_closure(frame, e);
     publish(std::move(e));
@@ -405,6 +409,7 @@ class ImsSystem final : public System {
       p.T_world_camera = e.T_world_camera;
       p.image = frame;
       p.prior_bounds = loop::relocalization_bounds(loss_->travelled_m, loss_->turned_rad);
+      p.no_prior = kidnapped_;
       loop_->relocalize_async(std::move(p));
     };
     if (e.state == TrackingState::kTracking) {
@@ -448,6 +453,7 @@ class ImsSystem final : public System {
       if (e.loop && e.loop->kind == LoopCorrection::Kind::kRelocalization) {
         e.relocalized = true;  // re-anchored on a mapped place (relocalize_async)
         loss_.reset();
+        kidnapped_ = false;
       }
     }
     if (on_estimate_) on_estimate_(e);
@@ -518,6 +524,8 @@ class ImsSystem final : public System {
     int tracked_frames = 0;
   };
   std::optional<Loss> loss_;
+  bool kidnapped_ = false;  // an IMU gap over kKidnapImuGapS since the last relocalization
+  static constexpr double kKidnapImuGapS = 1.0;
   static constexpr double kReanchorWindowS = 5.0;
   static constexpr double kLoopKeyframeDistanceM = 0.25;
   static constexpr double kLoopKeyframeAngleRad = 0.26;  // 15 degrees

@@ -107,8 +107,11 @@ struct LoopKeyFrameInput {
   bool after_loss = false;
   /// The pipeline's own id of the keyframe (OMFF: its map's), returned by relocalize().
   map::Id source_id = map::kNoId;
-  /// relocalize_async() only: how far from T_world_camera (the prior) the place may be.
+  /// relocalize_async() only: how far from T_world_camera (the prior) the place may be; with
+  /// `no_prior`, T_world_camera is no prior at all (after a kidnap) and the detector's rules
+  /// without one apply (the off-plane rule).
   RelocalizationBounds prior_bounds;
+  bool no_prior = false;
 };
 
 /// Where relocalization put a lost frame.
