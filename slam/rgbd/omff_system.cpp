@@ -216,6 +216,12 @@ class OmffSystem final : public System {
   /// the wheels predicted every frame (else there is no prior for relocalization).
   double lost_travel_m_ = 0.0, lost_turn_rad_ = 0.0;
   bool lost_prior_ok_ = true;
+  /// A loss that began blind (black frames: a covered lens), and the first frame since that
+  /// could see: after kRemapAfterS of seeing without a relocalization, with the wheels' prior
+  /// still tight, mapping goes on from the wheels' prediction (a new keyframe there).
+  bool lost_blind_ = false;
+  std::optional<api::Time> lost_seeing_since_;
+  static constexpr double kRemapAfterS = 1.0;
 
   TrackingState state_ = TrackingState::kNotInitialized;
   std::optional<api::Time> last_t_;
@@ -866,6 +872,8 @@ void OmffSystem::push(const api::ImageFrame& image) {
   if (state_ == TrackingState::kTracking) {
     lost_travel_m_ = lost_turn_rad_ = 0.0;
     lost_prior_ok_ = true;
+    lost_blind_ = false;
+    lost_seeing_since_.reset();
   }
   lost_prior_ok_ = lost_prior_ok_ && wheel_prior;
   lost_travel_m_ += (T_pred.inverse().translation() - T_cw_last_.inverse().translation()).norm();
@@ -873,6 +881,8 @@ void OmffSystem::push(const api::ImageFrame& image) {
   if (f.issues & kIssueBlackImage) {
     // Nothing to see: the pose is the prediction and the map is left alone.
     state_ = TrackingState::kLost;
+    lost_blind_ = true;
+    lost_seeing_since_.reset();
     T_cw_last_ = T_pred;
     e.state = state_;
     emit(e, T_pred);
@@ -968,7 +978,35 @@ void OmffSystem::push(const api::ImageFrame& image) {
     }
   } else {
     state_ = TrackingState::kLost;
-    if (!(r.pose.point_inliers + r.pose.line_inliers + r.pose.plane_inliers > 0)) T_cw = T_pred;
+    // A failed track is no measurement: after a blind spell the wheels' prediction is the pose.
+    if (!(r.pose.point_inliers + r.pose.line_inliers + r.pose.plane_inliers > 0) || (lost_blind_ && wheel_prior)) {
+      T_cw = T_pred;
+    }
+    if (!lost_seeing_since_) lost_seeing_since_ = f.t;
+    // After a blind spell, no mapped place in sight for kRemapAfterS: while the wheels' prior is
+    // still tight (the bounds below their cap), map on from their prediction, as IMS tracks on
+    // from its own (else the robot would stand lost until it drives back near a keyframe:
+    // 27-77 s after a 3 s cover, bench/RESULTS.md). Not a relocalization: the pose is the
+    // prediction, the new keyframe's landmarks are placed from it.
+    const loop::RelocalizationBounds b = loop::relocalization_bounds(lost_travel_m_, lost_turn_rad_);
+    if (lost_blind_ && lost_prior_ok_ && wheel_prior && f.has_depth &&
+        api::seconds_between(f.t, *lost_seeing_since_) >= kRemapAfterS && b.max_distance_m < loop::RelocalizationBounds{}.max_distance_m) {
+      int with_depth = 0;
+      for (const auto& p : mf.points) with_depth += (p.depth_m > 0.0 && p.depth_m <= options_.close_depth_m) ? 1 : 0;
+      if (with_depth >= 100 || !mf.planes.empty()) {
+        LocalMap empty;
+        Matches none;
+        none.point.assign(mf.points.size(), -1);
+        none.line.assign(mf.lines.size(), -1);
+        none.plane.assign(mf.planes.size(), -1);
+        T_cw = T_pred;
+        new_keyframe = create_keyframe(f, T_cw, empty, none, PoseResult{});
+        e.keyframe = true;
+        e.issues |= kIssueWheelAided;
+        state_ = TrackingState::kTracking;
+        velocity_ = Eigen::Isometry3d::Identity();
+      }
+    }
   }
   T_cw_last_ = T_cw;
   e.state = state_;
