@@ -337,3 +337,57 @@ TEST(OmffSystem, ACoveredLensIsLostThenRelocalizedWhereTheCameraIs) {
 
 }  // namespace
 }  // namespace slam
+
+namespace slam {
+namespace {
+
+// A 3 s cover on in_ge_quad's first leg (1.2 m driven blind): the first view after it is too far
+// from every keyframe's to relocalize (the floor's features do not match across that), so 1 s
+// after the cover OMFF maps on from the wheels' prediction instead of standing lost: tracking
+// again within 1.1 s of the cover, where the camera is (the motion across the cover within
+// 3 cm / 0.02 rad), and to the end of the run.
+TEST(OmffSystem, MapsOnFromTheWheelsWhenNoMappedPlaceIsInSightAfterACover) {
+  const fs::path dir = fs::temp_directory_path() / "robotd_omff_test_in_ge_quad_9s";
+  if (!fs::exists(dir / "rgb.txt")) {
+    fs::remove_all(dir);
+    sim::Scenario s = sim::make_scenario("in_ge_quad", {});
+    s.duration_s = 9.0;
+    sim::RecordOptions ro;
+    ro.overwrite = true;
+    sim::record_scenario(s, dir, ro);
+  }
+  const double kFrom = 4.0, kTo = 7.0;
+  const Result r = run(dir, "all", Input::kAll, [&](int, api::ImageFrame& f) {
+    if (!(f.t.seconds() > kFrom && f.t.seconds() < kTo)) return;
+    f.color.data = std::make_shared<std::vector<std::uint8_t>>(f.color.data->size(), 0);
+    if (f.depth.data) f.depth.data = std::make_shared<std::vector<std::uint8_t>>(f.depth.data->size(), 0);
+  });
+  const auto truth = io::read_tum_trajectory(dir / "groundtruth.txt");
+  const Estimate* before = nullptr;
+  const Estimate* again = nullptr;
+  for (const auto& e : r.estimates) {
+    const double t = e.t.seconds();
+    if (t <= kFrom && e.state == TrackingState::kTracking) before = &e;
+    if (t > kFrom && t < kTo) {
+      EXPECT_NE(e.state, TrackingState::kTracking) << t;
+    }
+    if (t >= kTo && e.state == TrackingState::kTracking && !again) again = &e;
+  }
+  ASSERT_NE(before, nullptr);
+  ASSERT_NE(again, nullptr) << "never tracking after the cover";
+  const Eigen::Isometry3d est = before->T_world_camera.inverse() * again->T_world_camera;
+  const Eigen::Isometry3d gt = truth_at(truth, before->t).inverse() * truth_at(truth, again->t);
+  const Eigen::Isometry3d err = gt.inverse() * est;
+  std::printf("omff covered %.1f-%.1f s: tracking %.3f s after (relocalized %d, keyframe %d), motion %.2f m, off by "
+              "%.4f m %.4f rad\n",
+              kFrom, kTo, again->t.seconds() - kTo, again->relocalized ? 1 : 0, again->keyframe ? 1 : 0,
+              gt.translation().norm(), err.translation().norm(), Eigen::AngleAxisd(err.linear()).angle());
+  EXPECT_LE(again->t.seconds() - kTo, 1.1);
+  EXPECT_GT(gt.translation().norm(), 1.0);
+  EXPECT_LT(err.translation().norm(), 0.03);
+  EXPECT_LT(Eigen::AngleAxisd(err.linear()).angle(), 0.02);
+  EXPECT_EQ(r.estimates.back().state, TrackingState::kTracking);
+}
+
+}  // namespace
+}  // namespace slam
