@@ -373,12 +373,13 @@ class ImsSystem final : public System {
   }
 
   // Keyframes for loop closure: a tracked frame once the camera moved or turned enough since
-  // the last one (the window's own keyframes are chosen for parallax and leave it
-  // unannounced). Lost frames that can see ask for relocalization, every tenth; after a loss
-  // (a covered lens), the tracked frames ask every third until one relocalizes or
-  // kReanchorWindowS passed: the window tracks on from its prediction through the loss, and the
-  // map re-anchors it. The prior is the window's own pose, its bounds grown with the motion
-  // since the loss (loop::relocalization_bounds).
+  // the last one, or a second passed (a robot that stopped at a place it knows gets more
+  // chances to recognize it: the looped scenarios end standing at their start; the window's own
+  // keyframes are chosen for parallax and leave it unannounced). Lost frames that can see ask
+  // for relocalization, every tenth; after a loss (a covered lens), the tracked frames ask
+  // every third until one relocalizes or kReanchorWindowS passed: the window tracks on from its
+  // prediction through the loss, and the map re-anchors it. The prior is the window's own pose,
+  // its bounds grown with the motion since the loss (loop::relocalization_bounds).
   void feed_loop_closure(const api::ImageFrame& frame, const Estimate& e) {
     const bool blind = (e.issues & kIssueBlackImage) != 0;
     const std::optional<api::Time> previous_t = std::exchange(last_frame_seen_t_, frame.t);
@@ -393,6 +394,7 @@ class ImsSystem final : public System {
         if (last_tracked_frame_ && last_loop_keyframe_ &&
             (last_loop_keyframe_->inverse() * last_tracked_frame_->T_world_camera).translation().norm() >= 0.05) {
           last_loop_keyframe_ = last_tracked_frame_->T_world_camera;
+          last_loop_keyframe_t_ = last_tracked_frame_->t;
           loop_->add_keyframe(std::move(*last_tracked_frame_));
         }
         last_tracked_frame_.reset();
@@ -433,13 +435,15 @@ class ImsSystem final : public System {
       const bool first = !last_loop_keyframe_;
       const Eigen::Isometry3d d = first ? Eigen::Isometry3d::Identity() : last_loop_keyframe_->inverse() * e.T_world_camera;
       if (first || d.translation().norm() >= kLoopKeyframeDistanceM ||
-          Eigen::AngleAxisd(d.linear()).angle() >= kLoopKeyframeAngleRad) {
+          Eigen::AngleAxisd(d.linear()).angle() >= kLoopKeyframeAngleRad ||
+          frame.t.seconds() - last_loop_keyframe_t_.seconds() >= kLoopKeyframeIntervalS) {
         loop::LoopKeyFrameInput kf;
         kf.t = frame.t;
         kf.T_world_camera = e.T_world_camera;
         kf.image = frame;  // shares the pixels; ORB runs on the loop thread
         loop_->add_keyframe(std::move(kf));
         last_loop_keyframe_ = e.T_world_camera;
+        last_loop_keyframe_t_ = frame.t;
       }
     } else if (e.state == TrackingState::kLost && !blind && lost_frames_++ % 10 == 0) {
       probe();
@@ -529,6 +533,8 @@ class ImsSystem final : public System {
   static constexpr double kReanchorWindowS = 5.0;
   static constexpr double kLoopKeyframeDistanceM = 0.25;
   static constexpr double kLoopKeyframeAngleRad = 0.26;  // 15 degrees
+  static constexpr double kLoopKeyframeIntervalS = 1.0;
+  api::Time last_loop_keyframe_t_;
 
   // Shared with the window thread.
   std::mutex mutex_;
