@@ -12,6 +12,7 @@
 #include "sim/recorder.hpp"
 #include "sim/scenario.hpp"
 #include "slam/eval/ate.hpp"
+#include "slam/geometry/stamped_pose.hpp"
 #include "slam/io/dataset.hpp"
 #include "slam/io/trajectory.hpp"
 #include "slam/rgbd/omff_system.hpp"
@@ -233,10 +234,13 @@ TEST(OmffSystem, TriangulatesKeypointsBeyondTheCloseDepth) {
   EXPECT_LT(with, ATE_BOUND_REGULAR_M);
 }
 
-// Teleporting the camera back to its first view (frame 0 pushed again after 4 s of driving) loses
-// the constant-velocity prediction; relocalization against the keyframes must find the first
-// keyframe's pose, which is the world frame.
-TEST(OmffSystem, RelocalizesAfterTheCameraIsMovedBack) {
+// Teleporting the camera back to its first view (frame 0 pushed again after 4 s of driving, no
+// wheels): a kidnap with no prior. That view is the tiled floor alone (its PnP inliers all lie on
+// one plane: 933 of them, none off it), whose texture repeats every 1.2 m, so a pose from it
+// could as well be a tile away: relocalization must refuse it (the off-plane rule,
+// docs/loop.md) and the frames stay lost, never tracked at a guessed place. (With a prior, the
+// covered-lens test below, the same kind of view relocalizes.)
+TEST(OmffSystem, AKidnapOntoAFloorOnlyViewStaysLost) {
   const fs::path dir = record("in_ge_quad");
   io::DatasetPlayer player(dir);
   std::vector<api::ImageFrame> frames;
@@ -260,20 +264,129 @@ TEST(OmffSystem, RelocalizesAfterTheCameraIsMovedBack) {
   const double moved = (estimates[119].T_world_camera.translation()).norm();
   std::printf("camera moved %.2f m before the jump back\n", moved);
   ASSERT_GT(moved, 0.3);  // far enough for the prediction to fail
-  int relocalized_at = -1;
+  EXPECT_EQ(estimates[119].state, TrackingState::kTracking);
   for (int i = 120; i < 125; ++i) {
-    if (estimates[static_cast<std::size_t>(i)].relocalized) {
-      relocalized_at = i;
-      break;
-    }
-  }
-  ASSERT_GE(relocalized_at, 120) << "never relocalized";
-  for (int i = relocalized_at; i < 125; ++i) {
     const Estimate& e = estimates[static_cast<std::size_t>(i)];
-    EXPECT_EQ(e.state, TrackingState::kTracking) << i;
-    EXPECT_LT(e.T_world_camera.translation().norm(), 0.01) << i;
-    EXPECT_LT(Eigen::AngleAxisd(e.T_world_camera.linear()).angle(), 0.01) << i;
+    EXPECT_EQ(e.state, TrackingState::kLost) << i;
+    EXPECT_FALSE(e.relocalized) << i;
   }
+}
+
+}  // namespace
+}  // namespace slam
+
+namespace slam {
+namespace {
+
+// The ground-truth camera pose nearest to t (the simulator writes it at 100 Hz).
+Eigen::Isometry3d truth_at(const std::vector<api::StampedPose>& truth, api::Time t) {
+  const api::StampedPose* best = &truth.front();
+  for (const auto& p : truth) {
+    if (std::abs(api::seconds_between(p.t, t)) < std::abs(api::seconds_between(best->t, t))) best = &p;
+  }
+  return geometry::to_isometry(*best);
+}
+
+// A covered lens (slam_run --cover): 1 s of black frames with no valid depth while the robot
+// drives on and the wheels and the IMU keep counting. OMFF must not claim tracking on them
+// (lost, the wheels' prediction as the pose) and must re-anchor in its map within 1 s of the
+// lens being free again, where the camera really is: the motion across the cover against the
+// true one within 3 cm / 0.02 rad (a floor tile away would be 1.2 m).
+TEST(OmffSystem, ACoveredLensIsLostThenRelocalizedWhereTheCameraIs) {
+  const fs::path dir = record("in_ge_quad");
+  const double kFrom = 3.3, kTo = 4.3;  // s; the robot drives at 0.4 m/s from ~2 s on
+  const auto covered = [&](const api::ImageFrame& f) { return f.t.seconds() > kFrom && f.t.seconds() < kTo; };
+  const Result r = run(dir, "all", Input::kAll, [&](int, api::ImageFrame& f) {
+    if (!covered(f)) return;
+    f.color.data = std::make_shared<std::vector<std::uint8_t>>(f.color.data->size(), 0);
+    if (f.depth.data) f.depth.data = std::make_shared<std::vector<std::uint8_t>>(f.depth.data->size(), 0);
+  });
+  ASSERT_EQ(r.estimates.size(), r.frames);
+  const auto truth = io::read_tum_trajectory(dir / "groundtruth.txt");
+  const Estimate* before = nullptr;
+  const Estimate* relocalized = nullptr;
+  int n_covered = 0;
+  for (const auto& e : r.estimates) {
+    ASSERT_TRUE(e.T_world_camera.matrix().allFinite());
+    const double t = e.t.seconds();
+    if (t <= kFrom && e.state == TrackingState::kTracking) before = &e;
+    if (t > kFrom && t < kTo) {
+      ++n_covered;
+      EXPECT_NE(e.state, TrackingState::kTracking) << "tracking claimed on a covered frame at " << t;
+    }
+    if (t >= kTo && e.relocalized && !relocalized) relocalized = &e;
+  }
+  ASSERT_GT(n_covered, 25);
+  ASSERT_NE(before, nullptr) << "not tracking before the cover";
+  ASSERT_NE(relocalized, nullptr) << "never relocalized after the cover";
+  const double latency = relocalized->t.seconds() - kTo;
+  const Eigen::Isometry3d est = before->T_world_camera.inverse() * relocalized->T_world_camera;
+  const Eigen::Isometry3d gt = truth_at(truth, before->t).inverse() * truth_at(truth, relocalized->t);
+  const Eigen::Isometry3d err = gt.inverse() * est;
+  std::printf("omff covered %.1f-%.1f s: relocalized %.3f s after, motion across the cover %.2f m, off by %.4f m "
+              "%.4f rad\n",
+              kFrom, kTo, latency, gt.translation().norm(), err.translation().norm(),
+              Eigen::AngleAxisd(err.linear()).angle());
+  EXPECT_LE(latency, 1.0);
+  EXPECT_GT(gt.translation().norm(), 0.25);  // the robot did move while covered
+  EXPECT_LT(err.translation().norm(), 0.03);
+  EXPECT_LT(Eigen::AngleAxisd(err.linear()).angle(), 0.02);
+  // And it tracks on to the end.
+  EXPECT_EQ(r.estimates.back().state, TrackingState::kTracking);
+}
+
+}  // namespace
+}  // namespace slam
+
+namespace slam {
+namespace {
+
+// A 3 s cover on in_ge_quad's first leg (1.2 m driven blind): the first view after it is too far
+// from every keyframe's to relocalize (the floor's features do not match across that), so 1 s
+// after the cover OMFF maps on from the wheels' prediction instead of standing lost: tracking
+// again within 1.1 s of the cover, where the camera is (the motion across the cover within
+// 3 cm / 0.02 rad), and to the end of the run.
+TEST(OmffSystem, MapsOnFromTheWheelsWhenNoMappedPlaceIsInSightAfterACover) {
+  const fs::path dir = fs::temp_directory_path() / "robotd_omff_test_in_ge_quad_9s";
+  if (!fs::exists(dir / "rgb.txt")) {
+    fs::remove_all(dir);
+    sim::Scenario s = sim::make_scenario("in_ge_quad", {});
+    s.duration_s = 9.0;
+    sim::RecordOptions ro;
+    ro.overwrite = true;
+    sim::record_scenario(s, dir, ro);
+  }
+  const double kFrom = 4.0, kTo = 7.0;
+  const Result r = run(dir, "all", Input::kAll, [&](int, api::ImageFrame& f) {
+    if (!(f.t.seconds() > kFrom && f.t.seconds() < kTo)) return;
+    f.color.data = std::make_shared<std::vector<std::uint8_t>>(f.color.data->size(), 0);
+    if (f.depth.data) f.depth.data = std::make_shared<std::vector<std::uint8_t>>(f.depth.data->size(), 0);
+  });
+  const auto truth = io::read_tum_trajectory(dir / "groundtruth.txt");
+  const Estimate* before = nullptr;
+  const Estimate* again = nullptr;
+  for (const auto& e : r.estimates) {
+    const double t = e.t.seconds();
+    if (t <= kFrom && e.state == TrackingState::kTracking) before = &e;
+    if (t > kFrom && t < kTo) {
+      EXPECT_NE(e.state, TrackingState::kTracking) << t;
+    }
+    if (t >= kTo && e.state == TrackingState::kTracking && !again) again = &e;
+  }
+  ASSERT_NE(before, nullptr);
+  ASSERT_NE(again, nullptr) << "never tracking after the cover";
+  const Eigen::Isometry3d est = before->T_world_camera.inverse() * again->T_world_camera;
+  const Eigen::Isometry3d gt = truth_at(truth, before->t).inverse() * truth_at(truth, again->t);
+  const Eigen::Isometry3d err = gt.inverse() * est;
+  std::printf("omff covered %.1f-%.1f s: tracking %.3f s after (relocalized %d, keyframe %d), motion %.2f m, off by "
+              "%.4f m %.4f rad\n",
+              kFrom, kTo, again->t.seconds() - kTo, again->relocalized ? 1 : 0, again->keyframe ? 1 : 0,
+              gt.translation().norm(), err.translation().norm(), Eigen::AngleAxisd(err.linear()).angle());
+  EXPECT_LE(again->t.seconds() - kTo, 1.1);
+  EXPECT_GT(gt.translation().norm(), 1.0);
+  EXPECT_LT(err.translation().norm(), 0.03);
+  EXPECT_LT(Eigen::AngleAxisd(err.linear()).angle(), 0.02);
+  EXPECT_EQ(r.estimates.back().state, TrackingState::kTracking);
 }
 
 }  // namespace
