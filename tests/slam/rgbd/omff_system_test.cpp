@@ -18,6 +18,8 @@
 #include "slam/rgbd/omff_system.hpp"
 #include "slam/system.hpp"
 
+#include "../covered_lens.hpp"
+
 namespace slam {
 namespace {
 
@@ -278,14 +280,8 @@ TEST(OmffSystem, AKidnapOntoAFloorOnlyViewStaysLost) {
 namespace slam {
 namespace {
 
-// The ground-truth camera pose nearest to t (the simulator writes it at 100 Hz).
-Eigen::Isometry3d truth_at(const std::vector<api::StampedPose>& truth, api::Time t) {
-  const api::StampedPose* best = &truth.front();
-  for (const auto& p : truth) {
-    if (std::abs(api::seconds_between(p.t, t)) < std::abs(api::seconds_between(best->t, t))) best = &p;
-  }
-  return geometry::to_isometry(*best);
-}
+using test::cover_frame;
+using test::truth_at;
 
 // A covered lens (slam_run --cover): 1 s of black frames with no valid depth while the robot
 // drives on and the wheels and the IMU keep counting. OMFF must not claim tracking on them
@@ -298,8 +294,7 @@ TEST(OmffSystem, ACoveredLensIsLostThenRelocalizedWhereTheCameraIs) {
   const auto covered = [&](const api::ImageFrame& f) { return f.t.seconds() > kFrom && f.t.seconds() < kTo; };
   const Result r = run(dir, "all", Input::kAll, [&](int, api::ImageFrame& f) {
     if (!covered(f)) return;
-    f.color.data = std::make_shared<std::vector<std::uint8_t>>(f.color.data->size(), 0);
-    if (f.depth.data) f.depth.data = std::make_shared<std::vector<std::uint8_t>>(f.depth.data->size(), 0);
+    cover_frame(f);
   });
   ASSERT_EQ(r.estimates.size(), r.frames);
   const auto truth = io::read_tum_trajectory(dir / "groundtruth.txt");
@@ -359,8 +354,7 @@ TEST(OmffSystem, MapsOnFromTheWheelsWhenNoMappedPlaceIsInSightAfterACover) {
   const double kFrom = 4.0, kTo = 7.0;
   const Result r = run(dir, "all", Input::kAll, [&](int, api::ImageFrame& f) {
     if (!(f.t.seconds() > kFrom && f.t.seconds() < kTo)) return;
-    f.color.data = std::make_shared<std::vector<std::uint8_t>>(f.color.data->size(), 0);
-    if (f.depth.data) f.depth.data = std::make_shared<std::vector<std::uint8_t>>(f.depth.data->size(), 0);
+    cover_frame(f);
   });
   const auto truth = io::read_tum_trajectory(dir / "groundtruth.txt");
   const Estimate* before = nullptr;

@@ -18,6 +18,8 @@
 #include "slam/io/trajectory.hpp"
 #include "slam/vio/ims_system.hpp"
 
+#include "../covered_lens.hpp"
+
 namespace slam {
 namespace {
 
@@ -365,14 +367,8 @@ TEST_F(ImsMovingStart, WindowIssuesReachTheEstimatesWithTheWindowOnItsThread) {
 namespace slam {
 namespace {
 
-// The ground-truth camera pose nearest to t (the simulator writes it at 100 Hz).
-Eigen::Isometry3d truth_at(const std::vector<api::StampedPose>& truth, api::Time t) {
-  const api::StampedPose* best = &truth.front();
-  for (const auto& p : truth) {
-    if (std::abs(api::seconds_between(p.t, t)) < std::abs(api::seconds_between(best->t, t))) best = &p;
-  }
-  return geometry::to_isometry(*best);
-}
+using test::cover_frame;
+using test::truth_at;
 
 // A covered lens (slam_run --cover) on the 9 s in_ge_quad sequence, with loop closure: 1 s of
 // black frames without depth while the robot drives its first leg, the IMU and wheels still
@@ -392,8 +388,7 @@ TEST(ImsCoveredLens, IsLostWhileCoveredThenRelocalizedWhereTheCameraIs) {
     auto sys = vio::create_ims_system(o, player.calibration(), [&](const Estimate& e) { r.estimates.push_back(e); });
     while (auto sample = player.next()) {
       if (auto* f = std::get_if<api::ImageFrame>(&*sample); f && f->t.seconds() > kFrom && f->t.seconds() < kTo) {
-        f->color.data = std::make_shared<std::vector<std::uint8_t>>(f->color.data->size(), 0);
-        if (f->depth.data) f->depth.data = std::make_shared<std::vector<std::uint8_t>>(f->depth.data->size(), 0);
+        cover_frame(*f);
       }
       std::visit([&](const auto& s) { sys->push(s); }, *sample);
     }
