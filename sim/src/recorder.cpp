@@ -1,5 +1,7 @@
 #include "sim/recorder.hpp"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
 #include <opencv2/core.hpp>
@@ -215,12 +217,24 @@ void write_contact_sheet(const Scenario& scenario, const std::filesystem::path& 
 }
 
 std::filesystem::path record_once(std::string_view scenario, double seconds, const std::filesystem::path& dir) {
-  if (std::filesystem::exists(dir / "rgb.txt")) return dir;
+  namespace fs = std::filesystem;
+  if (fs::exists(dir / "rgb.txt")) return dir;
+  // Test processes run in parallel (ctest -j) and may want the same recording at once: each
+  // records into a folder of its own and renames it into place; a rename onto a folder another
+  // process finished first fails, and that one is used.
+  const fs::path mine = dir.string() + ".pid" + std::to_string(::getpid());
   Scenario s = make_scenario(scenario, {});
   s.duration_s = seconds;
   RecordOptions ro;
   ro.overwrite = true;
-  record_scenario(s, dir, ro);
+  record_scenario(s, mine, ro);
+  std::error_code ec;
+  if (fs::exists(dir) && !fs::exists(dir / "rgb.txt")) fs::remove_all(dir, ec);  // a broken leftover
+  fs::rename(mine, dir, ec);
+  if (ec) {
+    fs::remove_all(mine, ec);
+    if (!fs::exists(dir / "rgb.txt")) throw std::runtime_error("record_once: cannot put the recording at " + dir.string());
+  }
   return dir;
 }
 

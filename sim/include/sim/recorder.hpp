@@ -41,7 +41,9 @@ RecordReport record_scenario(const Scenario& scenario, const std::filesystem::pa
 
 /// Records the first `seconds` of the named scenario (default ScenarioOptions) into `dir`
 /// unless a finished recording is already there (DatasetWriter only names a folder `dir` once it
-/// is complete): for tests that share one short recording between runs. Returns `dir`.
+/// is complete): for tests that share one short recording between runs. Processes that ask for
+/// the same recording at once (ctest -j) each record into a folder of their own and rename it
+/// into place; the first one there wins. Returns `dir`.
 std::filesystem::path record_once(std::string_view scenario, double seconds, const std::filesystem::path& dir);
 
 /// Writes the scenario's contact sheet to `png`: the RGB and depth frames at `frame_time_s`

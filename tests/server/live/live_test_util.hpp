@@ -32,16 +32,7 @@ inline std::string loopback_uri() { return std::string("file://") + ROBOT_DDS_LO
 
 /// `seconds` of in_ge_quad recorded into the temp folder `name` (once; reused by later runs).
 inline fs::path record(const std::string& name, double seconds) {
-  const fs::path dir = fs::temp_directory_path() / name;
-  if (!fs::exists(dir / "rgb.txt")) {
-    fs::remove_all(dir);
-    sim::Scenario s = sim::make_scenario("in_ge_quad", {});
-    s.duration_s = seconds;
-    sim::RecordOptions ro;
-    ro.overwrite = true;
-    sim::record_scenario(s, dir, ro);
-  }
-  return dir;
+  return sim::record_once("in_ge_quad", seconds, fs::temp_directory_path() / name);
 }
 
 /// Starts `args` (args[0]: the binary) with stdout (and stderr) on `out_fd` when >= 0; -1 on failure.

@@ -30,16 +30,7 @@ namespace fs = std::filesystem;
 constexpr double kSeconds = 5.0;
 
 fs::path record(const std::string& scenario) {
-  const fs::path dir = fs::temp_directory_path() / ("robotd_omff_test_" + scenario);
-  if (!fs::exists(dir / "rgb.txt")) {
-    fs::remove_all(dir);
-    sim::Scenario s = sim::make_scenario(scenario, {});
-    s.duration_s = kSeconds;
-    sim::RecordOptions ro;
-    ro.overwrite = true;
-    sim::record_scenario(s, dir, ro);
-  }
-  return dir;
+  return sim::record_once(scenario, kSeconds, fs::temp_directory_path() / ("robotd_omff_test_" + scenario));
 }
 
 struct Result {
@@ -342,15 +333,7 @@ namespace {
 // again within 1.1 s of the cover, where the camera is (the motion across the cover within
 // 3 cm / 0.02 rad), and to the end of the run.
 TEST(OmffSystem, MapsOnFromTheWheelsWhenNoMappedPlaceIsInSightAfterACover) {
-  const fs::path dir = fs::temp_directory_path() / "robotd_omff_test_in_ge_quad_9s";
-  if (!fs::exists(dir / "rgb.txt")) {
-    fs::remove_all(dir);
-    sim::Scenario s = sim::make_scenario("in_ge_quad", {});
-    s.duration_s = 9.0;
-    sim::RecordOptions ro;
-    ro.overwrite = true;
-    sim::record_scenario(s, dir, ro);
-  }
+  const fs::path dir = sim::record_once("in_ge_quad", 9.0, fs::temp_directory_path() / "robotd_omff_test_in_ge_quad_9s");
   const double kFrom = 4.0, kTo = 7.0;
   const Result r = run(dir, "all", Input::kAll, [&](int, api::ImageFrame& f) {
     if (!(f.t.seconds() > kFrom && f.t.seconds() < kTo)) return;
