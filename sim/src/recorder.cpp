@@ -217,17 +217,22 @@ void write_contact_sheet(const Scenario& scenario, const std::filesystem::path& 
 }
 
 std::filesystem::path record_once(std::string_view scenario, double seconds, const std::filesystem::path& dir) {
+  if (std::filesystem::exists(dir / "rgb.txt")) return dir;
+  Scenario s = make_scenario(scenario, {});
+  s.duration_s = seconds;
+  return record_once(s, dir);
+}
+
+std::filesystem::path record_once(const Scenario& scenario, const std::filesystem::path& dir) {
   namespace fs = std::filesystem;
   if (fs::exists(dir / "rgb.txt")) return dir;
   // Test processes run in parallel (ctest -j) and may want the same recording at once: each
   // records into a folder of its own and renames it into place; a rename onto a folder another
   // process finished first fails, and that one is used.
   const fs::path mine = dir.string() + ".pid" + std::to_string(::getpid());
-  Scenario s = make_scenario(scenario, {});
-  s.duration_s = seconds;
   RecordOptions ro;
   ro.overwrite = true;
-  record_scenario(s, mine, ro);
+  record_scenario(scenario, mine, ro);
   std::error_code ec;
   if (fs::exists(dir) && !fs::exists(dir / "rgb.txt")) fs::remove_all(dir, ec);  // a broken leftover
   fs::rename(mine, dir, ec);

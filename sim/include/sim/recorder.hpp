@@ -45,6 +45,8 @@ RecordReport record_scenario(const Scenario& scenario, const std::filesystem::pa
 /// the same recording at once (ctest -j) each record into a folder of their own and rename it
 /// into place; the first one there wins. Returns `dir`.
 std::filesystem::path record_once(std::string_view scenario, double seconds, const std::filesystem::path& dir);
+/// The same for a scenario made by the caller (changed options); `dir` must name it uniquely.
+std::filesystem::path record_once(const Scenario& scenario, const std::filesystem::path& dir);
 
 /// Writes the scenario's contact sheet to `png`: the RGB and depth frames at `frame_time_s`
 /// (default: the middle of the run) and the top-down map with the ground-truth path.

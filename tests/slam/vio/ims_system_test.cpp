@@ -152,16 +152,11 @@ TEST(ImsSystem, EurocStandStillIsNotMistakenForMotion) {
 // folder `name`, once: a folder with an rgb.txt is taken as it is.
 fs::path record_in_ge_quad(const std::string& name, double duration_s, std::optional<Eigen::Vector3d> gyro_bias) {
   const fs::path dir = fs::temp_directory_path() / name;
-  if (!fs::exists(dir / "rgb.txt")) {
-    fs::remove_all(dir);
-    sim::Scenario s = sim::make_scenario("in_ge_quad", {});
-    s.duration_s = duration_s;
-    if (gyro_bias) s.world_options.imu.initial_gyro_bias_radps = *gyro_bias;
-    sim::RecordOptions ro;
-    ro.overwrite = true;
-    sim::record_scenario(s, dir, ro);
-  }
-  return dir;
+  if (fs::exists(dir / "rgb.txt")) return dir;
+  sim::Scenario s = sim::make_scenario("in_ge_quad", {});
+  s.duration_s = duration_s;
+  if (gyro_bias) s.world_options.imu.initial_gyro_bias_radps = *gyro_bias;
+  return sim::record_once(s, dir);
 }
 
 // Plays a recorded dataset through the pipeline (synchronous unless told); `mutate` may drop or
