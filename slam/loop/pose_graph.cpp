@@ -4,6 +4,7 @@
 
 #include <ceres/ceres.h>
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -87,6 +88,9 @@ PoseGraphResult optimize_pose_graph(const std::vector<Eigen::Isometry3d>& poses,
         options.loop_position_sigma_m > 0 && options.loop_yaw_sigma_rad > 0 && options.loop_huber_sigmas > 0)) {
     throw std::invalid_argument("pose graph: sigmas and the Huber threshold must be > 0");
   }
+  if (!(options.sequential_position_walk_m >= 0 && options.sequential_yaw_walk_rad >= 0)) {
+    throw std::invalid_argument("pose graph: the sequential walks must be >= 0");
+  }
 
   PoseGraphResult result;
   result.T_world_body = poses;
@@ -104,16 +108,37 @@ PoseGraphResult optimize_pose_graph(const std::vector<Eigen::Isometry3d>& poses,
     position[k] = poses[k].translation();
   }
 
+  // How many sequential edges cover each keyframe step k -> k+1 (a difference array).
+  std::vector<int> cover(n + 1, 0);
+  for (const PoseGraphEdge& e : edges) {
+    if (e.kind != EdgeKind::kSequential) continue;
+    ++cover[std::min(e.from, e.to)];
+    --cover[std::max(e.from, e.to)];
+  }
+  for (std::size_t k = 1; k < cover.size(); ++k) cover[k] += cover[k - 1];
+
   ceres::Problem problem;
   for (const PoseGraphEdge& e : edges) {
     const bool loop = e.kind == EdgeKind::kLoop;
+    double sigma_p = options.loop_position_sigma_m, sigma_yaw = options.loop_yaw_sigma_rad;
+    if (!loop) {
+      const std::size_t a = std::min(e.from, e.to), b = std::max(e.from, e.to);
+      int covering = 1;
+      for (std::size_t k = a; k < b; ++k) covering = std::max(covering, cover[k]);
+      const double steps = static_cast<double>(b - a), metres = e.T_from_to.translation().norm();
+      const auto sigma = [&](double per_step, double walk) {
+        return std::sqrt(covering * (steps * per_step * per_step + metres * walk * walk));
+      };
+      sigma_p = sigma(options.sequential_position_sigma_m, options.sequential_position_walk_m);
+      sigma_yaw = sigma(options.sequential_yaw_sigma_rad, options.sequential_yaw_walk_rad);
+    }
     auto* functor = new FourDofResidual;
     functor->t_ij = e.T_from_to.translation();
     const Eigen::Matrix3d R_i = poses[e.from].linear();
     functor->yaw_ij = wrap_angle(yaw_pitch_roll(R_i * e.T_from_to.linear()).x() - yaw[e.from]);
     functor->Rrp_i_T = rotation_from_ypr(0.0, ypr[e.from].y(), ypr[e.from].z()).transpose();
-    functor->inv_sigma_p = 1.0 / (loop ? options.loop_position_sigma_m : options.sequential_position_sigma_m);
-    functor->inv_sigma_yaw = 1.0 / (loop ? options.loop_yaw_sigma_rad : options.sequential_yaw_sigma_rad);
+    functor->inv_sigma_p = 1.0 / sigma_p;
+    functor->inv_sigma_yaw = 1.0 / sigma_yaw;
     auto* cost = new ceres::AutoDiffCostFunction<FourDofResidual, 4, 1, 3, 1, 3>(functor);
     ceres::LossFunction* loss = loop ? new ceres::HuberLoss(options.loop_huber_sigmas) : nullptr;
     problem.AddResidualBlock(cost, loss, &yaw[e.from], position[e.from].data(), &yaw[e.to], position[e.to].data());

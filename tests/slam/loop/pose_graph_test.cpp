@@ -120,6 +120,47 @@ TEST(PoseGraph, LoopEdgesRemoveTheDriftOfASquare) {
   }
 }
 
+// A 110 m run (a 28 m square, 400 keyframes, each linked to the 4 before it, as the loop closer
+// links them) closed by one loop at its end: the graph must give way along the chain so that
+// the loop's measurement holds. With sigmas per edge whatever the edge spans, counted ten times
+// over by the overlapping edges, the chain was as stiff as 3.4 cm against a 2 cm loop edge and
+// about a third of a 12 cm discrepancy stayed (OMFF on od_cuboid). Here: 8 cm, 3% left (23%
+// with the old sigmas).
+TEST(PoseGraph, OneLoopAtTheEndOfALongRunClosesIt) {
+  const auto square = square_truth(100);
+  std::vector<Eigen::Isometry3d> truth;
+  for (const auto& T : square) {
+    Eigen::Isometry3d S = T;
+    S.translation().head<2>() *= 7.0;  // 4 m -> 28 m a side
+    truth.push_back(S);
+  }
+  // A height drift (what a small pitch error makes of forward motion), which no heading change
+  // can take up: 8 cm over the run.
+  auto odom = truth;
+  for (std::size_t k = 0; k < odom.size(); ++k) odom[k].translation().z() += 0.0002 * static_cast<double>(k);
+  const std::size_t last = truth.size() - 1;
+  const Eigen::Vector3d measured = (truth[0].inverse() * truth[last]).translation();
+  const double before = ((odom[0].inverse() * odom[last]).translation() - measured).norm();
+  ASSERT_GT(before, 0.05);
+  std::vector<PoseGraphEdge> edges = sequential_edges(odom, 4);
+  edges.push_back({0, last, truth[0].inverse() * truth[last], EdgeKind::kLoop});
+  const PoseGraphResult r = optimize_pose_graph(odom, edges);
+  const double after = ((r.T_world_body[0].inverse() * r.T_world_body[last]).translation() - measured).norm();
+  EXPECT_LT(after, 0.1 * before) << "discrepancy at the loop " << before << " m before, " << after << " m after";
+  EXPECT_LT(rmse(r.T_world_body, truth), 0.5 * rmse(odom, truth))
+      << "before " << rmse(odom, truth) << " m, after " << rmse(r.T_world_body, truth) << " m";
+}
+
+TEST(PoseGraph, RejectsANegativeWalk) {
+  const auto poses = square_truth(2);
+  PoseGraphOptions o;
+  o.sequential_position_walk_m = -0.01;
+  EXPECT_THROW(optimize_pose_graph(poses, sequential_edges(poses), {}, o), std::invalid_argument);
+  o = PoseGraphOptions{};
+  o.sequential_yaw_walk_rad = -0.001;
+  EXPECT_THROW(optimize_pose_graph(poses, sequential_edges(poses), {}, o), std::invalid_argument);
+}
+
 TEST(PoseGraph, WithoutLoopsNothingMoves) {
   const auto odom = drifted(square_truth(6), 0.01, 1.02);
   const PoseGraphResult r = optimize_pose_graph(odom, sequential_edges(odom, 4));

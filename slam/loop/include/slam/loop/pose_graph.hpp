@@ -38,16 +38,28 @@ struct PoseGraphEdge {
 };
 
 struct PoseGraphOptions {
-  /// Sigmas of sequential edges (m, rad). (default: 0.01, 0.002)
-  double sequential_position_sigma_m = 0.01;
-  double sequential_yaw_sigma_rad = 0.002;
+  /// Sequential edges (odometry) follow a drift model: an edge spanning `steps` keyframe steps
+  /// and |t_ij| metres has the variance steps * sigma^2 + |t_ij| * walk^2 (position; the same
+  /// form for yaw), so the graph gives way where the robot travelled, not per keyframe. Each
+  /// stretch of the trajectory is measured by several sequential edges (each keyframe linked to
+  /// the 4 before it covers every step 10 times): an edge's variance is multiplied by the number
+  /// of sequential edges covering its steps, so that the chain carries the odometry's
+  /// information once. Before this model every edge had 0.01 m / 0.002 rad whatever it spanned:
+  /// the chain was ~30 times stiffer than one edge and a loop at the end of a 110 m run kept
+  /// about a third of its correction out (bench/RESULTS.md). (default: 0.002 m and 0.01 m per
+  /// sqrt(m); 0.0005 rad and 0.002 rad per sqrt(m))
+  double sequential_position_sigma_m = 0.002;
+  double sequential_position_walk_m = 0.01;
+  double sequential_yaw_sigma_rad = 0.0005;
+  double sequential_yaw_walk_rad = 0.002;
   /// Sigmas of loop edges (m, rad). (default: 0.02, 0.005)
   double loop_position_sigma_m = 0.02;
   double loop_yaw_sigma_rad = 0.005;
   /// Huber threshold on the whitened loop residual (sigmas); beyond it a loop pulls linearly,
   /// so one wrong loop cannot drag the whole graph quadratically. Too low a threshold also caps
   /// the pull of right loops against the chain of sequential edges: at 1 sigma a 4 m drift over
-  /// 500 keyframes was corrected to 3.4 m, at 10 to 0.29 m (bench/RESULTS.md). (default: 10)
+  /// 500 keyframes was corrected to 3.4 m, at 10 to 0.29 m with the first sequential sigmas and
+  /// 0.15 m with the drift model (bench/RESULTS.md). (default: 10)
   double loop_huber_sigmas = 10.0;
   int max_iterations = 100;  ///< Levenberg-Marquardt iterations (default: 100)
 };
@@ -63,7 +75,7 @@ struct PoseGraphResult {
 /// Optimizes positions and yaws of `poses` (input T_world_body per node) under `edges`. Nodes in
 /// `fixed` stay where they are (none given: node 0 is held). Nodes connected to no edge keep
 /// their pose. Throws std::invalid_argument for an edge naming a node out of range or from == to,
-/// a fixed index out of range, or non-positive sigmas.
+/// a fixed index out of range, non-positive sigmas or negative walks.
 PoseGraphResult optimize_pose_graph(const std::vector<Eigen::Isometry3d>& poses, const std::vector<PoseGraphEdge>& edges,
                                     const std::vector<std::size_t>& fixed = {}, const PoseGraphOptions& options = {});
 
