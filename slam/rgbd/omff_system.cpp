@@ -224,6 +224,11 @@ class OmffSystem final : public System {
   bool lost_blind_ = false;
   std::optional<api::Time> lost_seeing_since_;
   static constexpr double kRemapAfterS = 1.0;
+  // The loop closer gets a frame at least this often while tracking, a keyframe or not (as
+  // IMS's): a robot standing at a known place makes no keyframes, and the place it came back to
+  // would get no chance to be recognized (od_spacious: no loop).
+  std::optional<api::Time> last_loop_frame_t_;
+  static constexpr double kLoopFrameIntervalS = 1.0;
 
   TrackingState state_ = TrackingState::kNotInitialized;
   std::optional<api::Time> last_t_;
@@ -651,6 +656,9 @@ std::optional<loop::LoopRelocalization> OmffSystem::relocalize_in_run(const Fram
   auto found = T_cw_prior ? loop_->relocalize(f.t, f.features, T_cw_prior->inverse(), bounds)
                           : loop_->relocalize(f.t, f.features);
   if (!found) return std::nullopt;
+  // A frame the loop closer got without a map keyframe (kLoopFrameIntervalS): the local map is
+  // that of the map keyframe nearest the place found, if one is near.
+  if (found->match_source_id == map::kNoId) found->match_source_id = nearest_keyframe(found->T_world_camera.inverse());
   bool known = false;
   map_->read([&](const map::MapData& m) { known = m.keyframe(found->match_source_id) != nullptr; });
   if (!known) return std::nullopt;  // culled since
@@ -1019,17 +1027,23 @@ void OmffSystem::push(const api::ImageFrame& image) {
   if (new_keyframe != map::kNoId) {
     mapper_.insert(new_keyframe);
     hand_to_loop_closer(f, T_cw, new_keyframe);
+  } else if (state_ == TrackingState::kTracking && !(e.issues & kIssueWheelAided) && last_loop_frame_t_ &&
+             api::seconds_between(f.t, *last_loop_frame_t_) >= kLoopFrameIntervalS) {
+    // No map keyframe behind it (source_id kNoId): it can close loops, and relocalization
+    // refuses it as a match (the map must still have the matched keyframe).
+    hand_to_loop_closer(f, T_cw, map::kNoId);
   }
 }
 
 void OmffSystem::hand_to_loop_closer(const Frame& f, const Eigen::Isometry3d& T_cw, map::Id keyframe) {
-  if (!loop_ || keyframe == map::kNoId) return;
+  if (!loop_) return;
   loop::LoopKeyFrameInput kf;
   kf.t = f.t;
   kf.T_world_camera = T_cw.inverse();
   kf.features = f.features;
   kf.source_id = keyframe;
   loop_->add_keyframe(std::move(kf));
+  last_loop_frame_t_ = f.t;
 }
 
 }  // namespace

@@ -368,3 +368,51 @@ TEST(OmffSystem, MapsOnFromTheWheelsWhenNoMappedPlaceIsInSightAfterACover) {
 
 }  // namespace
 }  // namespace slam
+
+namespace slam {
+namespace {
+
+// The loop closer gets a frame at least every second while OMFF tracks, a map keyframe or not:
+// in_ge_quad's robot stands still for its first ~2 s, when OMFF makes no keyframe after the
+// first, and a robot standing at the place it came back to would otherwise give that place no
+// chance to be recognized.
+TEST(OmffSystem, TheLoopCloserGetsAFrameEverySecondWhileTheRobotStands) {
+  const fs::path dir = record("in_ge_quad");
+  io::DatasetPlayer player(dir);
+  SystemOptions o;
+  o.pipeline = "omff";
+  o.synchronous = true;
+  std::vector<Estimate> estimates;
+  auto sys = create_system(o, player.calibration(), [&](const Estimate& e) { estimates.push_back(e); });
+  while (auto sample = player.next()) std::visit([&](const auto& s) { sys->push(s); }, *sample);
+  sys->finish();
+  const auto truth = io::read_tum_trajectory(dir / "groundtruth.txt");
+  // The standing time: until the camera has moved 1 cm.
+  double start_moving_s = 0.0;
+  for (const auto& p : truth) {
+    start_moving_s = p.t.seconds();
+    if ((p.p - truth.front().p).norm() > 0.01) break;
+  }
+  std::size_t map_keyframes_standing = 0, tracked_standing = 0;
+  for (const auto& e : estimates) {
+    if (e.t.seconds() >= start_moving_s) break;
+    map_keyframes_standing += e.keyframe ? 1 : 0;
+    tracked_standing += e.state == TrackingState::kTracking ? 1 : 0;
+  }
+  const auto c = sys->counters();
+  std::printf("stood %.2f s: %zu map keyframes then, %zu tracked; run: %.0f map keyframes, %.0f loop keyframes\n",
+              start_moving_s - truth.front().t.seconds(), map_keyframes_standing, tracked_standing,
+              c.at("map_keyframes"), c.at("loop_keyframes"));
+  ASSERT_GE(start_moving_s - estimates.front().t.seconds(), 1.5);  // the recording starts standing
+  ASSERT_EQ(map_keyframes_standing, 1u);  // only the first: OMFF maps nothing new while standing
+  // One frame at least for every second of the run on top of the map keyframes' share.
+  std::size_t map_keyframes_made = 0;
+  for (const auto& e : estimates) map_keyframes_made += e.keyframe ? 1 : 0;
+  const double run_s = estimates.back().t.seconds() - estimates.front().t.seconds();
+  EXPECT_GE(c.at("loop_keyframes"), static_cast<double>(map_keyframes_made) + std::floor(start_moving_s -
+                                                                                          estimates.front().t.seconds()));
+  EXPECT_LE(c.at("loop_keyframes"), static_cast<double>(map_keyframes_made) + std::ceil(run_s));
+}
+
+}  // namespace
+}  // namespace slam
