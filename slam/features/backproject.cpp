@@ -78,29 +78,47 @@ std::optional<LineSegment3d> backproject_line(const LineSegment& segment, const 
   const Eigen::Vector2d normal = Eigen::Vector2d(-(b - a).y(), (b - a).x()) / length;
   const int n =
       std::clamp(static_cast<int>(std::floor(length)) + 1, 2, std::max(options.max_samples, 2));
+  auto threshold_m = [&](double z) { return options.inlier_base_m + options.inlier_per_m2 * z * z; };
+  auto threshold2 = [&](const Eigen::Vector3d& p) {
+    const double t = threshold_m(p.z());
+    return t * t;
+  };
   std::vector<Eigen::Vector3d> points;
   points.reserve(n);
+  std::vector<double> across;
+  across.reserve(2 * static_cast<std::size_t>(std::max(options.across_px, 0)) + 1);
   for (int i = 0; i < n; ++i) {
     const Eigen::Vector2d p = a + (b - a) * (static_cast<double>(i) / (n - 1));
-    // The nearest depth across the segment: on an occluding edge the segment belongs to the
-    // foreground, and the background behind it is the depth edge to reject.
-    double z = 0.0;
+    // The nearest surface across the segment: on an occluding edge the segment belongs to the
+    // foreground, and the background behind it is the depth edge to reject. Its depth is the
+    // mean of the samples within the inlier threshold of the nearest one, not the nearest
+    // sample itself: the minimum of k noisy samples of one surface is biased towards the camera
+    // (by 0.85 sigma for k = 3, -0.5% of the depth at 3 m with the simulator's noise), and
+    // lines mapped too close shrink the trajectory (docs/omff.md, "Scale").
+    across.clear();
     for (int o = -options.across_px; o <= options.across_px; ++o) {
       const Eigen::Vector2d q = p + static_cast<double>(o) * normal;
       const double zq =
           depth_at(depth, static_cast<int>(std::lround(q.x())),
                    static_cast<int>(std::lround(q.y())), options.min_depth_m, options.max_depth_m);
-      if (zq > 0.0 && (z == 0.0 || zq < z)) z = zq;
+      if (zq > 0.0) across.push_back(zq);
     }
-    if (z > 0.0) points.push_back(ray(p) * z);
+    if (across.empty()) continue;
+    const double z_near = *std::min_element(across.begin(), across.end());
+    const double limit = z_near + threshold_m(z_near);
+    double sum = 0.0;
+    int count = 0;
+    for (const double zq : across) {
+      if (zq <= limit) {
+        sum += zq;
+        ++count;
+      }
+    }
+    points.push_back(ray(p) * (sum / count));
   }
   const int m = static_cast<int>(points.size());
   if (m < std::max(options.min_inliers, 2)) return std::nullopt;
 
-  auto threshold2 = [&](const Eigen::Vector3d& p) {
-    const double t = options.inlier_base_m + options.inlier_per_m2 * p.z() * p.z();
-    return t * t;
-  };
   auto inliers_of = [&](const Eigen::Vector3d& p0, const Eigen::Vector3d& d,
                         std::vector<int>* out) {
     out->clear();

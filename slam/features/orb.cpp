@@ -278,10 +278,16 @@ struct OrbExtractor::Impl {
       }
       describer->compute(levels[l], kept, descriptors);
       const float scale = pyramid.scale_factors[l];
+      // Level l -> level 0 as cv::resize maps pixel centres: x_0 = (x_l + 0.5) W_0 / W_l - 0.5
+      // (the chained resizes compose to this), with the level's rounded size, not scale^l.
+      // ORB-SLAM2's x_l * scale^l is off by up to ~1.3 px on the top levels, towards the
+      // top-left corner, by a different amount on every level (docs/omff.md).
+      const float to_level0_x = static_cast<float>(image.width) / static_cast<float>(levels[l].cols);
+      const float to_level0_y = static_cast<float>(image.height) / static_cast<float>(levels[l].rows);
       for (int r = 0; r < static_cast<int>(kept.size()); ++r) {
         const cv::KeyPoint& k = kept[r];
         Keypoint kp;
-        kp.uv = Eigen::Vector2f(k.pt.x * scale, k.pt.y * scale);
+        kp.uv = Eigen::Vector2f((k.pt.x + 0.5f) * to_level0_x - 0.5f, (k.pt.y + 0.5f) * to_level0_y - 0.5f);
         kp.octave = l;
         kp.angle_deg = k.angle;
         kp.response = k.response;

@@ -115,6 +115,53 @@ TEST(BackprojectLine, OccludingEdgeTakesTheForeground) {
   EXPECT_LT((line->end_camera - B).norm(), 0.01);
 }
 
+// The simulator's (and a D435i's) depth noise: sigma(z) = 1.2 mm + 1.9 mm/m^2 (z - 0.4 m)^2.
+double sim_depth_sigma_m(double z) { return 0.0012 + 0.0019 * (z - 0.4) * (z - 0.4); }
+
+TEST(BackprojectLine, NoisyDepthGivesUnbiasedDepthAlongTheLine) {
+  // A fronto-parallel wall at z = 3 m with Gaussian depth noise (14 mm at 3 m), and 24
+  // horizontal segments on it. Taking the nearest of the 3 samples across a segment (as this
+  // did until 2026-12-12) put the lines 0.85 sigma = 12 mm too close, a -0.4% bias that shrank
+  // OMFF's trajectories; the mean over 24 lines of 40 samples each is good to ~1 mm.
+  const auto k = intrinsics();
+  const double z_wall = 3.0;
+  std::mt19937 rng(11);
+  std::normal_distribution<double> noise(0.0, sim_depth_sigma_m(z_wall));
+  const api::Image depth = render_depth(k, [&](int, int) { return z_wall + noise(rng); });
+  double sum_z = 0.0, sum_length_m = 0.0;
+  int lines = 0;
+  for (int i = 0; i < 24; ++i) {
+    const float v = 40.0f + 16.0f * static_cast<float>(i);
+    const Eigen::Vector2f a(60.0f, v), b(580.0f, v + 5.0f);
+    const auto line = backproject_line({a, b}, depth, k);
+    ASSERT_TRUE(line.has_value()) << "segment " << i;
+    sum_z += 0.5 * (line->start_camera.z() + line->end_camera.z());
+    sum_length_m += line->length_m();
+    ++lines;
+  }
+  const double mean_z = sum_z / lines;
+  EXPECT_NEAR(mean_z, z_wall, 0.003);
+  // The metric length follows: (520 px, 5 px) at 3 m and fx = 525.
+  const double true_length_m = std::hypot(520.0, 5.0) / k.fx * z_wall;
+  EXPECT_NEAR(sum_length_m / lines / true_length_m, 1.0, 0.001);
+}
+
+TEST(BackprojectLine, OccludingEdgeWithNoisyDepthStillTakesTheForeground) {
+  // The nearest surface across the segment, averaged: a noisy box face at 1.5 m in front of a
+  // noisy wall at 4 m gives the box's depth, not a mix of the two.
+  const auto k = intrinsics();
+  std::mt19937 rng(5);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  const api::Image depth = render_depth(k, [&](int u, int) {
+    const double z = u < 300 ? 1.5 : 4.0;
+    return z + sim_depth_sigma_m(z) * n01(rng);
+  });
+  const auto line = backproject_line({Eigen::Vector2f(299.5f, 60.0f), Eigen::Vector2f(299.5f, 420.0f)}, depth, k);
+  ASSERT_TRUE(line.has_value());
+  EXPECT_NEAR(line->start_camera.z(), 1.5, 0.01);
+  EXPECT_NEAR(line->end_camera.z(), 1.5, 0.01);
+}
+
 TEST(BackprojectLine, NoDepthGivesNulloptAndBadInputThrows) {
   const auto k = intrinsics();
   const api::Image none = render_depth(k, [](int, int) { return 0.0; });

@@ -66,6 +66,44 @@ TEST(OrbExtractor, TexturedImageGivesAboutNSpreadKeypointsOnAllLevels) {
   EXPECT_EQ(octaves.size(), 8u);
 }
 
+TEST(OrbExtractor, KeypointsOfEveryLevelAreInLevel0PixelCentres) {
+  // The image turned by 180 degrees: a corner at level-0 pixel (x, y) is at (W-1-x, H-1-y), on
+  // every level (cv::resize maps pixel centres symmetrically), so a keypoint found in both must
+  // satisfy x + x' = W - 1 and y + y' = H - 1 exactly. ORB-SLAM2's level-0 position x_l * 1.2^l
+  // misses by 0.3-3 px on levels 1-7 (the half-pixel offset and the rounded level sizes), which
+  // biased OMFF's poses (docs/omff.md, "Scale").
+  const cv::Mat img = testing::textured_image(640, 480, 7, 1500);
+  cv::Mat turned;
+  cv::rotate(img, turned, cv::ROTATE_180);
+  OrbOptions o;
+  o.num_features = 3000;
+  OrbExtractor orb(o);
+  const OrbFeatures a = orb.extract(testing::to_gray_image(img));
+  const OrbFeatures b = orb.extract(testing::to_gray_image(turned));
+  std::vector<std::vector<float>> sum_x(8), sum_y(8);  // per level, x + x' - (W - 1)
+  for (const Keypoint& ka : a.keypoints) {
+    const Eigen::Vector2f mirrored(639.0f - ka.uv.x(), 479.0f - ka.uv.y());
+    const Keypoint* best = nullptr;
+    for (const Keypoint& kb : b.keypoints) {
+      if (kb.octave != ka.octave) continue;
+      if (!best || (kb.uv - mirrored).squaredNorm() < (best->uv - mirrored).squaredNorm()) best = &kb;
+    }
+    if (best == nullptr || (best->uv - mirrored).norm() > 4.0f) continue;
+    sum_x[static_cast<std::size_t>(ka.octave)].push_back(ka.uv.x() + best->uv.x() - 639.0f);
+    sum_y[static_cast<std::size_t>(ka.octave)].push_back(ka.uv.y() + best->uv.y() - 479.0f);
+  }
+  auto median = [](std::vector<float> v) {
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+    return v[v.size() / 2];
+  };
+  for (int l = 0; l < 8; ++l) {
+    const auto i = static_cast<std::size_t>(l);
+    ASSERT_GE(sum_x[i].size(), 10u) << "level " << l;
+    EXPECT_NEAR(median(sum_x[i]), 0.0f, 0.05f) << "level " << l;
+    EXPECT_NEAR(median(sum_y[i]), 0.0f, 0.05f) << "level " << l;
+  }
+}
+
 TEST(OrbExtractor, OrientationPointsToTheIntensityCentroid) {
   // A bright quadrant with its corner at (100, 100): the corner's intensity centroid lies in
   // the quadrant, so the angle is its diagonal (image axes, y down).
