@@ -27,7 +27,7 @@ namespace fs = std::filesystem;
 constexpr const char* kUsage =
     "usage: simgen --list\n"
     "       simgen --scenario NAME --seed N --out DIR [--force] [--preview] [--no-images]\n"
-    "              [--trajectory TUM_FILE] [--style regular|sparse|outdoor]\n"
+    "              [--trajectory TUM_FILE] [--style regular|sparse|outdoor] [--ideal-depth]\n"
     "       simgen --preview --out DIR\n";
 
 struct UsageError : std::runtime_error {
@@ -35,7 +35,7 @@ struct UsageError : std::runtime_error {
 };
 
 struct Args {
-  bool list = false, force = false, preview = false, images = true;
+  bool list = false, force = false, preview = false, images = true, ideal_depth = false;
   std::optional<std::string> scenario, out, trajectory, style;
   std::uint64_t seed = 1;
   bool seed_given = false;
@@ -63,6 +63,7 @@ Args parse(int argc, char** argv) {
     else if (arg == "--force") a.force = true;
     else if (arg == "--preview") a.preview = true;
     else if (arg == "--no-images") a.images = false;
+    else if (arg == "--ideal-depth") a.ideal_depth = true;
     else if (arg == "--scenario") a.scenario = value();
     else if (arg == "--out") a.out = value();
     else if (arg == "--trajectory") a.trajectory = value();
@@ -140,6 +141,7 @@ int run(const Args& a) {
   sim::RecordOptions ro;
   ro.overwrite = prepare_output(out, a.force);
   ro.images = a.images;
+  ro.render.depth_noise = !a.ideal_depth;
   int last_decile = -1;
   ro.progress = [&](double f) {
     const int decile = static_cast<int>(f * 10.0);
