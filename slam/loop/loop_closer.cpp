@@ -94,7 +94,8 @@ struct LoopCloser::Impl {
           features::OrbOptions oo;
           oo.num_features = o.orb_features;
           return oo;
-        }()) {
+        }()),
+        geometric(o.detector, o.geometric) {
     if (options.sequential_neighbours < 1 || options.queue_capacity < 1 || options.map_anchor_consistency < 1) {
       throw std::invalid_argument("loop closer: options out of range");
     }
@@ -186,6 +187,14 @@ struct LoopCloser::Impl {
   void process(LoopKeyFrameInput in) {
     const auto t0 = std::chrono::steady_clock::now();
     if (!in.features) in.features = extract(in.image);
+    // The depth cloud of the geometric cue (timed with it, below).
+    std::shared_ptr<const DepthCloud> cloud;
+    double cloud_ms = 0.0;
+    if (options.geometric_loops && !in.image.depth.empty()) {
+      const auto tc = std::chrono::steady_clock::now();
+      cloud = std::make_shared<const DepthCloud>(make_depth_cloud(in.image.depth, calibration.camera, options.geometric.cloud));
+      cloud_ms = ms_since(tc);
+    }
     in.image = {};
     const Eigen::Isometry3d P_odom = level_body(in.T_world_camera);
     std::size_t n = 0;
@@ -237,6 +246,40 @@ struct LoopCloser::Impl {
         anchor = detector.relocalize(probe, 0, static_cast<map::Id>(loaded_nodes) - 1);
       }
     }
+    // The geometric cue: only where ORB gave no loop (it keeps every keyframe either way).
+    std::optional<LoopCandidate> geo;
+    if (options.geometric_loops) {
+      const auto tg = std::chrono::steady_clock::now();
+      if (loop) {
+        geometric.insert(lk.id, lk.t, lk.T_world_camera, cloud, true);
+      } else {
+        geo = geometric.process(lk.id, lk.t, lk.T_world_camera, cloud);
+      }
+      const double ms = cloud_ms + ms_since(tg);
+      const GeometricLoopReport report = geometric.last_report();
+      std::lock_guard<std::mutex> lock(mutex);
+      ++stats.geometric_processed;
+      stats.geometric_total_ms += ms;
+      stats.geometric_max_ms = std::max(stats.geometric_max_ms, ms);
+      stats.geometric_cloud_bytes = geometric.stored_bytes();
+      stats.geometric_keyframes = geometric.stored();
+      if (!loop) {
+        stats.geometric_icp_runs += report.candidates;
+        switch (report.rejection) {
+          case GeometricRejection::kNone: break;
+          case GeometricRejection::kNoCloud: ++stats.geometric_no_cloud; break;
+          case GeometricRejection::kNoCandidate: ++stats.geometric_no_candidate; break;
+          case GeometricRejection::kIcp: ++stats.geometric_icp_failed; break;
+          case GeometricRejection::kDegenerate: ++stats.geometric_degenerate; break;
+          case GeometricRejection::kImplausible: ++stats.geometric_implausible; break;
+        }
+      }
+    }
+    if (!loop && geo) {
+      // A depth-geometry loop into a loaded map cannot happen (loaded keyframes have no cloud).
+      loop = geo;
+      anchor.reset();
+    }
     {
       std::lock_guard<std::mutex> lock(mutex);
       nodes[n].bow = std::move(bow);
@@ -282,9 +325,10 @@ struct LoopCloser::Impl {
       std::lock_guard<std::mutex> lock(mutex);
       edges.push_back({m, n, body_edge(c), EdgeKind::kLoop});
       if (kind == LoopCorrection::Kind::kLoop) ++stats.loops_accepted;
+      if (c.geometry == LoopGeometry::kDepthIcp) ++stats.geometric_loops;
     }
     optimize();
-    publish(kind, nodes_t(n), nodes_t(m), c.inliers, c.T_match_query);
+    publish(kind, nodes_t(n), nodes_t(m), c.inliers, c.T_match_query, c.geometry == LoopGeometry::kDepthIcp);
   }
 
   // A node's stamp as the outside knows it (a loaded node's: its own run's clock).
@@ -367,15 +411,18 @@ struct LoopCloser::Impl {
       stats.last_graph_ms = ms;
       stats.max_graph_ms = std::max(stats.max_graph_ms, ms);
     }
+    // The geometric detector is the loop thread's alone (optimize() runs there).
+    for (const auto& [id, T] : moved) geometric.set_pose(id, T);
     std::lock_guard<std::mutex> lock(detector_mutex);
     for (const auto& [id, T] : moved) detector.set_pose(id, T);
   }
 
   // Under no lock: builds the event from the current state.
   void publish(LoopCorrection::Kind kind, api::Time t, api::Time match_t, int inliers,
-               const Eigen::Isometry3d& T_match_camera) {
+               const Eigen::Isometry3d& T_match_camera, bool depth_geometry = false) {
     auto event = std::make_shared<LoopCorrection>();
     event->kind = kind;
+    event->depth_geometry = depth_geometry;
     event->T_match_camera = T_match_camera;
     event->t = t;
     event->match_t = match_t;
@@ -413,6 +460,8 @@ struct LoopCloser::Impl {
   features::OrbExtractor orb;
   features::GrayImage gray;
   features::OrbFeatures orb_out;
+  // The loop thread only (processing holds work_mutex): not used by relocalize().
+  GeometricLoopDetector geometric;
   int anchor_run = 0;
   Eigen::Isometry3d anchor_C = Eigen::Isometry3d::Identity();
 
@@ -777,7 +826,19 @@ std::map<std::string, double> to_counters(const LoopCloserStats& s) {
           {"loop_rejected_not_consistent", static_cast<double>(s.not_consistent)},
           {"loop_rejected_too_few_matches", static_cast<double>(s.too_few_matches)},
           {"loop_rejected_geometry", static_cast<double>(s.geometry)},
-          {"loop_rejected_implausible", static_cast<double>(s.implausible)}};
+          {"loop_rejected_implausible", static_cast<double>(s.implausible)},
+          {"loop_geometric_loops", static_cast<double>(s.geometric_loops)},
+          {"loop_geometric_keyframes", static_cast<double>(s.geometric_keyframes)},
+          {"loop_geometric_icp_runs", static_cast<double>(s.geometric_icp_runs)},
+          {"loop_geometric_max_ms", s.geometric_max_ms},
+          {"loop_geometric_mean_ms",
+           s.geometric_processed > 0 ? s.geometric_total_ms / static_cast<double>(s.geometric_processed) : 0.0},
+          {"loop_geometric_cloud_bytes", static_cast<double>(s.geometric_cloud_bytes)},
+          {"loop_geometric_rejected_no_cloud", static_cast<double>(s.geometric_no_cloud)},
+          {"loop_geometric_rejected_no_candidate", static_cast<double>(s.geometric_no_candidate)},
+          {"loop_geometric_rejected_icp", static_cast<double>(s.geometric_icp_failed)},
+          {"loop_geometric_rejected_degenerate", static_cast<double>(s.geometric_degenerate)},
+          {"loop_geometric_rejected_implausible", static_cast<double>(s.geometric_implausible)}};
 }
 
 std::shared_ptr<const Vocabulary> shared_default_vocabulary() {

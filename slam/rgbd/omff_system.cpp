@@ -198,7 +198,7 @@ class OmffSystem final : public System {
                           const PoseResult& pose);
   void update_counters(const LocalMap& lm, const TrackResult& r);
   /// A map keyframe to the loop closer (when loop closure is on), after the frame's estimate.
-  void hand_to_loop_closer(const Frame& f, const Eigen::Isometry3d& T_cw, map::Id keyframe);
+  void hand_to_loop_closer(const Frame& f, const Eigen::Isometry3d& T_cw, map::Id keyframe, const api::Image& depth);
 
   OmffOptions options_;
   api::Calibration calibration_;
@@ -860,7 +860,7 @@ void OmffSystem::push(const api::ImageFrame& image) {
     e.state = state_;
     emit(e, T_cw_last_);
     // The first keyframe is the start of the run: the place a looped run comes back to.
-    if (initialized) hand_to_loop_closer(f, T_cw_last_, reference_kf_);
+    if (initialized) hand_to_loop_closer(f, T_cw_last_, reference_kf_, image.depth);
     return;
   }
 
@@ -1018,16 +1018,19 @@ void OmffSystem::push(const api::ImageFrame& image) {
   emit(e, T_cw);
   if (new_keyframe != map::kNoId) {
     mapper_.insert(new_keyframe);
-    hand_to_loop_closer(f, T_cw, new_keyframe);
+    hand_to_loop_closer(f, T_cw, new_keyframe, image.depth);
   }
 }
 
-void OmffSystem::hand_to_loop_closer(const Frame& f, const Eigen::Isometry3d& T_cw, map::Id keyframe) {
+void OmffSystem::hand_to_loop_closer(const Frame& f, const Eigen::Isometry3d& T_cw, map::Id keyframe,
+                                     const api::Image& depth) {
   if (!loop_ || keyframe == map::kNoId) return;
   loop::LoopKeyFrameInput kf;
   kf.t = f.t;
   kf.T_world_camera = T_cw.inverse();
   kf.features = f.features;
+  // The depth image too (shared pixels): the loop thread samples it for the geometric cue.
+  if (f.has_depth) kf.image.depth = depth;
   kf.source_id = keyframe;
   loop_->add_keyframe(std::move(kf));
 }

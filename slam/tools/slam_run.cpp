@@ -32,9 +32,10 @@
 // written to --out is then the final one: every pose re-expressed with the last correction of
 // its keyframe, as the run ends (what the map now says the robot did). --online-out writes the
 // poses as they were published, each with the correction known at its time. --loops-out lists
-// the loop corrections, one line each: "t match_t kind inliers tx ty tz qx qy qz qw" (stamps
+// the loop corrections, one line each: "t match_t kind inliers tx ty tz qx qy qz qw cue" (stamps
 // in s; kind loop, relocalization or map_localized; then the camera at t in the matched
-// keyframe's camera frame as verification measured it). --save-map writes the map after the run; --load-map
+// keyframe's camera frame as verification measured it; then the cue: orb, or depth for a
+// depth-geometry loop). --save-map writes the map after the run; --load-map
 // localizes the run in a saved map (its poses are then in the map's frame once localized).
 //
 // --wheel-prior off runs OMFF from the camera alone (the wheel and IMU samples are not handed
@@ -260,7 +261,7 @@ int run(const Args& a) {
   std::optional<double> gap_tracking, gap_relocalized;  // s after the gap
   CoverWatch cover;
   std::shared_ptr<const slam::LoopCorrection> last_correction;
-  std::string loops_text = "# t match_t kind inliers tx ty tz qx qy qz qw\n";
+  std::string loops_text = "# t match_t kind inliers tx ty tz qx qy qz qw cue\n";
   slam::RunStats stats;
   std::string estimates_csv = kEstimatesHeader;
   const bool want_estimates = !a.estimates_out.empty();
@@ -277,9 +278,9 @@ int run(const Args& a) {
       const Eigen::Vector3d p = e.loop->T_match_camera.translation();
       const Eigen::Quaterniond q(e.loop->T_match_camera.linear());
       char line[320];
-      std::snprintf(line, sizeof line, "%s %s %s %d %.6f %.6f %.6f %.9f %.9f %.9f %.9f\n", e.loop->t.to_string().c_str(),
+      std::snprintf(line, sizeof line, "%s %s %s %d %.6f %.6f %.6f %.9f %.9f %.9f %.9f %s\n", e.loop->t.to_string().c_str(),
                     e.loop->match_t.to_string().c_str(), slam::to_string(e.loop->kind), e.loop->inliers, p.x(), p.y(),
-                    p.z(), q.x(), q.y(), q.z(), q.w());
+                    p.z(), q.x(), q.y(), q.z(), q.w(), e.loop->depth_geometry ? "depth" : "orb");
       loops_text += line;
     }
     stats.add(e);

@@ -89,7 +89,10 @@ struct LoopCorrection {
   Kind kind = Kind::kLoop;
   api::Time t;        ///< stamp of the keyframe (or frame) that found the place
   api::Time match_t;  ///< stamp of the matched keyframe (a loaded map's: its own run's clock)
-  int inliers = 0;    ///< geometric verification inliers
+  int inliers = 0;    ///< geometric verification inliers (PnP's, or ICP's for a depth-geometry loop)
+  /// The loop was found and verified by depth geometry (ICP of the two keyframes' depth clouds),
+  /// not by ORB place recognition.
+  bool depth_geometry = false;
   /// The camera at `t` in the matched keyframe's camera frame, as verification measured it (a
   /// benchmark checks it against ground truth to count false loops).
   Eigen::Isometry3d T_match_camera = Eigen::Isometry3d::Identity();

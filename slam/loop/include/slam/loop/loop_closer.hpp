@@ -34,6 +34,7 @@
 #include "api/samples.hpp"
 #include "api/time.hpp"
 #include "slam/core/system.hpp"
+#include "slam/loop/geometric_loop_detector.hpp"
 #include "slam/loop/loop_detector.hpp"
 #include "slam/loop/pose_graph.hpp"
 #include "slam/loop/vocabulary.hpp"
@@ -55,6 +56,12 @@ struct LoopCloserOptions {
     return o;
   }();
   PoseGraphOptions graph;
+  /// Depth-geometry loops (GeometricLoopDetector, docs/loop.md "Depth-geometry loops"): for a
+  /// keyframe with a depth image that ORB gave no loop, ICP against the older keyframes near
+  /// its corrected pose; the drift bound and the near-in-time rules are the detector's above.
+  /// (default: on)
+  bool geometric_loops = true;
+  GeometricLoopOptions geometric;
   /// Sequential edges link each keyframe to this many before it (VINS-Mono: 4). (default: 4)
   int sequential_neighbours = 4;
   /// Keyframes waiting for the loop thread at most; beyond, the oldest is dropped. (default: 10)
@@ -103,6 +110,8 @@ struct LoopKeyFrameInput {
   /// ORB features (undistorted pixels, depth where known, descriptors), when the pipeline has
   /// them (OMFF); null: extracted from `image` on the loop thread (IMS).
   std::shared_ptr<const map::FrameFeatures> features;
+  /// IMS: the image (colour and depth). OMFF, with `features`: the depth only (for the depth
+  /// cloud of the geometric cue; sharing the pixels, nothing is copied on the tracking thread).
   api::ImageFrame image;
   /// Tracking was lost since the previous keyframe and the pipeline's pose jumped (it
   /// re-initialized): no sequential edge links this keyframe to the ones before.
@@ -147,6 +156,18 @@ struct LoopCloserStats {
   std::size_t map_saved_keyframes = 0;  ///< keyframes the last save_map() wrote
   std::uintmax_t map_saved_bytes = 0;   ///< size of the file the last save_map() wrote (bytes)
   double map_save_ms = 0.0;             ///< the last save_map(): snapshot and file (wall, ms)
+  /// Depth-geometry loops (also counted in loops_accepted), and what the geometric cue did:
+  /// keyframes whose depth cloud has structure (the others are not kept), ICP verifications,
+  /// keyframes by how far their best candidate got, the time per keyframe (cloud + candidates
+  /// + ICP, wall ms) and the memory of the clouds kept (bytes).
+  std::size_t geometric_loops = 0;
+  std::size_t geometric_keyframes = 0;
+  std::size_t geometric_icp_runs = 0;
+  std::size_t geometric_no_cloud = 0, geometric_no_candidate = 0, geometric_icp_failed = 0, geometric_degenerate = 0,
+              geometric_implausible = 0;
+  double geometric_max_ms = 0.0, geometric_total_ms = 0.0;
+  std::size_t geometric_processed = 0;  ///< keyframes the geometric cue looked at (mean = total_ms / this)
+  std::size_t geometric_cloud_bytes = 0;
 };
 
 /// What LoopCloser::save_map() wrote.
@@ -228,7 +249,9 @@ class LoopCloser {
 /// loop_keyframe_max_ms, map_keyframes_loaded, map_load_ms, localized_in_map (0/1),
 /// loop_map_keyframes (LoopCloserStats::nodes), map_saves, map_saved_keyframes, map_saved_bytes,
 /// map_save_ms, and the rejections
-/// loop_rejected_{no_candidate,not_consistent,too_few_matches,geometry,implausible}.
+/// loop_rejected_{no_candidate,not_consistent,too_few_matches,geometry,implausible}; the geometric
+/// cue's loop_geometric_{loops,keyframes,icp_runs,max_ms,mean_ms,cloud_bytes} and
+/// loop_geometric_rejected_{no_cloud,no_candidate,icp,degenerate,implausible}.
 std::map<std::string, double> to_counters(const LoopCloserStats& stats);
 
 /// The shipped vocabulary (default_vocabulary_path()), loaded once per process and shared.

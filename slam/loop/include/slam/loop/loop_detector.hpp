@@ -137,6 +137,7 @@ enum class LoopGeometry {
   kPnP,                    ///< PnP on the match keyframe's depth-backed points
   kEssentialDepthScale,    ///< essential matrix, translation length from measured depth
   kEssentialTrackedScale,  ///< essential matrix, translation length from tracking's relative pose
+  kDepthIcp,               ///< point-to-plane ICP of the two keyframes' depth (GeometricLoopDetector)
 };
 
 /// A verified loop: keyframe `query_id` sees the place of the older keyframe `match_id`.
