@@ -31,6 +31,14 @@
 //       window: the true poses with the second half of the run shifted by 0.3 ... 3.6 m along x;
 //       and relocalize() of the second half's keyframes in a map of the first half (right/wrong)
 //   loop_bench graph [--nodes N] [--huber S]  4-DoF pose graph solve time on a drifted loop
+//   loop_bench geometry --dataset DIR [--stride N] [--offset N] [--drift-per-m RAD] [--scale S]
+//       the depth-geometry cue (docs/loop.md "Depth-geometry loops") over the keyframes: each
+//       keyframe's depth cloud (time, structure eigenvalue percentiles, how many have the
+//       structure the detector keeps), the true revisits (cameras > 10 s apart within 0.5 m and
+//       0.5 rad) and how many of them have structure at both ends, then the
+//       GeometricLoopDetector with the simulated odometry of `correct` (drift 0 and scale 1:
+//       the truth): loops accepted, false ones (measured pose > 0.3 m or 0.1 rad off the
+//       truth), rejections, and the time per keyframe (cloud + candidates + ICP)
 //
 // Figures go to bench/RESULTS.md.
 
@@ -48,6 +56,8 @@
 #include <vector>
 
 #include "slam/io/dataset.hpp"
+#include "slam/loop/depth_icp.hpp"
+#include "slam/loop/geometric_loop_detector.hpp"
 #include "slam/loop/keyframe_database.hpp"
 #include "slam/loop/loop_detector.hpp"
 #include "slam/loop/pose_graph.hpp"
@@ -79,7 +89,7 @@ struct Args {
 };
 
 Args parse(int argc, char** argv) {
-  if (argc < 2) throw std::invalid_argument("usage: loop_bench vocab|place|detect|correct|alias|graph [options]");
+  if (argc < 2) throw std::invalid_argument("usage: loop_bench vocab|place|detect|correct|alias|graph|geometry [options]");
   Args a;
   a.mode = argv[1];
   for (int i = 2; i < argc; ++i) {
@@ -459,6 +469,88 @@ int bench_graph(const Args& a) {
 
 }  // namespace
 
+int bench_geometry(const Args& a) {
+  using slam::loop::DepthCloud;
+  using slam::loop::GeometricRejection;
+  const api::CameraIntrinsics camera = slam::io::DatasetPlayer(a.dataset).calibration().camera;
+  const slam::loop::GeometricLoopOptions geo;
+  const double keep = geo.min_structure_fraction * geo.min_eigenvalue;
+  std::vector<Eigen::Isometry3d> truth;
+  std::vector<api::Time> stamps;
+  std::vector<std::shared_ptr<const DepthCloud>> clouds;
+  std::vector<double> cloud_ms, structure;
+  slam::loop::testing::for_each_dataset_keyframe(a.dataset, keyframe_options(a), [&](const slam::loop::testing::DatasetKeyFrame& k) {
+    truth.push_back(k.keyframe.T_world_camera);
+    stamps.push_back(k.keyframe.t);
+    const auto t0 = Clock::now();
+    auto c = std::make_shared<const DepthCloud>(slam::loop::make_depth_cloud(k.depth, camera, geo.cloud));
+    cloud_ms.push_back(ms_since(t0));
+    structure.push_back(c->structure_eigenvalue);
+    clouds.push_back(std::move(c));
+  });
+  const std::size_t n = truth.size();
+  std::size_t kept = 0;
+  for (double e : structure) kept += e >= keep ? 1 : 0;
+  std::printf("%s: %zu keyframes (every %d-th frame from %d); depth cloud %.1f ms median, %.1f max; "
+              "structure eigenvalue p10 %.4f median %.4f p90 %.4f max %.4f; with structure (>= %.3f): %zu\n",
+              a.dataset.string().c_str(), n, a.stride, a.offset, percentile(cloud_ms, 0.5), percentile(cloud_ms, 1.0),
+              percentile(structure, 0.1), percentile(structure, 0.5), percentile(structure, 0.9),
+              percentile(structure, 1.0), keep, kept);
+  // True revisits: a keyframe whose camera is within 0.5 m and 0.5 rad of one > 10 s older.
+  std::size_t revisits = 0, revisits_structured = 0;
+  for (std::size_t q = 0; q < n; ++q) {
+    bool any = false, structured = false;
+    for (std::size_t m = 0; m < q; ++m) {
+      if (api::seconds_between(stamps[q], stamps[m]) < 10.0) continue;
+      const Eigen::Isometry3d d = truth[m].inverse() * truth[q];
+      if (d.translation().norm() > 0.5 || Eigen::AngleAxisd(d.linear()).angle() > 0.5) continue;
+      any = true;
+      structured = structured || (structure[q] >= keep && structure[m] >= keep);
+    }
+    revisits += any ? 1 : 0;
+    revisits_structured += structured ? 1 : 0;
+  }
+  std::printf("true revisits (> 10 s, within 0.5 m / 0.5 rad): %zu keyframes, %zu of them with structure at both ends\n",
+              revisits, revisits_structured);
+  for (const double drift : {0.0, a.drift_per_m}) {
+    const double scale = drift == 0.0 ? 1.0 : a.scale;
+    const std::vector<Eigen::Isometry3d> odom = drifted(truth, drift, scale);
+    slam::loop::LoopDetectorOptions rules;
+    rules.max_correction_cap_m = 0.5;  // as the loop closer
+    slam::loop::GeometricLoopDetector detector(rules, geo);
+    std::size_t loops = 0, wrong = 0, icp_runs = 0;
+    std::size_t why[6] = {0, 0, 0, 0, 0, 0};
+    std::vector<double> ms;
+    double worst_m = 0.0, worst_rad = 0.0, best_eigen = 0.0;
+    for (std::size_t k = 0; k < n; ++k) {
+      const auto t0 = Clock::now();
+      const auto loop = detector.process(static_cast<slam::map::Id>(k), stamps[k], odom[k], clouds[k]);
+      ms.push_back(ms_since(t0) + cloud_ms[k]);
+      const auto& r = detector.last_report();
+      icp_runs += r.candidates;
+      best_eigen = std::max(best_eigen, r.best_eigenvalue);
+      ++why[static_cast<int>(r.rejection)];
+      if (!loop) continue;
+      ++loops;
+      const Eigen::Isometry3d err =
+          (truth[static_cast<std::size_t>(loop->match_id)].inverse() * truth[k]).inverse() * loop->T_match_query;
+      const double e_m = err.translation().norm(), e_rad = Eigen::AngleAxisd(err.linear()).angle();
+      worst_m = std::max(worst_m, e_m);
+      worst_rad = std::max(worst_rad, e_rad);
+      wrong += (e_m > 0.3 || e_rad > 0.1) ? 1 : 0;
+    }
+    std::printf("odometry drift %.3f rad/m, scale %.3f: %zu loops (%zu false; worst %.3f m, %.4f rad); ICP runs %zu, "
+                "best eigenvalue %.4f; keyframes by rejection: none-stored %zu, no candidate %zu, icp %zu, degenerate %zu, "
+                "implausible %zu; time per keyframe %.1f ms median, %.1f max; clouds kept %zu (%.1f MB)\n",
+                drift, scale, loops, wrong, worst_m, worst_rad, icp_runs, best_eigen,
+                why[static_cast<int>(GeometricRejection::kNoCloud)], why[static_cast<int>(GeometricRejection::kNoCandidate)],
+                why[static_cast<int>(GeometricRejection::kIcp)], why[static_cast<int>(GeometricRejection::kDegenerate)],
+                why[static_cast<int>(GeometricRejection::kImplausible)], percentile(ms, 0.5), percentile(ms, 1.0),
+                detector.stored(), static_cast<double>(detector.stored_bytes()) / 1e6);
+  }
+  return 0;
+}
+
 int main(int argc, char** argv) {
   try {
     const Args a = parse(argc, argv);
@@ -468,7 +560,8 @@ int main(int argc, char** argv) {
     if (a.mode == "correct") return bench_correct(a);
     if (a.mode == "graph") return bench_graph(a);
     if (a.mode == "alias") return bench_alias(a);
-    throw std::invalid_argument("unknown mode " + a.mode + " (vocab, place, detect, correct, alias, graph)");
+    if (a.mode == "geometry") return bench_geometry(a);
+    throw std::invalid_argument("unknown mode " + a.mode + " (vocab, place, detect, correct, alias, graph, geometry)");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "loop_bench: %s\n", e.what());
     return 1;

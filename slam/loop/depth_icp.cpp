@@ -143,8 +143,9 @@ DepthCloud make_depth_cloud(const api::Image& depth, const api::CameraIntrinsics
       if (count < min_patch) continue;  // an edge, or holes
       const Eigen::Vector3d mean = sum / count;
       const Eigen::Matrix3d cov = sum2 / count - mean * mean.transpose();
-      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
-      if (es.info() != Eigen::Success) continue;
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+      es.computeDirect(cov);
+      if (es.info() != Eigen::Success || !es.eigenvalues().allFinite()) continue;
       // Not a plane (a corner, an edge inside the patch): the smallest spread must be small
       // against the others.
       if (!(es.eigenvalues()(0) <= 0.1 * es.eigenvalues()(1))) continue;

@@ -9,6 +9,7 @@
 #include <functional>
 
 #include "api/calibration.hpp"
+#include "api/samples.hpp"
 #include "slam/loop/loop_detector.hpp"
 
 namespace slam::loop::testing {
@@ -17,6 +18,7 @@ struct DatasetKeyFrame {
   int frame = 0;                 ///< index of the colour frame in the dataset
   LoopKeyFrame keyframe;         ///< id = the count of keyframes before it; T_world_camera = truth
   double orb_ms = 0.0;           ///< gray conversion + ORB extraction (wall, ms)
+  api::Image depth;              ///< the frame's depth image (shared pixels; empty without depth)
 };
 
 struct DatasetKeyFrameOptions {
