@@ -118,6 +118,7 @@ class OmffSystem final : public System {
       // The world is the first keyframe's camera; the body stands level there.
       lo.T_level_world = calibration.T_body_camera;
       lo.orb_features = options_.orb.num_features;
+      lo.geometric_loops = options_.geometric_loops;
       loop_ = std::make_unique<loop::LoopCloser>(loop::shared_default_vocabulary(), calibration, lo);
       if (!options_.load_map.empty()) loop_->load_map(options_.load_map);
     } else if (!options_.load_map.empty()) {

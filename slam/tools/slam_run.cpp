@@ -6,6 +6,7 @@
 //            [--stats STATS.json] [--features points|points,lines|points,lines,planes|all]
 //            [--slip-out SLIP.txt] [--encoder-weight slip|fixed|off] [--synchronous]
 //            [--estimates-out ESTIMATES.csv] [--wheel-prior on|off] [--loop on|off]
+//            [--geometric-loops on|off]
 //            [--save-map FILE] [--load-map FILE] [--loops-out LOOPS.txt]
 //            [--online-out TRAJ.txt] [--gap T0:T1] [--cover T0:T1]
 //
@@ -28,6 +29,8 @@
 // error; the drift before the cover does not count). --gap and --cover may be given together
 // (at different times).
 //
+// --geometric-loops (default on; with --loop on) adds depth-geometry loops (docs/loop.md
+// "Depth-geometry loops"); off: ORB place recognition alone.
 // --loop (default on) runs loop closure in the visual pipelines (docs/loop.md). The trajectory
 // written to --out is then the final one: every pose re-expressed with the last correction of
 // its keyframe, as the run ends (what the map now says the robot did). --online-out writes the
@@ -83,6 +86,7 @@ constexpr const char* kUsage =
     "                [--stats STATS.json] [--features points|points,lines|points,lines,planes|all]\n"
     "                [--slip-out SLIP.txt] [--encoder-weight slip|fixed|off] [--synchronous]\n"
     "                [--estimates-out ESTIMATES.csv] [--wheel-prior on|off] [--loop on|off]\n"
+    "                [--geometric-loops on|off]\n"
     "                [--save-map FILE] [--load-map FILE] [--loops-out LOOPS.txt] [--online-out TRAJ.txt]\n"
     "                [--gap T0:T1] [--cover T0:T1]\n";
 
@@ -150,6 +154,7 @@ Args parse(int argc, char** argv) {
     else if (arg == "--estimates-out") a.estimates_out = value();
     else if (arg == "--wheel-prior") a.system.wheel_prior = on_off(arg, value());
     else if (arg == "--loop") a.system.loop = on_off(arg, value());
+    else if (arg == "--geometric-loops") a.system.geometric_loops = on_off(arg, value());
     else if (arg == "--save-map") a.save_map = value();
     else if (arg == "--load-map") a.system.load_map = value();
     else if (arg == "--loops-out") a.loops_out = value();

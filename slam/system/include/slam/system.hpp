@@ -29,6 +29,9 @@ struct SystemOptions {
   /// corrected by the 4-DoF pose graph, lost tracking relocalized in the whole run.
   /// (default: true)
   bool loop = true;
+  /// OMFF and IMS, with loop closure: depth-geometry loops too (ICP of keyframe depth clouds
+  /// where ORB finds no loop; docs/loop.md "Depth-geometry loops"). (default: true)
+  bool geometric_loops = true;
   /// OMFF and IMS: a map file written by System::save_map() to localize in; empty: none.
   /// (default: none)
   std::string load_map;

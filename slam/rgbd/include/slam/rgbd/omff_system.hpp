@@ -131,6 +131,9 @@ struct OmffOptions {
   /// estimates carry its drift correction, and a lost frame is relocalized against every
   /// keyframe of the run. (default: false here; slam::SystemOptions turns it on)
   bool loop_closure = false;
+  /// With loop_closure: depth-geometry loops as well (LoopCloserOptions::geometric_loops).
+  /// (default: true)
+  bool geometric_loops = true;
   /// A map file (slam_run --save-map) to localize in; empty: none. Needs loop_closure.
   std::string load_map;
 

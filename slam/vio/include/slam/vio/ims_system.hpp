@@ -34,6 +34,9 @@ struct ImsOptions {
   /// loop-closure thread; estimates carry its drift correction. (default: false here;
   /// slam::SystemOptions turns it on)
   bool loop_closure = false;
+  /// With loop_closure: depth-geometry loops as well (LoopCloserOptions::geometric_loops).
+  /// (default: true)
+  bool geometric_loops = true;
   /// A map file (slam_run --save-map) to localize in; empty: none. Needs loop_closure.
   std::string load_map;
 };
