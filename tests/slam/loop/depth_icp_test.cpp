@@ -200,9 +200,10 @@ struct DetectorRun {
 // Keyframe 0 at the start, 25 keyframes elsewhere (floor-only views, 1 s apart), then the
 // query back at the start at `tracked` (its tracked pose) seen from `truth`.
 DetectorRun revisit(const sim::render::Scene& scene, const Eigen::Isometry3d& start, const Eigen::Isometry3d& truth,
-                    const Eigen::Isometry3d& tracked, double query_t_s = 30.0) {
+                    const Eigen::Isometry3d& tracked, double query_t_s = 30.0,
+                    const LoopDetectorOptions& rules = drift_rules()) {
   Renderer r;
-  GeometricLoopDetector d(drift_rules());
+  GeometricLoopDetector d(rules);
   d.process(0, api::Time::from_ns(0), start, std::make_shared<const DepthCloud>(r.cloud(scene, start, 1)));
   const Eigen::Isometry3d away = robot_camera(0.0, 0.0, M_PI);
   const auto away_cloud = std::make_shared<const DepthCloud>(r.cloud(scene, away, 2));
@@ -260,13 +261,19 @@ TEST(GeometricLoopDetector, RefusesFloorOnlyNearInTimeAndBeyondTheDriftBound) {
     EXPECT_EQ(run.report.rejection, GeometricRejection::kNoCandidate);
   }
   {
-    // Tracking 0.25 m off (a candidate), the true camera 0.25 m further the other way: ICP may
-    // find it, but the correction (0.5 m) is beyond the bound.
-    const Eigen::Isometry3d truth = robot_camera(0.0, -0.25, 0.0);
-    Eigen::Isometry3d tracked = start;
+    // Tracking 0.25 m off the truth, 0.15 m from the start: a candidate, and ICP finds the
+    // place; with the bound at 0.3 m the loop is accepted, at 0.2 m the correction it asks for
+    // (0.25 m) is beyond it.
+    const Eigen::Isometry3d truth = robot_camera(0.0, -0.1, 0.0);
+    Eigen::Isometry3d tracked = truth;
     tracked.translation() += Eigen::Vector3d(0.0, 0.25, 0.0);
-    const DetectorRun run = revisit(scene, start, truth, tracked);
-    EXPECT_FALSE(run.loop);
+    const DetectorRun within = revisit(scene, start, truth, tracked);
+    EXPECT_TRUE(within.loop) << "rejection " << static_cast<int>(within.report.rejection);
+    LoopDetectorOptions tight = drift_rules();
+    tight.max_correction_floor_m = 0.2;
+    const DetectorRun beyond = revisit(scene, start, truth, tracked, 30.0, tight);
+    EXPECT_FALSE(beyond.loop);
+    EXPECT_EQ(beyond.report.rejection, GeometricRejection::kImplausible);
   }
 }
 
