@@ -335,6 +335,10 @@ std::optional<LoopCandidate> LoopDetector::relocalize_near(const LoopKeyFrame& f
     }
     if (!best || found->inliers > best->inliers) best = found;
   }
+  if (prior) {
+    auto local = relocalize_local_map(frame, *prior, min_id, max_id);
+    if (local && (!best || local->inliers > best->inliers)) best = local;
+  }
   return best;
 }
 
@@ -414,6 +418,72 @@ std::vector<features::Match> guided_matches(const map::FrameFeatures& q, const s
   return out;
 }
 
+// EPnP RANSAC of `object` (3D, any frame X) on `image` (px), an iterative refinement on its
+// inliers, and the inliers recounted under the refined pose: T_query_X, the inlier mask and the
+// inliers' bounding box area (px^2). None when RANSAC fails, fewer than min_inliers remain, or
+// OpenCV refuses degenerate input.
+struct PnPSolution {
+  Eigen::Isometry3d T_query_x = Eigen::Isometry3d::Identity();
+  std::vector<bool> inlier;
+  int inliers = 0;
+  double area_px2 = 0.0;
+};
+
+std::optional<PnPSolution> solve_pnp(const std::vector<cv::Point3d>& object, const std::vector<cv::Point2d>& image,
+                                     int min_inliers, const api::CameraIntrinsics& camera,
+                                     const LoopDetectorOptions& options) {
+  const cv::Matx33d K(camera.fx, 0, camera.cx, 0, camera.fy, camera.cy, 0, 0, 1);
+  cv::Mat rvec, tvec;
+  std::vector<int> inliers;
+  try {
+    if (!cv::solvePnPRansac(object, image, K, cv::noArray(), rvec, tvec, false, options.ransac_iterations,
+                            static_cast<float>(options.ransac_reprojection_px), 0.99, inliers, cv::SOLVEPNP_EPNP) ||
+        static_cast<int>(inliers.size()) < min_inliers) {
+      return std::nullopt;
+    }
+  } catch (const cv::Exception&) {
+    return std::nullopt;  // degenerate input OpenCV refuses
+  }
+  std::vector<cv::Point3d> in_object;
+  std::vector<cv::Point2d> in_image;
+  for (int i : inliers) {
+    in_object.push_back(object[static_cast<std::size_t>(i)]);
+    in_image.push_back(image[static_cast<std::size_t>(i)]);
+  }
+  cv::Matx33d R;
+  try {
+    cv::solvePnP(in_object, in_image, K, cv::noArray(), rvec, tvec, true, cv::SOLVEPNP_ITERATIVE);
+    cv::Rodrigues(rvec, R);
+  } catch (const cv::Exception&) {
+    return std::nullopt;
+  }
+  PnPSolution out;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) out.T_query_x.linear()(r, c) = R(r, c);
+    out.T_query_x.translation()[r] = tvec.at<double>(r);
+  }
+  if (!out.T_query_x.matrix().allFinite()) return std::nullopt;
+  out.inlier.assign(object.size(), false);
+  double u_min = 1e9, u_max = -1e9, v_min = 1e9, v_max = -1e9;
+  const double th2 = options.ransac_reprojection_px * options.ransac_reprojection_px;
+  for (std::size_t i = 0; i < object.size(); ++i) {
+    const Eigen::Vector3d X = out.T_query_x * Eigen::Vector3d(object[i].x, object[i].y, object[i].z);
+    if (X.z() <= 0) continue;
+    const double du = camera.fx * X.x() / X.z() + camera.cx - image[i].x;
+    const double dv = camera.fy * X.y() / X.z() + camera.cy - image[i].y;
+    if (du * du + dv * dv > th2) continue;
+    out.inlier[i] = true;
+    ++out.inliers;
+    u_min = std::min(u_min, image[i].x);
+    u_max = std::max(u_max, image[i].x);
+    v_min = std::min(v_min, image[i].y);
+    v_max = std::max(v_max, image[i].y);
+  }
+  if (out.inliers < min_inliers) return std::nullopt;
+  out.area_px2 = (u_max - u_min) * (v_max - v_min);
+  return out;
+}
+
 }  // namespace
 
 std::optional<LoopCandidate> LoopDetector::verify(const LoopKeyFrame& query, const Stored& match, double score,
@@ -471,61 +541,19 @@ std::optional<LoopCandidate> LoopDetector::verify(const LoopKeyFrame& query, con
     image.emplace_back(uv.x(), uv.y());
   }
   *why = LoopRejection::kGeometry;
-  const cv::Matx33d K(camera_.fx, 0, camera_.cx, 0, camera_.fy, camera_.cy, 0, 0, 1);
-  cv::Mat rvec, tvec;
-  std::vector<int> inliers;
-  try {
-    if (!cv::solvePnPRansac(object, image, K, cv::noArray(), rvec, tvec, false, options_.ransac_iterations,
-                            static_cast<float>(options_.ransac_reprojection_px), 0.99, inliers, cv::SOLVEPNP_EPNP) ||
-        static_cast<int>(inliers.size()) < min_inliers) {
-      return std::nullopt;
+  const auto pnp = solve_pnp(object, image, min_inliers, camera_, options_);
+  if (!pnp) return std::nullopt;
+  const Eigen::Isometry3d& T_query_match = pnp->T_query_x;
+  const int count = pnp->inliers;
+  if (pnp->area_px2 < options_.min_inlier_area_fraction * camera_.width * camera_.height) return std::nullopt;
+  if (min_off_plane > 0) {
+    std::vector<Eigen::Vector3d> inlier_points;  // in the match's camera frame
+    for (std::size_t i = 0; i < object.size(); ++i) {
+      if (pnp->inlier[i]) inlier_points.emplace_back(object[i].x, object[i].y, object[i].z);
     }
-  } catch (const cv::Exception&) {
-    return std::nullopt;  // degenerate input OpenCV refuses
-  }
-  // Refine on the inliers, then recount them with the refined pose.
-  std::vector<cv::Point3d> in_object;
-  std::vector<cv::Point2d> in_image;
-  for (int i : inliers) {
-    in_object.push_back(object[static_cast<std::size_t>(i)]);
-    in_image.push_back(image[static_cast<std::size_t>(i)]);
-  }
-  cv::Matx33d R;
-  try {
-    cv::solvePnP(in_object, in_image, K, cv::noArray(), rvec, tvec, true, cv::SOLVEPNP_ITERATIVE);
-    cv::Rodrigues(rvec, R);
-  } catch (const cv::Exception&) {
-    return std::nullopt;
-  }
-  Eigen::Isometry3d T_query_match = Eigen::Isometry3d::Identity();
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) T_query_match.linear()(r, c) = R(r, c);
-    T_query_match.translation()[r] = tvec.at<double>(r);
-  }
-  if (!T_query_match.matrix().allFinite()) return std::nullopt;
-  int count = 0;
-  std::vector<Eigen::Vector3d> inlier_points;  // in the match's camera frame
-  double u_min = 1e9, u_max = -1e9, v_min = 1e9, v_max = -1e9;
-  const double th2 = options_.ransac_reprojection_px * options_.ransac_reprojection_px;
-  for (std::size_t i = 0; i < object.size(); ++i) {
-    const Eigen::Vector3d X = T_query_match * Eigen::Vector3d(object[i].x, object[i].y, object[i].z);
-    if (X.z() <= 0) continue;
-    const double du = camera_.fx * X.x() / X.z() + camera_.cx - image[i].x;
-    const double dv = camera_.fy * X.y() / X.z() + camera_.cy - image[i].y;
-    if (du * du + dv * dv > th2) continue;
-    ++count;
-    inlier_points.emplace_back(object[i].x, object[i].y, object[i].z);
-    u_min = std::min(u_min, image[i].x);
-    u_max = std::max(u_max, image[i].x);
-    v_min = std::min(v_min, image[i].y);
-    v_max = std::max(v_max, image[i].y);
-  }
-  if (count < min_inliers) return std::nullopt;
-  const double area = (u_max - u_min) * (v_max - v_min);
-  if (area < options_.min_inlier_area_fraction * camera_.width * camera_.height) return std::nullopt;
-  if (min_off_plane > 0 &&
-      off_plane_count(inlier_points, options_.plane_threshold_m, options_.off_plane_distance_m) < min_off_plane) {
-    return std::nullopt;  // one plane only: its texture may repeat (tiles), the pose is ambiguous
+    if (off_plane_count(inlier_points, options_.plane_threshold_m, options_.off_plane_distance_m) < min_off_plane) {
+      return std::nullopt;  // one plane only: its texture may repeat (tiles), the pose is ambiguous
+    }
   }
 
   LoopCandidate loop;
@@ -535,6 +563,118 @@ std::optional<LoopCandidate> LoopDetector::verify(const LoopKeyFrame& query, con
   loop.matches = static_cast<int>(matches.size());
   loop.inliers = count;
   loop.T_match_query = T_query_match.inverse();
+  return loop;
+}
+
+std::optional<LoopCandidate> LoopDetector::relocalize_local_map(const LoopKeyFrame& frame,
+                                                                const RelocalizationPrior& prior, map::Id min_id,
+                                                                map::Id max_id) const {
+  if (options_.relocalization_local_keyframes == 0 || !frame.features) return std::nullopt;
+  // The keyframes that could see what the prior's camera sees, nearest first (written to refuse
+  // NaN).
+  const Eigen::Vector3d axis = prior.T_world_camera.linear().col(2);
+  std::vector<std::pair<double, const Stored*>> near;
+  for (const Stored& kf : keyframes_) {
+    if (kf.id < min_id || kf.id > max_id || !kf.features) continue;
+    const double d = (kf.T_world_camera.translation() - prior.T_world_camera.translation()).norm();
+    const double cos_axis = axis.dot(kf.T_world_camera.linear().col(2));
+    if (d <= prior.max_keyframe_distance_m && cos_axis >= std::cos(prior.max_keyframe_angle_rad)) {
+      near.emplace_back(d, &kf);
+    }
+  }
+  if (near.empty()) return std::nullopt;
+  std::sort(near.begin(), near.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  if (near.size() > options_.relocalization_local_keyframes) near.resize(options_.relocalization_local_keyframes);
+  // Their depth-backed points in the world frame, each with the keyframe it came from.
+  std::vector<cv::Point3d> points;
+  std::vector<map::Descriptor> descriptors;
+  std::vector<std::size_t> source;  // index into near
+  for (std::size_t k = 0; k < near.size(); ++k) {
+    const Stored& kf = *near[k].second;
+    const map::FrameFeatures& m = *kf.features;
+    for (std::size_t i = 0; i < m.points.size() && i < m.point_descriptors.size(); ++i) {
+      const double z = m.points[i].depth_m;
+      if (!(z >= options_.min_depth_m && z <= options_.max_depth_m) || !finite_uv(m.points[i])) continue;
+      const Eigen::Vector2d& uv = m.points[i].uv_px;
+      const Eigen::Vector3d X =
+          kf.T_world_camera * Eigen::Vector3d((uv.x() - camera_.cx) / camera_.fx * z, (uv.y() - camera_.cy) / camera_.fy * z, z);
+      points.emplace_back(X.x(), X.y(), X.z());
+      descriptors.push_back(m.point_descriptors[i]);
+      source.push_back(k);
+    }
+  }
+  const map::FrameFeatures& q = *frame.features;
+  std::vector<map::Descriptor> query_descriptors;
+  std::vector<std::size_t> query_index;
+  for (std::size_t i = 0; i < q.points.size() && i < q.point_descriptors.size(); ++i) {
+    if (!finite_uv(q.points[i])) continue;
+    query_descriptors.push_back(q.point_descriptors[i]);
+    query_index.push_back(i);
+  }
+  // The search window, not the bounds: the union holds several views of each place, and a
+  // wide window would let one query keypoint choose among them and their look-alikes.
+  RelocalizationPrior window = prior;
+  window.max_distance_m = prior.search_distance_m;
+  window.max_rotation_rad = prior.search_rotation_rad;
+  const int min_inliers = options_.relocalization_prior_min_inliers;
+  // Matching and PnP from a pose T_query_world with a window; the matches are kept.
+  std::vector<features::Match> matches;
+  std::vector<cv::Point3d> object;
+  std::vector<cv::Point2d> image;
+  std::vector<std::size_t> object_source;
+  const auto match_and_solve = [&](const Eigen::Isometry3d& T_query_world, const RelocalizationPrior& win) {
+    matches = guided_matches(q, query_index, query_descriptors, points, descriptors, T_query_world, win, camera_, options_);
+    object.clear();
+    image.clear();
+    object_source.clear();
+    if (static_cast<int>(matches.size()) < min_inliers) return std::optional<PnPSolution>{};
+    for (const auto& mt : matches) {
+      object.push_back(points[static_cast<std::size_t>(mt.train_index)]);
+      object_source.push_back(source[static_cast<std::size_t>(mt.train_index)]);
+      const Eigen::Vector2d& uv = q.points[query_index[static_cast<std::size_t>(mt.query_index)]].uv_px;
+      image.emplace_back(uv.x(), uv.y());
+    }
+    auto found = solve_pnp(object, image, min_inliers, camera_, options_);
+    if (found && found->area_px2 < options_.min_inlier_area_fraction * camera_.width * camera_.height) return std::optional<PnPSolution>{};
+    return found;
+  };
+  auto pnp = match_and_solve(prior.T_world_camera.inverse(), window);
+  if (!pnp) return std::nullopt;
+  {
+    // Matched again from PnP's pose in a window of a few centimetres (ORB-SLAM3 searches the
+    // local map again with the first pose): more matches, a better pose, when there are.
+    RelocalizationPrior fine = prior;
+    fine.max_distance_m = std::min(0.03, prior.search_distance_m);
+    fine.max_rotation_rad = std::min(0.01, prior.search_rotation_rad);
+    const auto first_matches = matches;
+    const auto first_object = object;
+    const auto first_source = object_source;
+    auto again = match_and_solve(pnp->T_query_x, fine);
+    if (again && again->inliers > pnp->inliers) {
+      pnp = std::move(again);
+    } else {
+      matches = first_matches;
+      object = first_object;
+      object_source = first_source;
+    }
+  }
+  const Eigen::Isometry3d T_world_query = pnp->T_query_x.inverse();
+  const Eigen::Isometry3d off = prior.T_world_camera.inverse() * T_world_query;
+  if (!(off.translation().norm() <= prior.max_distance_m) ||
+      !(Eigen::AngleAxisd(off.linear()).angle() <= prior.max_rotation_rad)) {
+    return std::nullopt;  // written to refuse NaN
+  }
+  std::vector<int> per_keyframe(near.size(), 0);
+  for (std::size_t i = 0; i < object.size(); ++i) per_keyframe[object_source[i]] += pnp->inlier[i] ? 1 : 0;
+  const std::size_t best =
+      static_cast<std::size_t>(std::max_element(per_keyframe.begin(), per_keyframe.end()) - per_keyframe.begin());
+  const Stored& match = *near[best].second;
+  LoopCandidate loop;
+  loop.query_id = frame.id;
+  loop.match_id = match.id;
+  loop.matches = static_cast<int>(matches.size());
+  loop.inliers = pnp->inliers;
+  loop.T_match_query = match.T_world_camera.inverse() * T_world_query;
   return loop;
 }
 

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <unordered_map>
 #include <unordered_set>
@@ -189,7 +190,7 @@ class OmffSystem final : public System {
                                                             const loop::RelocalizationBounds& bounds);
   /// The keyframe whose camera is nearest the camera `T_cw` (within kNearKeyframeM, optical
   /// axes within kNearKeyframeRad), or kNoId.
-  map::Id nearest_keyframe(const Eigen::Isometry3d& T_cw) const;
+  map::Id nearest_keyframe(const Eigen::Isometry3d& T_cw, map::Id below = std::numeric_limits<map::Id>::max()) const;
   static constexpr double kNearKeyframeM = 1.5, kNearKeyframeRad = 0.8;
   bool need_keyframe(const Frame& f, const TrackResult& r, const LocalMap& lm) const;
   /// Inserts the keyframe and its new landmarks; returns its id (handed to local mapping by the
@@ -224,6 +225,20 @@ class OmffSystem final : public System {
   bool lost_blind_ = false;
   std::optional<api::Time> lost_seeing_since_;
   static constexpr double kRemapAfterS = 1.0;
+  /// After mapping on from the wheels (the remap above), the map around the robot is new, built
+  /// from their prediction, and not linked to what was mapped before the loss: every third
+  /// tracked frame tries the map around the nearest keyframe from before the loss (ids below
+  /// first_new_keyframe) for kReanchorWindowS, and re-anchors there (Estimate::relocalized)
+  /// when it tracks within the bounds of the motion since the loss (else the robot would only
+  /// come back into its old map through a loop closure).
+  struct Reanchor {
+    api::Time since;
+    map::Id first_new_keyframe = map::kNoId;
+    double travel_m = 0.0, turn_rad = 0.0;  // since the loss
+    int frames = 0;
+  };
+  std::optional<Reanchor> reanchor_;
+  static constexpr double kReanchorWindowS = 10.0;
 
   TrackingState state_ = TrackingState::kNotInitialized;
   std::optional<api::Time> last_t_;
@@ -657,12 +672,13 @@ std::optional<loop::LoopRelocalization> OmffSystem::relocalize_in_run(const Fram
   return found;
 }
 
-map::Id OmffSystem::nearest_keyframe(const Eigen::Isometry3d& T_cw) const {
+map::Id OmffSystem::nearest_keyframe(const Eigen::Isometry3d& T_cw, map::Id below) const {
   const Eigen::Isometry3d T_wc = T_cw.inverse();
   map::Id best = map::kNoId;
   double best_d = kNearKeyframeM;
   map_->read([&](const map::MapData& m) {
     for (const auto& [id, kf] : m.keyframes()) {
+      if (id >= below) continue;
       const double d = (kf.T_world_camera.translation() - T_wc.translation()).norm();
       const double cos_axis = kf.T_world_camera.linear().col(2).dot(T_wc.linear().col(2));
       if (d <= best_d && cos_axis >= std::cos(kNearKeyframeRad)) {
@@ -896,6 +912,7 @@ void OmffSystem::push(const api::ImageFrame& image) {
   const bool was_lost = state_ == TrackingState::kLost;
   map::Id new_keyframe = map::kNoId;
   bool from_relocalization = false;
+  std::optional<loop::LoopRelocalization> map_at_relocalization;
   TrackResult r = track(f, T_pred, prior, wheel_prior, &e.stages);
   if (!r.tracked && was_lost) {
     const double t0 = thread_cpu_ms();
@@ -950,10 +967,45 @@ void OmffSystem::push(const api::ImageFrame& image) {
           loop_->accept_relocalization(*found, f.t, r.pose.T_camera_world.inverse());
         } else {
           reference_kf_ = reference;
+          // The place is verified (PnP guided by the wheels' prior, within its bounds) but
+          // the map points there do not track: seen from 0.4-0.5 m behind a keyframe the floor's
+          // landmarks fall short of 30 inliers (in_ge_quad: 6-14) while the loop closer's
+          // keyframes give 36-46 PnP inliers. Map on from the verified pose (below).
+          if (reloc_prior && within_bounds(found->T_world_camera.inverse())) map_at_relocalization = found;
         }
       }
     }
     e.stages.push_back({"relocalization", ms_since(t0)});
+    if (from_relocalization) reanchor_.reset();
+  }
+  if (reanchor_ && r.tracked && !was_lost) {
+    const Eigen::Isometry3d step = r.pose.T_camera_world * T_cw_last_.inverse();
+    reanchor_->travel_m += step.translation().norm();
+    reanchor_->turn_rad += Eigen::AngleAxisd(step.linear()).angle();
+    if (api::seconds_between(f.t, reanchor_->since) > kReanchorWindowS) {
+      reanchor_.reset();  // no mapped place in sight: a loop closure may still find it
+    } else if (reanchor_->frames++ % 3 == 0) {
+      const map::Id near = nearest_keyframe(r.pose.T_camera_world, reanchor_->first_new_keyframe);
+      if (near != map::kNoId) {
+        const double t0 = thread_cpu_ms();
+        const loop::RelocalizationBounds bounds = loop::relocalization_bounds(reanchor_->travel_m, reanchor_->turn_rad);
+        const map::Id reference = reference_kf_;
+        reference_kf_ = near;
+        TrackResult rr = track(f, r.pose.T_camera_world, prior, wheel_prior, &e.stages);
+        const Eigen::Isometry3d off = r.pose.T_camera_world * rr.pose.T_camera_world.inverse();
+        // Written to refuse NaN.
+        if (rr.tracked && rr.pose.point_inliers >= options_.relocalization_min_inliers &&
+            off.translation().norm() <= bounds.max_distance_m &&
+            Eigen::AngleAxisd(off.linear()).angle() <= bounds.max_rotation_rad) {
+          r = std::move(rr);
+          e.relocalized = true;
+          reanchor_.reset();
+        } else {
+          reference_kf_ = reference;
+        }
+        e.stages.push_back({"reanchor", ms_since(t0)});
+      }
+    }
   }
   e.features.point_matches = r.pose.point_inliers;
   e.features.line_matches = r.pose.line_inliers;
@@ -993,9 +1045,14 @@ void OmffSystem::push(const api::ImageFrame& image) {
     // from its own (else the robot would stand lost until it drives back near a keyframe:
     // 27-77 s after a 3 s cover, bench/RESULTS.md). Not a relocalization: the pose is the
     // prediction, the new keyframe's landmarks are placed from it.
+    //
+    // Or, sooner, where the loop closer verified a mapped place that the map points could not
+    // track (map_at_relocalization): map on from the verified pose, a relocalization.
     const loop::RelocalizationBounds b = loop::relocalization_bounds(lost_travel_m_, lost_turn_rad_);
-    if (lost_blind_ && lost_prior_ok_ && wheel_prior && f.has_depth &&
-        api::seconds_between(f.t, *lost_seeing_since_) >= kRemapAfterS && b.max_distance_m < loop::RelocalizationBounds{}.max_distance_m) {
+    const bool remap_from_wheels = lost_blind_ && lost_prior_ok_ && wheel_prior &&
+                                   api::seconds_between(f.t, *lost_seeing_since_) >= kRemapAfterS &&
+                                   b.max_distance_m < loop::RelocalizationBounds{}.max_distance_m;
+    if ((map_at_relocalization || remap_from_wheels) && f.has_depth) {
       int with_depth = 0;
       for (const auto& p : mf.points) with_depth += (p.depth_m > 0.0 && p.depth_m <= options_.close_depth_m) ? 1 : 0;
       if (with_depth >= 100 || !mf.planes.empty()) {
@@ -1004,10 +1061,17 @@ void OmffSystem::push(const api::ImageFrame& image) {
         none.point.assign(mf.points.size(), -1);
         none.line.assign(mf.lines.size(), -1);
         none.plane.assign(mf.planes.size(), -1);
-        T_cw = T_pred;
+        T_cw = map_at_relocalization ? map_at_relocalization->T_world_camera.inverse() : T_pred;
         new_keyframe = create_keyframe(f, T_cw, empty, none, PoseResult{});
+        // Either way the map here is new: link it to the old one when it tracks there.
+        reanchor_ = Reanchor{f.t, new_keyframe, lost_travel_m_, lost_turn_rad_, 0};
         e.keyframe = true;
-        e.issues |= kIssueWheelAided;
+        if (map_at_relocalization) {
+          loop_->accept_relocalization(*map_at_relocalization, f.t, T_cw.inverse());
+          e.relocalized = true;
+        } else {
+          e.issues |= kIssueWheelAided;
+        }
         state_ = TrackingState::kTracking;
         velocity_ = Eigen::Isometry3d::Identity();
       }

@@ -101,6 +101,14 @@ struct LoopDetectorOptions {
   /// look-alikes out: the floor ahead of a tilted camera matches across a few decimetres of
   /// forward motion with 30-60 guided matches only (in_ge_quad). (default: 25)
   int relocalization_prior_min_inliers = 25;
+  /// ... and, with a prior, the points of up to this many keyframes nearest to it (within its
+  /// max_keyframe_distance_m / _angle_rad) are matched at once, in the world frame, each within
+  /// the search window where the prior projects it, and PnP runs on the union (ORB-SLAM3's
+  /// local-map search after a relocalization candidate): a view between keyframes, or farther
+  /// from each than one keyframe's points match, has enough matches in the union (needs no
+  /// place-recognition score either). The result with the most inliers, this or a single
+  /// keyframe's, is taken. 0: single keyframes only. (default: 8)
+  std::size_t relocalization_local_keyframes = 8;
 
   /// Verification without depth: when fewer than min_inliers of the query's descriptor matches
   /// land on candidate points with depth in [min_depth_m, max_depth_m] (depth missing, or beyond
@@ -263,6 +271,10 @@ class LoopDetector {
   const Stored* find(map::Id id) const;
   std::optional<LoopCandidate> relocalize_near(const LoopKeyFrame& frame, const RelocalizationPrior* prior,
                                               map::Id min_id, map::Id max_id) const;
+  // The prior's local map: the points of the keyframes nearest to it matched in its search
+  // window, one PnP over them all; the match is the keyframe with the most inliers.
+  std::optional<LoopCandidate> relocalize_local_map(const LoopKeyFrame& frame, const RelocalizationPrior& prior,
+                                                   map::Id min_id, map::Id max_id) const;
 
   std::shared_ptr<const Vocabulary> vocabulary_;
   api::CameraIntrinsics camera_;
