@@ -331,3 +331,96 @@ TEST(LoopDetector, RejectsBadInput) {
 
 }  // namespace
 }  // namespace slam::loop
+
+namespace slam::loop {
+namespace {
+
+// Relocalization with a prior against the union of the keyframes near it (ORB-SLAM3's local-map
+// search; LoopDetectorOptions::relocalization_local_keyframes): keyframes every 0.5 s (0.2 m) of
+// in_ge_quad's first leg up to 4 s of driving, then views 0.08-0.48 m ahead of the last one (the
+// floor ahead of the tilted camera grows in scale and fewer of one keyframe's features match).
+// Prior: the truth 2.8 cm / 0.01 rad off, bounds as after ~2 m on the wheels.
+class LoopDetectorLocalMap : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    const fs::path dir =
+        sim::record_once("in_ge_quad", 7.0, fs::temp_directory_path() / "robotd_loop_test_in_ge_quad_7s");
+    frames_ = new std::vector<LoopKeyFrame>;
+    testing::DatasetKeyFrameOptions o;
+    o.stride = 3;
+    camera_ = testing::for_each_dataset_keyframe(
+        dir, o, [&](const testing::DatasetKeyFrame& k) { frames_->push_back(k.keyframe); });
+  }
+  static void TearDownTestSuite() { delete frames_; }
+
+  static constexpr int kLastKeyframe = 150;  // frame index (every 15th from 0 is a keyframe)
+  static const LoopKeyFrame& frame(int index) { return (*frames_)[static_cast<std::size_t>(index / 3)]; }
+  static std::unique_ptr<LoopDetector> detector(std::size_t local_keyframes) {
+    LoopDetectorOptions options;
+    options.relocalization_local_keyframes = local_keyframes;
+    auto d = std::make_unique<LoopDetector>(shipped_vocabulary(), camera_, options);
+    for (int f = 0; f <= kLastKeyframe; f += 15) d->insert(frame(f));
+    return d;
+  }
+  static LoopDetector::RelocalizationPrior prior_at(const Eigen::Isometry3d& T_world_camera) {
+    LoopDetector::RelocalizationPrior prior;
+    prior.T_world_camera = T_world_camera * Eigen::Translation3d(0.02, 0.0, 0.02) *
+                           Eigen::AngleAxisd(0.01, Eigen::Vector3d::UnitY());
+    prior.max_distance_m = 0.3;
+    prior.max_rotation_rad = 0.15;
+    prior.search_distance_m = 0.08;
+    prior.search_rotation_rad = 0.04;
+    return prior;
+  }
+  // Where the relocalization puts the camera (the stored keyframes have true poses).
+  static Eigen::Isometry3d relocalized(const LoopCandidate& c) {
+    for (const auto& f : *frames_) {
+      if (f.id == c.match_id) return f.T_world_camera * c.T_match_query;
+    }
+    ADD_FAILURE() << "no keyframe " << c.match_id;
+    return Eigen::Isometry3d::Identity();
+  }
+
+  static std::vector<LoopKeyFrame>* frames_;
+  static api::CameraIntrinsics camera_;
+};
+std::vector<LoopKeyFrame>* LoopDetectorLocalMap::frames_ = nullptr;
+api::CameraIntrinsics LoopDetectorLocalMap::camera_;
+
+TEST_F(LoopDetectorLocalMap, MoreInliersThanOneKeyframeAndTheCameraWhereItIs) {
+  const auto single = detector(0), local = detector(8);
+  for (int ahead = 6; ahead <= 36; ahead += 6) {
+    LoopKeyFrame q = frame(kLastKeyframe + ahead);
+    q.id = 10000;
+    const auto prior = prior_at(q.T_world_camera);
+    const auto one = single->relocalize(q, prior);
+    const auto many = local->relocalize(q, prior);
+    const double dist = (q.T_world_camera.translation() - frame(kLastKeyframe).T_world_camera.translation()).norm();
+    std::printf("%.2f m ahead of the last keyframe: one keyframe %d inliers, the local map %d\n", dist,
+                one ? one->inliers : 0, many ? many->inliers : 0);
+    ASSERT_TRUE(many.has_value()) << dist << " m ahead";
+    const Eigen::Isometry3d err = q.T_world_camera.inverse() * relocalized(*many);
+    EXPECT_LT(err.translation().norm(), 0.01) << dist;
+    EXPECT_LT(Eigen::AngleAxisd(err.linear()).angle(), 0.01) << dist;
+    // The union holds the single keyframes' points: never fewer inliers, here 15% more.
+    if (one) {
+      EXPECT_GE(many->inliers, one->inliers * 115 / 100) << dist;
+    }
+  }
+}
+
+// A prior 1 m off the truth (a wheel odometry gone wrong): the window holds other floor, no
+// relocalization (and none could be wrong by more than the bounds).
+TEST_F(LoopDetectorLocalMap, APriorFarFromTheTruthFindsNothing) {
+  const auto local = detector(8);
+  for (int ahead : {6, 18, 30}) {
+    LoopKeyFrame q = frame(kLastKeyframe + ahead);
+    q.id = 10000;
+    const Eigen::Isometry3d wrong = q.T_world_camera * Eigen::Translation3d(0.0, 0.0, -1.0);  // 1 m back
+    const auto found = local->relocalize(q, prior_at(wrong));
+    EXPECT_FALSE(found.has_value()) << ahead << ": " << (found ? found->inliers : 0) << " inliers";
+  }
+}
+
+}  // namespace
+}  // namespace slam::loop
