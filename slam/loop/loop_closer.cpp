@@ -269,9 +269,11 @@ struct LoopCloser::Impl {
   }
 
   void relocalize_frame(LoopKeyFrameInput in);
+  // match_before: only the nodes stamped before it (none: every node of the run).
   std::optional<LoopRelocalization> relocalize(api::Time t, std::shared_ptr<const map::FrameFeatures> features,
                                                const Eigen::Isometry3d* T_world_camera_prior,
-                                               const RelocalizationBounds& bounds) const;
+                                               const RelocalizationBounds& bounds,
+                                               std::optional<api::Time> match_before = std::nullopt) const;
 
   Eigen::Isometry3d body_edge(const LoopCandidate& c) const { return T_body_camera * c.T_match_query * T_camera_body; }
 
@@ -442,8 +444,8 @@ void LoopCloser::Impl::relocalize_frame(LoopKeyFrameInput in) {
   const Eigen::Isometry3d T_world_camera = in.T_world_camera;
   // The loop thread itself: relocalize() never finds the detector busy here.
   // The pipeline's own pose is its prediction through the loss: the prior.
-  auto found = in.no_prior ? owner->relocalize(t, std::move(in.features))
-                           : owner->relocalize(t, std::move(in.features), T_world_camera, in.prior_bounds);
+  auto found = relocalize(t, std::move(in.features), in.no_prior ? nullptr : &T_world_camera, in.prior_bounds,
+                          in.match_before);
   if (found) {
     owner->accept_relocalization(*found, t, T_world_camera);
   }
@@ -525,18 +527,22 @@ std::optional<LoopRelocalization> LoopCloser::relocalize(api::Time t, std::share
 std::optional<LoopRelocalization> LoopCloser::Impl::relocalize(api::Time t,
                                                                std::shared_ptr<const map::FrameFeatures> features,
                                                                const Eigen::Isometry3d* T_world_camera_prior,
-                                                               const RelocalizationBounds& bounds) const {
+                                                               const RelocalizationBounds& bounds,
+                                                               std::optional<api::Time> match_before) const {
   const Impl& s = *this;
   if (!features) return std::nullopt;
-  std::size_t first = 0, count = 0;
+  std::size_t first = 0, count = 0, all = 0;
   {
     std::lock_guard<std::mutex> lock(s.mutex);
     first = s.loaded_nodes;
-    count = s.nodes.size();
+    count = all = s.nodes.size();
+    if (match_before) {
+      while (count > first && !(s.nodes[count - 1].t < *match_before)) --count;
+    }
   }
   if (count <= first) return std::nullopt;
   LoopKeyFrame frame;
-  frame.id = s.detector_id(count);
+  frame.id = s.detector_id(all);
   frame.t = t;
   frame.features = std::move(features);
   std::optional<LoopCandidate> found;

@@ -387,6 +387,7 @@ class ImsSystem final : public System {
       // The motion predicted since the last tracked frame before the loss.
       if (!loss_) {
         loss_ = Loss{};
+        loss_->since = frame.t;
         loss_->last_pose = last_tracked_pose_.value_or(e.T_world_camera);
         // That frame becomes a keyframe (unless one is close): the map then holds the view the
         // camera had when it lost sight, the one it will most likely see again first (the
@@ -412,6 +413,7 @@ class ImsSystem final : public System {
       p.image = frame;
       p.prior_bounds = loop::relocalization_bounds(loss_->travelled_m, loss_->turned_rad);
       p.no_prior = kidnapped_;
+      p.match_before = loss_->since;
       loop_->relocalize_async(std::move(p));
     };
     if (e.state == TrackingState::kTracking) {
@@ -421,11 +423,13 @@ class ImsSystem final : public System {
         if (previous_t) loss_->seen_since_s += api::seconds_between(frame.t, *previous_t);
         if (loss_->seen_since_s > kReanchorWindowS) {
           loss_.reset();  // no mapped place in sight: loops may still find it later
-        } else {
-          if (loss_->tracked_frames++ % 3 == 0) probe();
-          // No keyframe until re-anchored: a probe would find it (a keyframe of its own drifted
-          // pose) and re-anchor on nothing.
-          return;
+        } else if (loss_->tracked_frames++ % 3 == 0) {
+          // The probes search the keyframes of before the loss only (match_before): the ones
+          // made since, at the pose carried through the loss, cannot re-anchor the frame on
+          // themselves, so keyframes go on to the loop closer meanwhile (until 2026-12-12 they
+          // stopped for the window, which was 5 s: a place mapped before the loss and seen 8.5 s
+          // after it, od_cuboid cover 95-101, was never relocalized).
+          probe();
         }
       }
       last_tracked_frame_ = loop::LoopKeyFrameInput{};
@@ -523,6 +527,7 @@ class ImsSystem final : public System {
   /// A loss not yet re-anchored: the motion predicted since the last tracked frame (m, rad), the
   /// time tracked since the frames could see again (s), tracked frames since.
   struct Loss {
+    api::Time since;  // the first lost frame: probes search the keyframes stamped before it
     Eigen::Isometry3d last_pose = Eigen::Isometry3d::Identity();
     double travelled_m = 0.0, turned_rad = 0.0, seen_since_s = 0.0;
     int tracked_frames = 0;
@@ -530,7 +535,7 @@ class ImsSystem final : public System {
   std::optional<Loss> loss_;
   bool kidnapped_ = false;  // an IMU gap over kKidnapImuGapS since the last relocalization
   static constexpr double kKidnapImuGapS = 1.0;
-  static constexpr double kReanchorWindowS = 5.0;
+  static constexpr double kReanchorWindowS = 20.0;
   static constexpr double kLoopKeyframeDistanceM = 0.25;
   static constexpr double kLoopKeyframeAngleRad = 0.26;  // 15 degrees
   static constexpr double kLoopKeyframeIntervalS = 1.0;

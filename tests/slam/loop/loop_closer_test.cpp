@@ -13,6 +13,7 @@
 #include <iterator>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -265,6 +266,40 @@ TEST(LoopCloserRelocalization, AViewOfOnePlaneOnlyNeedsAPrior) {
   EXPECT_LT((found->T_world_camera.translation() - Scene::pose(0.5).translation()).norm(), 0.02);
   prior.translation() += Eigen::Vector3d(1.0, 0.0, 0.0);  // 1.15 m off: nothing near it matches
   EXPECT_FALSE(closer.relocalize(api::Time::from_seconds(30.0), scene.view(Scene::pose(0.5), 99), prior));
+}
+
+// A probe after a loss (relocalize_async with match_before, as IMS sends while it tracks on
+// from its prediction) searches only the keyframes stamped before the loss: the ones made since,
+// at the pose carried through it, would match the view best and re-anchor it on itself.
+TEST(LoopCloserRelocalization, AProbeSearchesOnlyTheKeyframesBeforeTheLoss) {
+  const Scene scene(false);
+  const auto probe_matches = [&](std::optional<api::Time> match_before) {
+    LoopCloser closer(shared_default_vocabulary(), calibration_for(scene.camera), synchronous());
+    scene.drive(&closer, 10, 1.0);  // x 0-1.8 m, t 1-5.5 s: before the loss
+    for (int k = 0; k < 5; ++k) {   // x 2.0-2.8 m, t 20-22 s: since
+      LoopKeyFrameInput in;
+      in.t = api::Time::from_seconds(20.0 + 0.5 * k);
+      in.T_world_camera = Scene::pose(2.0 + 0.2 * k);
+      in.features = scene.view(Scene::pose(2.0 + 0.2 * k), 50u + static_cast<unsigned>(k));
+      closer.add_keyframe(std::move(in));
+    }
+    while (closer.take_correction()) {
+    }
+    LoopKeyFrameInput p;
+    p.t = api::Time::from_seconds(23.0);
+    p.T_world_camera = Scene::pose(2.6);
+    p.features = scene.view(Scene::pose(2.6), 99);
+    p.match_before = match_before;
+    closer.relocalize_async(std::move(p));
+    const auto event = closer.take_correction();
+    return event ? std::optional<double>(event->match_t.seconds()) : std::nullopt;
+  };
+  const auto any = probe_matches(std::nullopt);
+  ASSERT_TRUE(any);
+  EXPECT_GE(*any, 20.0) << "the nearest keyframe, made after the loss, matches best";
+  const auto before = probe_matches(api::Time::from_seconds(10.0));
+  ASSERT_TRUE(before) << "the keyframes of before the loss see the place too";
+  EXPECT_LT(*before, 10.0);
 }
 
 TEST(LoopCloserRelocalization, ARestartedRunLocalizesInTheSavedMap) {

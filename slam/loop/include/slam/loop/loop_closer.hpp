@@ -114,6 +114,10 @@ struct LoopKeyFrameInput {
   /// without one apply (the off-plane rule).
   RelocalizationBounds prior_bounds;
   bool no_prior = false;
+  /// relocalize_async() only: when set, only keyframes stamped before it are searched (those of
+  /// before a loss: the keyframes made since, from a pose carried through the loss, must not
+  /// re-anchor the frame on themselves).
+  std::optional<api::Time> match_before;
 };
 
 /// Where relocalization put a lost frame.
