@@ -173,13 +173,14 @@ components:
         relocalization, or the first anchor in a map loaded with slam.load_map. The estimated
         trajectory was re-expressed with it before the event went out.
       type: object
-      required: [seq, kind, t, match_t, inliers, shift_m, yaw_change_rad, trajectory_revision]
+      required: [seq, kind, t, match_t, inliers, cue, shift_m, yaw_change_rad, trajectory_revision]
       properties:
         seq: {type: integer}
         kind: {type: string, enum: [loop, relocalization, map_localized]}
         t: {type: number, description: stamp of the keyframe (or frame) that recognized the place (s)}
         match_t: {type: number, description: "stamp of the matched keyframe (s; a loaded map's: that run's clock)"}
         inliers: {type: integer, description: geometric verification inliers}
+        cue: {type: string, enum: [orb, depth], description: "what recognized the place: ORB features (PnP) or the depth's shape (ICP)"}
         shift_m: {type: number, description: how far the live pose moved with the correction (m)}
         yaw_change_rad: {type: number, description: its heading change (rad)}
         trajectory_revision: {type: integer, description: "the estimated trajectory's revision after the correction"}

@@ -184,6 +184,7 @@ json to_json(const LoopEvent& e) {
           {"t", e.t.seconds()},
           {"match_t", e.match_t.seconds()},
           {"inliers", e.inliers},
+          {"cue", e.depth_geometry ? "depth" : "orb"},
           {"shift_m", e.shift_m},
           {"yaw_change_rad", e.yaw_change_rad},
           {"trajectory_revision", e.trajectory_revision}};

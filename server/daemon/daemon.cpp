@@ -372,6 +372,7 @@ struct Daemon::Impl {
       ev.t = c.t;
       ev.match_t = c.match_t;
       ev.inliers = c.inliers;
+      ev.depth_geometry = c.depth_geometry;
       ev.shift_m = p.shift_m;
       ev.yaw_change_rad = p.yaw_change_rad;
       ev.trajectory_revision = revision;

@@ -162,6 +162,9 @@ struct LoopEvent {
   Time t;        ///< stamp of the keyframe (or frame) that recognized the place
   Time match_t;  ///< stamp of the matched keyframe (a loaded map's: that run's clock)
   int inliers = 0;  ///< geometric verification inliers
+  /// What recognized the place: ORB features (bag of words, PnP) or the shape of the depth
+  /// (point-to-plane ICP, docs/loop.md "Depth-geometry loops"). JSON "cue": "orb" | "depth".
+  bool depth_geometry = false;
   /// How far the live pose moved with the correction (m) and its heading change (rad): the
   /// jump in the published pose stream.
   double shift_m = 0.0;

@@ -36,7 +36,7 @@ nlohmann::json to_json(const GoalRequest& g);
 nlohmann::json to_json(const Goal& g);
 nlohmann::json to_json(const TrajectoryPoint& p);
 nlohmann::json to_json(const SlipPoint& p);
-/// {"seq","kind","t","match_t","inliers","shift_m","yaw_change_rad","trajectory_revision"}
+/// {"seq","kind","t","match_t","inliers","cue","shift_m","yaw_change_rad","trajectory_revision"}
 nlohmann::json to_json(const LoopEvent& e);
 /// {"path","keyframes","bytes","milliseconds"}
 nlohmann::json to_json(const MapSaved& m);

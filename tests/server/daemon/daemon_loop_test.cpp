@@ -193,6 +193,7 @@ TEST(DaemonLoopTest, ALoopCorrectionReachesTheWebSocketAndTheServedTrajectoryFol
   const json ev = ws.read_type("loop");
   EXPECT_EQ(ev["kind"], "loop");
   EXPECT_EQ(ev["inliers"], 77);
+  EXPECT_EQ(ev["cue"], "orb");
   EXPECT_NEAR(ev["t"].get<double>(), loop.t.seconds(), 1e-6);
   EXPECT_NEAR(ev["match_t"].get<double>(), loop.match_t.seconds(), 1e-6);
   ASSERT_GE(ev["trajectory_revision"].get<std::uint64_t>(), 1u);
@@ -274,10 +275,13 @@ TEST(DaemonLoopTest, ALoopCorrectionReachesTheWebSocketAndTheServedTrajectoryFol
   again.t = stamps2.back();
   again.match_t = stamps2.front();
   again.inliers = 33;
+  again.depth_geometry = true;  // a depth-geometry loop: the dashboard is told the cue
   again.T_world_odom = planar(1.0, 0.0, 0.0);
   again.keyframes = {{stamps2.front(), again.T_world_odom}};
   injector.inject(again);
-  EXPECT_EQ(ws.read_type("loop")["inliers"], 33);
+  const json ev_again = ws.read_type("loop");
+  EXPECT_EQ(ev_again["inliers"], 33);
+  EXPECT_EQ(ev_again["cue"], "depth");
   const auto after_new_loop = by_seq(http_get(port, "/api/v1/trajectory?kind=estimated"));
   for (const auto& [seq, p] : settled) {
     EXPECT_DOUBLE_EQ(after_new_loop.at(seq)["x"].get<double>(), p["x"].get<double>()) << "old run, seq " << seq;

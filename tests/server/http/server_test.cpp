@@ -271,6 +271,7 @@ TEST(ServerLoopback, LoopEventsGoToEventsSubscribersAfterTheRewrite) {
   EXPECT_DOUBLE_EQ(ev["t"].get<double>(), 12.5);
   EXPECT_DOUBLE_EQ(ev["match_t"].get<double>(), 3.0);
   EXPECT_EQ(ev["inliers"], 61);
+  EXPECT_EQ(ev["cue"], "orb");
   EXPECT_DOUBLE_EQ(ev["shift_m"].get<double>(), 0.4);
   EXPECT_DOUBLE_EQ(ev["yaw_change_rad"].get<double>(), -0.1);
   EXPECT_EQ(ev["trajectory_revision"], revision);
