@@ -67,10 +67,7 @@ std::optional<LoopCandidate> GeometricLoopDetector::process(map::Id id, api::Tim
     return std::nullopt;
   }
   // The drift bound of the ORB detector's plausibility check, for the path between the two.
-  const auto bound_m = [&](const Stored& m) {
-    return std::min(drift_.max_correction_floor_m + drift_.max_correction_fraction * (query.path_m - m.path_m),
-                    drift_.max_correction_cap_m);
-  };
+  const auto bound_m = [&](const Stored& m) { return max_correction_m(drift_, query.path_m - m.path_m); };
   const Eigen::Vector3d axis = T_world_camera.linear().col(2);
   struct Near {
     const Stored* kf;
@@ -118,8 +115,7 @@ std::optional<LoopCandidate> GeometricLoopDetector::process(map::Id id, api::Tim
       continue;
     }
     const Eigen::Isometry3d correction = T_tracked.inverse() * icp.T_target_source;
-    if (!(correction.translation().norm() <= bound_m(m)) ||
-        !(Eigen::AngleAxisd(correction.linear()).angle() <= drift_.max_rotation_correction_rad)) {
+    if (!correction_plausible(drift_, correction, query.path_m - m.path_m)) {
       note(GeometricRejection::kImplausible);
       continue;
     }

@@ -197,11 +197,7 @@ std::optional<LoopCandidate> LoopDetector::verify_plausible(std::size_t query_in
   // The correction the loop asks for: the measured pose of the query in the match's frame
   // against tracking's.
   const Eigen::Isometry3d correction = T_tracked.inverse() * loop->T_match_query;
-  const double travelled_m = query.path_m - match.path_m;
-  if (!(correction.translation().norm() <=
-        std::min(options_.max_correction_floor_m + options_.max_correction_fraction * travelled_m,
-                 options_.max_correction_cap_m)) ||
-      !(Eigen::AngleAxisd(correction.linear()).angle() <= options_.max_rotation_correction_rad)) {
+  if (!correction_plausible(options_, correction, query.path_m - match.path_m)) {
     note(LoopRejection::kImplausible);
     return std::nullopt;
   }
@@ -267,6 +263,15 @@ const LoopDetector::Stored* LoopDetector::find(map::Id id) const {
   const auto it = std::lower_bound(keyframes_.begin(), keyframes_.end(), id,
                                    [](const Stored& s, map::Id key) { return s.id < key; });
   return it == keyframes_.end() || it->id != id ? nullptr : &*it;
+}
+
+double max_correction_m(const LoopDetectorOptions& o, double travelled_m) {
+  return std::min(o.max_correction_floor_m + o.max_correction_fraction * travelled_m, o.max_correction_cap_m);
+}
+
+bool correction_plausible(const LoopDetectorOptions& o, const Eigen::Isometry3d& correction, double travelled_m) {
+  return correction.translation().norm() <= max_correction_m(o, travelled_m) &&
+         Eigen::AngleAxisd(correction.linear()).angle() <= o.max_rotation_correction_rad;
 }
 
 int count_off_plane_points(const std::vector<Eigen::Vector3d>& points, double plane_threshold_m,

@@ -28,4 +28,17 @@ inline Eigen::Isometry3d truth_at(const std::vector<api::StampedPose>& truth, ap
   return geometry::to_isometry(*best);
 }
 
+/// The camera's motion between two estimates (from before a cover to after it): the true one and
+/// the estimate's error against it (truth^-1 * estimated; a wrong anchor shows as metres).
+struct CoverMotion {
+  Eigen::Isometry3d truth;
+  Eigen::Isometry3d error;
+};
+template <typename Estimate>
+CoverMotion motion_across(const std::vector<api::StampedPose>& truth, const Estimate& from, const Estimate& to) {
+  const Eigen::Isometry3d est = from.T_world_camera.inverse() * to.T_world_camera;
+  const Eigen::Isometry3d gt = truth_at(truth, from.t).inverse() * truth_at(truth, to.t);
+  return {gt, gt.inverse() * est};
+}
+
 }  // namespace slam::test

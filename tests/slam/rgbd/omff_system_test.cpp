@@ -272,7 +272,7 @@ namespace slam {
 namespace {
 
 using test::cover_frame;
-using test::truth_at;
+using test::motion_across;
 
 // A covered lens (slam_run --cover): 1 s of black frames with no valid depth while the robot
 // drives on and the wheels and the IMU keep counting. OMFF must not claim tracking on them
@@ -306,9 +306,7 @@ TEST(OmffSystem, ACoveredLensIsLostThenRelocalizedWhereTheCameraIs) {
   ASSERT_NE(before, nullptr) << "not tracking before the cover";
   ASSERT_NE(relocalized, nullptr) << "never relocalized after the cover";
   const double latency = relocalized->t.seconds() - kTo;
-  const Eigen::Isometry3d est = before->T_world_camera.inverse() * relocalized->T_world_camera;
-  const Eigen::Isometry3d gt = truth_at(truth, before->t).inverse() * truth_at(truth, relocalized->t);
-  const Eigen::Isometry3d err = gt.inverse() * est;
+  const auto [gt, err] = motion_across(truth, *before, *relocalized);
   std::printf("omff covered %.1f-%.1f s: relocalized %.3f s after, motion across the cover %.2f m, off by %.4f m "
               "%.4f rad\n",
               kFrom, kTo, latency, gt.translation().norm(), err.translation().norm(),
@@ -352,9 +350,7 @@ TEST(OmffSystem, MapsOnFromTheWheelsWhenNoMappedPlaceIsInSightAfterACover) {
   }
   ASSERT_NE(before, nullptr);
   ASSERT_NE(again, nullptr) << "never tracking after the cover";
-  const Eigen::Isometry3d est = before->T_world_camera.inverse() * again->T_world_camera;
-  const Eigen::Isometry3d gt = truth_at(truth, before->t).inverse() * truth_at(truth, again->t);
-  const Eigen::Isometry3d err = gt.inverse() * est;
+  const auto [gt, err] = motion_across(truth, *before, *again);
   std::printf("omff covered %.1f-%.1f s: tracking %.3f s after (relocalized %d, keyframe %d), motion %.2f m, off by "
               "%.4f m %.4f rad\n",
               kFrom, kTo, again->t.seconds() - kTo, again->relocalized ? 1 : 0, again->keyframe ? 1 : 0,

@@ -363,7 +363,7 @@ namespace slam {
 namespace {
 
 using test::cover_frame;
-using test::truth_at;
+using test::motion_across;
 
 // A covered lens (slam_run --cover) on the 9 s in_ge_quad sequence, with loop closure: 1 s of
 // black frames without depth while the robot drives its first leg, the IMU and wheels still
@@ -411,9 +411,7 @@ TEST(ImsCoveredLens, IsLostWhileCoveredThenRelocalizedWhereTheCameraIs) {
   // Re-anchored on a keyframe from before the cover, not on one of its own since.
   EXPECT_LE(relocalized->loop->match_t.seconds(), kFrom);
   const double latency = relocalized->t.seconds() - kTo;
-  const Eigen::Isometry3d est = before->T_world_camera.inverse() * relocalized->T_world_camera;
-  const Eigen::Isometry3d gt = truth_at(truth, before->t).inverse() * truth_at(truth, relocalized->t);
-  const Eigen::Isometry3d err = gt.inverse() * est;
+  const auto [gt, err] = motion_across(truth, *before, *relocalized);
   std::printf("ims covered %.1f-%.1f s: relocalized %.3f s after (on the keyframe of %.2f s, %d inliers), motion "
               "across the cover %.2f m, off by %.4f m %.4f rad\n",
               kFrom, kTo, latency, relocalized->loop->match_t.seconds(), relocalized->loop->inliers,

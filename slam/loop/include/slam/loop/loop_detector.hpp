@@ -287,6 +287,13 @@ class LoopDetector {
   int keyframes_since_loop_ = 1 << 20;  // process() calls since the last accepted loop
 };
 
+/// The drift bound (m) of `o`: how far a loop's correction may move the query camera after the
+/// camera travelled `travelled_m` since the matched keyframe (floor + fraction * path, capped).
+double max_correction_m(const LoopDetectorOptions& o, double travelled_m);
+/// Whether a loop's `correction` (the measured relative pose against tracking's) is plausible
+/// drift: within max_correction_m() and max_rotation_correction_rad. NaN is refused.
+bool correction_plausible(const LoopDetectorOptions& o, const Eigen::Isometry3d& correction, double travelled_m);
+
 /// How many of `points` (m) lie further than `off_plane_distance_m` from the plane that holds
 /// most of them (3-point RANSAC with `plane_threshold_m`, deterministic): the off-plane rule of
 /// relocalization (LoopDetectorOptions::relocalization_min_off_plane_inliers), for a pipeline's
