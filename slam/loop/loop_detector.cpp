@@ -269,9 +269,13 @@ double max_correction_m(const LoopDetectorOptions& o, double travelled_m) {
   return std::min(o.max_correction_floor_m + o.max_correction_fraction * travelled_m, o.max_correction_cap_m);
 }
 
+bool offset_within(const Eigen::Isometry3d& offset, double max_distance_m, double max_rotation_rad) {
+  // Written to refuse NaN.
+  return offset.translation().norm() <= max_distance_m && Eigen::AngleAxisd(offset.linear()).angle() <= max_rotation_rad;
+}
+
 bool correction_plausible(const LoopDetectorOptions& o, const Eigen::Isometry3d& correction, double travelled_m) {
-  return correction.translation().norm() <= max_correction_m(o, travelled_m) &&
-         Eigen::AngleAxisd(correction.linear()).angle() <= o.max_rotation_correction_rad;
+  return offset_within(correction, max_correction_m(o, travelled_m), o.max_rotation_correction_rad);
 }
 
 int count_off_plane_points(const std::vector<Eigen::Vector3d>& points, double plane_threshold_m,
@@ -332,11 +336,7 @@ std::optional<LoopCandidate> LoopDetector::relocalize_near(const LoopKeyFrame& f
     if (!found) continue;
     if (prior) {
       const Eigen::Isometry3d off = prior->T_world_camera.inverse() * match->T_world_camera * found->T_match_query;
-      // Written to refuse NaN.
-      if (!(off.translation().norm() <= prior->max_distance_m) ||
-          !(Eigen::AngleAxisd(off.linear()).angle() <= prior->max_rotation_rad)) {
-        continue;
-      }
+      if (!offset_within(off, prior->max_distance_m, prior->max_rotation_rad)) continue;
     }
     if (!best || found->inliers > best->inliers) best = found;
   }
@@ -664,10 +664,8 @@ std::optional<LoopCandidate> LoopDetector::relocalize_local_map(const LoopKeyFra
     }
   }
   const Eigen::Isometry3d T_world_query = pnp->T_query_x.inverse();
-  const Eigen::Isometry3d off = prior.T_world_camera.inverse() * T_world_query;
-  if (!(off.translation().norm() <= prior.max_distance_m) ||
-      !(Eigen::AngleAxisd(off.linear()).angle() <= prior.max_rotation_rad)) {
-    return std::nullopt;  // written to refuse NaN
+  if (!offset_within(prior.T_world_camera.inverse() * T_world_query, prior.max_distance_m, prior.max_rotation_rad)) {
+    return std::nullopt;
   }
   std::vector<int> per_keyframe(near.size(), 0);
   for (std::size_t i = 0; i < object.size(); ++i) per_keyframe[object_source[i]] += pnp->inlier[i] ? 1 : 0;

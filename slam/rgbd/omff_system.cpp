@@ -643,10 +643,7 @@ std::optional<Eigen::Isometry3d> OmffSystem::relocalize(const Frame& f, const Ei
     const PoseResult pr = optimize_pose(p, T, options_.pose);
     if (pr.point_inliers < 15) continue;
     if (T_cw_prior) {
-      // Written to refuse NaN.
-      const Eigen::Isometry3d off = *T_cw_prior * pr.T_camera_world.inverse();
-      if (!(off.translation().norm() <= bounds.max_distance_m) ||
-          !(Eigen::AngleAxisd(off.linear()).angle() <= bounds.max_rotation_rad)) {
+      if (!loop::offset_within(*T_cw_prior * pr.T_camera_world.inverse(), bounds.max_distance_m, bounds.max_rotation_rad)) {
         continue;
       }
     } else {
@@ -930,9 +927,7 @@ void OmffSystem::push(const api::ImageFrame& image) {
     const Eigen::Isometry3d* reloc_prior = lost_prior_ok_ ? &T_pred : nullptr;
     const loop::RelocalizationBounds bounds = loop::relocalization_bounds(lost_travel_m_, lost_turn_rad_);
     const auto within_bounds = [&](const Eigen::Isometry3d& T_cw_found) {
-      const Eigen::Isometry3d off = T_pred * T_cw_found.inverse();  // written to refuse NaN
-      return off.translation().norm() <= bounds.max_distance_m &&
-             Eigen::AngleAxisd(off.linear()).angle() <= bounds.max_rotation_rad;
+      return loop::offset_within(T_pred * T_cw_found.inverse(), bounds.max_distance_m, bounds.max_rotation_rad);
     };
     if (reloc_prior) {
       // The wheels carried the pose through the loss: track from their prediction against the
@@ -1001,11 +996,9 @@ void OmffSystem::push(const api::ImageFrame& image) {
         const map::Id reference = reference_kf_;
         reference_kf_ = near;
         TrackResult rr = track(f, r.pose.T_camera_world, prior, wheel_prior, &e.stages);
-        const Eigen::Isometry3d off = r.pose.T_camera_world * rr.pose.T_camera_world.inverse();
-        // Written to refuse NaN.
         if (rr.tracked && rr.pose.point_inliers >= options_.relocalization_min_inliers &&
-            off.translation().norm() <= bounds.max_distance_m &&
-            Eigen::AngleAxisd(off.linear()).angle() <= bounds.max_rotation_rad) {
+            loop::offset_within(r.pose.T_camera_world * rr.pose.T_camera_world.inverse(), bounds.max_distance_m,
+                                bounds.max_rotation_rad)) {
           r = std::move(rr);
           e.relocalized = true;
           reanchor_.reset();

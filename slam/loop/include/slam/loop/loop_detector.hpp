@@ -287,6 +287,10 @@ class LoopDetector {
   int keyframes_since_loop_ = 1 << 20;  // process() calls since the last accepted loop
 };
 
+/// Whether `offset` (a pose against the one it should be near) moves at most `max_distance_m`
+/// and turns at most `max_rotation_rad`; non-finite offsets are refused.
+bool offset_within(const Eigen::Isometry3d& offset, double max_distance_m, double max_rotation_rad);
+
 /// The drift bound (m) of `o`: how far a loop's correction may move the query camera after the
 /// camera travelled `travelled_m` since the matched keyframe (floor + fraction * path, capped).
 double max_correction_m(const LoopDetectorOptions& o, double travelled_m);
