@@ -180,7 +180,7 @@ components:
         t: {type: number, description: stamp of the keyframe (or frame) that recognized the place (s)}
         match_t: {type: number, description: "stamp of the matched keyframe (s; a loaded map's: that run's clock)"}
         inliers: {type: integer, description: geometric verification inliers}
-        cue: {type: string, enum: [orb, depth], description: "what recognized the place: ORB features (PnP) or the depth's shape (ICP)"}
+        cue: {type: string, enum: [orb, depth, floor], description: "what recognized the place: ORB features (PnP), the depth's shape (ICP) or the floor's texture (bird's-eye image alignment)"}
         shift_m: {type: number, description: how far the live pose moved with the correction (m)}
         yaw_change_rad: {type: number, description: its heading change (rad)}
         trajectory_revision: {type: integer, description: "the estimated trajectory's revision after the correction"}

@@ -39,6 +39,15 @@
 //       GeometricLoopDetector with the simulated odometry of `correct` (drift 0 and scale 1:
 //       the truth): loops accepted, false ones (measured pose > 0.3 m or 0.1 rad off the
 //       truth), rejections, and the time per keyframe (cloud + candidates + ICP)
+//   loop_bench floor --dataset DIR [--stride N] [--offset N] [--max-pairs N]
+//       the floor-texture cue (docs/loop.md "Floor-texture loops"): each keyframe's floor patch
+//       (time, contrast, how many keyframes have one), then align_floor_patches() over pairs of
+//       keyframes > 10 s apart whose cameras look within 0.5 rad of each other, by how far
+//       apart the bodies truly are (< 0.3 m: the same place; 0.3-0.8 m: the patches still
+//       overlap; 0.8-3 m: another place), each from the true heading 2 deg off (tracking's
+//       drift): accepted, right (the measured pose within 2 cm and 0.02 rad of the truth),
+//       wrong, and the time per alignment. At most N pairs per class (default 150), spread
+//       over the run.
 //
 // Figures go to bench/RESULTS.md.
 
@@ -48,6 +57,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <exception>
 #include <filesystem>
 #include <stdexcept>
@@ -57,6 +67,7 @@
 
 #include "slam/io/dataset.hpp"
 #include "slam/loop/depth_icp.hpp"
+#include "slam/loop/floor_texture.hpp"
 #include "slam/loop/geometric_loop_detector.hpp"
 #include "slam/loop/keyframe_database.hpp"
 #include "slam/loop/loop_detector.hpp"
@@ -86,10 +97,11 @@ struct Args {
   bool plausibility = true;  // detect: the drift plausibility check (--plausibility off)
   bool depth = true;  // detect, alias: --depth off drops every keypoint's depth (verification without depth)
   double drift_per_m = 0.005, scale = 1.005;  // correct: the simulated odometry's errors
+  int max_pairs = 150;  // floor: pairs aligned per distance class
 };
 
 Args parse(int argc, char** argv) {
-  if (argc < 2) throw std::invalid_argument("usage: loop_bench vocab|place|detect|correct|alias|graph|geometry [options]");
+  if (argc < 2) throw std::invalid_argument("usage: loop_bench vocab|place|detect|correct|alias|graph|geometry|floor [options]");
   Args a;
   a.mode = argv[1];
   for (int i = 2; i < argc; ++i) {
@@ -108,6 +120,7 @@ Args parse(int argc, char** argv) {
     else if (arg == "--depth") a.depth = std::string_view(v) != "off";
     else if (arg == "--drift-per-m") a.drift_per_m = std::stod(v);
     else if (arg == "--scale") a.scale = std::stod(v);
+    else if (arg == "--max-pairs") a.max_pairs = std::max(1, std::stoi(v));
     else throw std::invalid_argument("unknown option " + std::string(arg));
   }
   return a;
@@ -519,7 +532,7 @@ int bench_geometry(const Args& a) {
     rules.max_correction_cap_m = 0.5;  // as the loop closer
     slam::loop::GeometricLoopDetector detector(rules, geo);
     std::size_t loops = 0, wrong = 0, icp_runs = 0;
-    std::size_t why[6] = {0, 0, 0, 0, 0, 0};
+    std::size_t why[7] = {0, 0, 0, 0, 0, 0, 0};  // by GeometricRejection (no floor patches here)
     std::vector<double> ms;
     double worst_m = 0.0, worst_rad = 0.0, best_eigen = 0.0;
     for (std::size_t k = 0; k < n; ++k) {
@@ -551,6 +564,86 @@ int bench_geometry(const Args& a) {
   return 0;
 }
 
+int bench_floor(const Args& a) {
+  using slam::loop::FloorPatch;
+  const api::Calibration calibration = slam::io::DatasetPlayer(a.dataset).calibration();
+  const Eigen::Isometry3d T_camera_body = calibration.T_body_camera.inverse();
+  std::vector<Eigen::Isometry3d> body;  // true body poses
+  std::vector<api::Time> stamps;
+  std::vector<FloorPatch> patches;
+  std::vector<double> patch_ms, contrast;
+  slam::loop::testing::for_each_dataset_keyframe(a.dataset, keyframe_options(a), [&](const slam::loop::testing::DatasetKeyFrame& k) {
+    body.push_back(k.keyframe.T_world_camera * T_camera_body);
+    stamps.push_back(k.keyframe.t);
+    const std::clock_t c0 = std::clock();
+    patches.push_back(slam::loop::make_floor_patch(k.color, k.depth, calibration.camera, calibration.T_body_camera));
+    patch_ms.push_back(1e3 * static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC);
+    if (!patches.back().empty()) contrast.push_back(patches.back().contrast);
+  });
+  const std::size_t n = body.size();
+  std::printf("%s: %zu keyframes (every %d-th frame from %d); floor patch %.1f ms CPU median, %.1f max; with a patch: %zu "
+              "(contrast median %.2f grey levels)\n",
+              a.dataset.string().c_str(), n, a.stride, a.offset, percentile(patch_ms, 0.5), percentile(patch_ms, 1.0),
+              contrast.size(), percentile(contrast, 0.5));
+  const auto yaw_of = [](const Eigen::Isometry3d& T) { return std::atan2(T.linear()(1, 0), T.linear()(0, 0)); };
+  struct Pair {
+    std::size_t q, m;
+  };
+  const double bounds[4] = {0.0, 0.3, 0.8, 3.0};
+  const char* names[3] = {"same place (< 0.3 m)", "overlapping (0.3-0.8 m)", "another place (0.8-3 m)"};
+  std::vector<Pair> classes[3];
+  for (std::size_t q = 0; q < n; ++q) {
+    for (std::size_t m = 0; m < q; ++m) {
+      if (patches[q].empty() || patches[m].empty() || api::seconds_between(stamps[q], stamps[m]) < 10.0) continue;
+      const Eigen::Isometry3d d = body[m].inverse() * body[q];
+      if (std::abs(yaw_of(d)) > 0.5) continue;
+      const double dist = d.translation().head<2>().norm();
+      for (int c = 0; c < 3; ++c) {
+        if (dist >= bounds[c] && dist < bounds[c + 1]) classes[c].push_back({q, m});
+      }
+    }
+  }
+  std::vector<double> align_ms;
+  for (int c = 0; c < 3; ++c) {
+    // At most max_pairs, spread evenly over the class.
+    const std::size_t total = classes[c].size();
+    const std::size_t take = std::min<std::size_t>(total, static_cast<std::size_t>(a.max_pairs));
+    std::size_t accepted = 0, right = 0, wrong = 0;
+    double worst_m = 0.0, worst_rad = 0.0, best_wrong_ncc = 0.0;
+    // How far off the truth the wrong ones are (a floor that repeats itself: the repeat).
+    double wrong_min_m = 1e9, wrong_max_m = 0.0;
+    for (std::size_t i = 0; i < take; ++i) {
+      const Pair p = classes[c][i * total / take];
+      const Eigen::Isometry3d truth = body[p.m].inverse() * body[p.q];
+      const std::clock_t c0 = std::clock();
+      const slam::loop::FloorAlignment al =
+          slam::loop::align_floor_patches(patches[p.q], patches[p.m], yaw_of(truth) + 0.035);
+      align_ms.push_back(1e3 * static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC);
+      if (!al.accepted) continue;
+      ++accepted;
+      const Eigen::Isometry3d err = truth.inverse() * al.T_match_query;
+      const double e_m = err.translation().head<2>().norm(), e_rad = std::abs(yaw_of(err));
+      if (e_m <= 0.02 && e_rad <= 0.02) {
+        ++right;
+        worst_m = std::max(worst_m, e_m);
+        worst_rad = std::max(worst_rad, e_rad);
+      } else {
+        ++wrong;
+        best_wrong_ncc = std::max(best_wrong_ncc, al.correlation);
+        wrong_min_m = std::min(wrong_min_m, e_m);
+        wrong_max_m = std::max(wrong_max_m, e_m);
+      }
+    }
+    std::printf("%s: %zu pairs, %zu aligned: %zu accepted, %zu right (worst %.1f mm, %.4f rad), %zu wrong (best ncc %.2f, "
+                "%.2f-%.2f m off the truth)\n",
+                names[c], total, take, accepted, right, 1e3 * worst_m, worst_rad, wrong, best_wrong_ncc,
+                wrong ? wrong_min_m : 0.0, wrong_max_m);
+  }
+  std::printf("alignment %.1f ms CPU median, %.1f max (%zu)\n", percentile(align_ms, 0.5), percentile(align_ms, 1.0),
+              align_ms.size());
+  return 0;
+}
+
 int main(int argc, char** argv) {
   try {
     const Args a = parse(argc, argv);
@@ -561,7 +654,8 @@ int main(int argc, char** argv) {
     if (a.mode == "graph") return bench_graph(a);
     if (a.mode == "alias") return bench_alias(a);
     if (a.mode == "geometry") return bench_geometry(a);
-    throw std::invalid_argument("unknown mode " + a.mode + " (vocab, place, detect, correct, alias, graph, geometry)");
+    if (a.mode == "floor") return bench_floor(a);
+    throw std::invalid_argument("unknown mode " + a.mode + " (vocab, place, detect, correct, alias, graph, geometry, floor)");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "loop_bench: %s\n", e.what());
     return 1;

@@ -213,7 +213,8 @@ function onLoop(msg) {
   if (model.loopMarks.length > 200) model.loopMarks.shift();
   series.estimated.reload();
   const what = { loop: 'loop closed', relocalization: 'relocalized', map_localized: 'localized in the saved map' };
-  const by = msg.cue === 'depth' ? ' (by the depth\'s shape)' : '';
+  const cues = { depth: ' (by the depth\'s shape)', floor: ' (by the floor\'s texture)' };
+  const by = cues[msg.cue] ?? '';
   say(`${what[msg.kind] ?? msg.kind}${by}: pose corrected by ${fmt(msg.shift_m)} m, ${fmt(msg.yaw_change_rad * 180 / Math.PI, 1)}°`);
   pollMetrics();
 }

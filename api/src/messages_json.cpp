@@ -178,13 +178,22 @@ const char* to_string(LoopEvent::Kind kind) {
   return "unknown";
 }
 
+const char* to_string(LoopEvent::Cue cue) {
+  switch (cue) {
+    case LoopEvent::Cue::kOrb: return "orb";
+    case LoopEvent::Cue::kDepth: return "depth";
+    case LoopEvent::Cue::kFloor: return "floor";
+  }
+  return "unknown";
+}
+
 json to_json(const LoopEvent& e) {
   return {{"seq", e.seq},
           {"kind", to_string(e.kind)},
           {"t", e.t.seconds()},
           {"match_t", e.match_t.seconds()},
           {"inliers", e.inliers},
-          {"cue", e.depth_geometry ? "depth" : "orb"},
+          {"cue", to_string(e.cue)},
           {"shift_m", e.shift_m},
           {"yaw_change_rad", e.yaw_change_rad},
           {"trajectory_revision", e.trajectory_revision}};

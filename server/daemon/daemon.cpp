@@ -118,6 +118,15 @@ api::LoopEvent::Kind to_api(slam::LoopCorrection::Kind kind) {
   return api::LoopEvent::Kind::kLoop;
 }
 
+api::LoopEvent::Cue to_api(slam::LoopCorrection::Cue cue) {
+  switch (cue) {
+    case slam::LoopCorrection::Cue::kOrb: return api::LoopEvent::Cue::kOrb;
+    case slam::LoopCorrection::Cue::kDepth: return api::LoopEvent::Cue::kDepth;
+    case slam::LoopCorrection::Cue::kFloor: return api::LoopEvent::Cue::kFloor;
+  }
+  return api::LoopEvent::Cue::kOrb;
+}
+
 // Sleeps until `deadline` or until `stop` is set (checked every 20 ms at most).
 void sleep_until_or_stop(std::chrono::steady_clock::time_point deadline, const std::atomic<bool>& stop) {
   while (!stop.load()) {
@@ -372,7 +381,7 @@ struct Daemon::Impl {
       ev.t = c.t;
       ev.match_t = c.match_t;
       ev.inliers = c.inliers;
-      ev.depth_geometry = c.depth_geometry;
+      ev.cue = to_api(c.cue);
       ev.shift_m = p.shift_m;
       ev.yaw_change_rad = p.yaw_change_rad;
       ev.trajectory_revision = revision;

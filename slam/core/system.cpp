@@ -14,6 +14,15 @@ const char* to_string(LoopCorrection::Kind kind) {
   return "unknown";
 }
 
+const char* to_string(LoopCorrection::Cue cue) {
+  switch (cue) {
+    case LoopCorrection::Cue::kOrb: return "orb";
+    case LoopCorrection::Cue::kDepth: return "depth";
+    case LoopCorrection::Cue::kFloor: return "floor";
+  }
+  return "unknown";
+}
+
 Eigen::Isometry3d apply_loop_correction(const LoopCorrection& correction, api::Time t,
                                         const Eigen::Isometry3d& T_world_x, const Eigen::Isometry3d& T_world_odom_then) {
   const auto& kfs = correction.keyframes;

@@ -4,9 +4,9 @@
 # private: the public headers speak Eigen, api and slam_map.
 robot_add_library(slam_loop ALIAS slam_loop
   SOURCES vocabulary.cpp vocabulary_file.cpp keyframe_database.cpp loop_detector.cpp pose_graph.cpp
-          loop_closer.cpp map_file.cpp depth_icp.cpp geometric_loop_detector.cpp
+          loop_closer.cpp map_file.cpp depth_icp.cpp geometric_loop_detector.cpp floor_texture.cpp
   DEPS robot::api robot::slam_map robot::slam_core Eigen3::Eigen
-  PRIVATE_DEPS robot::slam_features robot::slam_geometry Ceres::ceres opencv_core opencv_calib3d)
+  PRIVATE_DEPS robot::slam_features robot::slam_geometry Ceres::ceres opencv_core opencv_imgproc opencv_video opencv_calib3d)
 # The vocabulary shipped with the project (trained by vocab_train, docs/loop.md).
 target_compile_definitions(slam_loop PRIVATE
   ROBOT_DEFAULT_VOCABULARY="${PROJECT_SOURCE_DIR}/data/vocab/orb_vocab.bin")

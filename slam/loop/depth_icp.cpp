@@ -8,36 +8,14 @@
 #include <cstring>
 #include <limits>
 
+#include "depth_reader.hpp"
 #include "slam/geometry/camera.hpp"
 
 namespace slam::loop {
 
 namespace {
 
-// Depth (m) at a pixel, 0 when none or outside [min, max].
-class DepthReader {
- public:
-  DepthReader(const api::Image& image, double min_m, double max_m) : image_(image), min_m_(min_m), max_m_(max_m) {}
-  double at(int u, int v) const {
-    if (u < 0 || v < 0 || u >= image_.width || v >= image_.height) return 0.0;
-    const std::uint8_t* row = image_.data->data() + static_cast<std::size_t>(v) * image_.step;
-    double z = 0.0;
-    if (image_.format == api::PixelFormat::kDepthU16) {
-      std::uint16_t raw = 0;
-      std::memcpy(&raw, row + 2 * static_cast<std::size_t>(u), 2);
-      z = raw / image_.depth_scale;
-    } else {
-      float raw = 0.0f;
-      std::memcpy(&raw, row + 4 * static_cast<std::size_t>(u), 4);
-      z = raw;
-    }
-    return std::isfinite(z) && z >= min_m_ && z <= max_m_ ? z : 0.0;
-  }
-
- private:
-  const api::Image& image_;
-  double min_m_, max_m_;
-};
+using internal::DepthReader;
 
 using Matrix6 = Eigen::Matrix<double, 6, 6>;
 using Vector6 = Eigen::Matrix<double, 6, 1>;
@@ -96,14 +74,7 @@ DepthCloud make_depth_cloud(const api::Image& depth, const api::CameraIntrinsics
   DepthCloud cloud;
   cloud.camera = camera;
   cloud.step_px = std::max(1, options.grid_step_px);
-  const bool usable = !depth.empty() && depth.width == camera.width && depth.height == camera.height &&
-                      camera.fx > 0 && camera.fy > 0 &&
-                      (depth.format == api::PixelFormat::kDepthU16 || depth.format == api::PixelFormat::kDepthF32) &&
-                      (depth.format != api::PixelFormat::kDepthU16 || depth.depth_scale > 0) &&
-                      depth.step >= static_cast<std::size_t>(depth.width) *
-                                         (depth.format == api::PixelFormat::kDepthU16 ? 2u : 4u) &&
-                      depth.data->size() >= depth.step * static_cast<std::size_t>(depth.height);
-  if (!usable) return cloud;
+  if (!internal::usable_depth(depth, camera)) return cloud;
   const geometry::PinholeCamera pinhole(camera);
   const DepthReader reader(depth, options.min_depth_m, options.max_depth_m);
   const int step = cloud.step_px;

@@ -95,7 +95,7 @@ struct LoopCloser::Impl {
           oo.num_features = o.orb_features;
           return oo;
         }()),
-        geometric(o.detector, o.geometric) {
+        geometric(o.detector, o.geometric, calibration.T_body_camera) {
     if (options.sequential_neighbours < 1 || options.queue_capacity < 1 || options.map_anchor_consistency < 1) {
       throw std::invalid_argument("loop closer: options out of range");
     }
@@ -195,6 +195,15 @@ struct LoopCloser::Impl {
       cloud = std::make_shared<const DepthCloud>(make_depth_cloud(in.image.depth, calibration.camera, options.geometric.cloud));
       cloud_ms = ms_since(tc);
     }
+    // The floor patch of the floor-texture cue (timed with the geometric cue).
+    std::shared_ptr<const FloorPatch> floor;
+    if (options.geometric_loops && options.floor_loops && !in.image.color.empty()) {
+      const auto tc = std::chrono::steady_clock::now();
+      auto patch = std::make_shared<FloorPatch>(make_floor_patch(in.image.color, in.image.depth, calibration.camera,
+                                                                 calibration.T_body_camera, options.geometric.floor_patch));
+      if (!patch->empty()) floor = std::move(patch);
+      cloud_ms += ms_since(tc);
+    }
     in.image = {};
     const Eigen::Isometry3d P_odom = level_body(in.T_world_camera);
     std::size_t n = 0;
@@ -251,9 +260,9 @@ struct LoopCloser::Impl {
     if (options.geometric_loops) {
       const auto tg = std::chrono::steady_clock::now();
       if (loop) {
-        geometric.insert(lk.id, lk.t, lk.T_world_camera, cloud, true);
+        geometric.insert(lk.id, lk.t, lk.T_world_camera, cloud, floor, true);
       } else {
-        geo = geometric.process(lk.id, lk.t, lk.T_world_camera, cloud);
+        geo = geometric.process(lk.id, lk.t, lk.T_world_camera, cloud, floor);
       }
       const double ms = cloud_ms + ms_since(tg);
       const GeometricLoopReport report = geometric.last_report();
@@ -263,14 +272,17 @@ struct LoopCloser::Impl {
       stats.geometric_max_ms = std::max(stats.geometric_max_ms, ms);
       stats.geometric_cloud_bytes = geometric.stored_bytes();
       stats.geometric_keyframes = geometric.stored();
+      stats.floor_keyframes = geometric.stored_floor_patches();
       if (!loop) {
         stats.geometric_icp_runs += report.candidates;
+        stats.floor_alignments += report.floor_alignments;
         switch (report.rejection) {
           case GeometricRejection::kNone: break;
           case GeometricRejection::kNoCloud: ++stats.geometric_no_cloud; break;
           case GeometricRejection::kNoCandidate: ++stats.geometric_no_candidate; break;
           case GeometricRejection::kIcp: ++stats.geometric_icp_failed; break;
           case GeometricRejection::kDegenerate: ++stats.geometric_degenerate; break;
+          case GeometricRejection::kFloorMismatch: ++stats.floor_mismatch; break;
           case GeometricRejection::kImplausible: ++stats.geometric_implausible; break;
         }
       }
@@ -328,9 +340,10 @@ struct LoopCloser::Impl {
       edges.push_back({m, n, body_edge(c), EdgeKind::kLoop});
       if (kind == LoopCorrection::Kind::kLoop) ++stats.loops_accepted;
       if (c.geometry == LoopGeometry::kDepthIcp) ++stats.geometric_loops;
+      if (c.geometry == LoopGeometry::kFloorTexture) ++stats.floor_loops;
     }
     optimize();
-    publish(kind, nodes_t(n), nodes_t(m), c.inliers, c.T_match_query, c.geometry == LoopGeometry::kDepthIcp);
+    publish(kind, nodes_t(n), nodes_t(m), c.inliers, c.T_match_query, cue_of(c.geometry));
   }
 
   // A node's stamp as the outside knows it (a loaded node's: its own run's clock).
@@ -420,11 +433,19 @@ struct LoopCloser::Impl {
   }
 
   // Under no lock: builds the event from the current state.
+  static LoopCorrection::Cue cue_of(LoopGeometry g) {
+    switch (g) {
+      case LoopGeometry::kDepthIcp: return LoopCorrection::Cue::kDepth;
+      case LoopGeometry::kFloorTexture: return LoopCorrection::Cue::kFloor;
+      default: return LoopCorrection::Cue::kOrb;
+    }
+  }
+
   void publish(LoopCorrection::Kind kind, api::Time t, api::Time match_t, int inliers,
-               const Eigen::Isometry3d& T_match_camera, bool depth_geometry = false) {
+               const Eigen::Isometry3d& T_match_camera, LoopCorrection::Cue cue = LoopCorrection::Cue::kOrb) {
     auto event = std::make_shared<LoopCorrection>();
     event->kind = kind;
-    event->depth_geometry = depth_geometry;
+    event->cue = cue;
     event->T_match_camera = T_match_camera;
     event->t = t;
     event->match_t = match_t;
@@ -844,7 +865,11 @@ std::map<std::string, double> to_counters(const LoopCloserStats& s) {
           {"loop_geometric_rejected_no_candidate", static_cast<double>(s.geometric_no_candidate)},
           {"loop_geometric_rejected_icp", static_cast<double>(s.geometric_icp_failed)},
           {"loop_geometric_rejected_degenerate", static_cast<double>(s.geometric_degenerate)},
-          {"loop_geometric_rejected_implausible", static_cast<double>(s.geometric_implausible)}};
+          {"loop_geometric_rejected_implausible", static_cast<double>(s.geometric_implausible)},
+          {"loop_floor_loops", static_cast<double>(s.floor_loops)},
+          {"loop_floor_keyframes", static_cast<double>(s.floor_keyframes)},
+          {"loop_floor_alignments", static_cast<double>(s.floor_alignments)},
+          {"loop_floor_rejected_mismatch", static_cast<double>(s.floor_mismatch)}};
 }
 
 std::shared_ptr<const Vocabulary> shared_default_vocabulary() {

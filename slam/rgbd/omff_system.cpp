@@ -120,6 +120,7 @@ class OmffSystem final : public System {
       lo.T_level_world = calibration.T_body_camera;
       lo.orb_features = options_.orb.num_features;
       lo.geometric_loops = options_.geometric_loops;
+      lo.floor_loops = options_.floor_loops;
       loop_ = std::make_unique<loop::LoopCloser>(loop::shared_default_vocabulary(), calibration, lo);
       if (!options_.load_map.empty()) loop_->load_map(options_.load_map);
     } else if (!options_.load_map.empty()) {
@@ -200,7 +201,7 @@ class OmffSystem final : public System {
                           const PoseResult& pose);
   void update_counters(const LocalMap& lm, const TrackResult& r);
   /// A map keyframe to the loop closer (when loop closure is on), after the frame's estimate.
-  void hand_to_loop_closer(const Frame& f, const Eigen::Isometry3d& T_cw, map::Id keyframe, const api::Image& depth);
+  void hand_to_loop_closer(const Frame& f, const Eigen::Isometry3d& T_cw, map::Id keyframe, const api::ImageFrame& image);
 
   OmffOptions options_;
   api::Calibration calibration_;
@@ -882,7 +883,7 @@ void OmffSystem::push(const api::ImageFrame& image) {
     e.state = state_;
     emit(e, T_cw_last_);
     // The first keyframe is the start of the run: the place a looped run comes back to.
-    if (initialized) hand_to_loop_closer(f, T_cw_last_, reference_kf_, image.depth);
+    if (initialized) hand_to_loop_closer(f, T_cw_last_, reference_kf_, image);
     return;
   }
 
@@ -1084,24 +1085,26 @@ void OmffSystem::push(const api::ImageFrame& image) {
   emit(e, T_cw);
   if (new_keyframe != map::kNoId) {
     mapper_.insert(new_keyframe);
-    hand_to_loop_closer(f, T_cw, new_keyframe, image.depth);
+    hand_to_loop_closer(f, T_cw, new_keyframe, image);
   } else if (state_ == TrackingState::kTracking && !(e.issues & kIssueWheelAided) && last_loop_frame_t_ &&
              api::seconds_between(f.t, *last_loop_frame_t_) >= kLoopFrameIntervalS) {
     // No map keyframe behind it (source_id kNoId): it can close loops, and relocalization
     // refuses it as a match (the map must still have the matched keyframe).
-    hand_to_loop_closer(f, T_cw, map::kNoId, image.depth);
+    hand_to_loop_closer(f, T_cw, map::kNoId, image);
   }
 }
 
 void OmffSystem::hand_to_loop_closer(const Frame& f, const Eigen::Isometry3d& T_cw, map::Id keyframe,
-                                     const api::Image& depth) {
+                                     const api::ImageFrame& image) {
   if (!loop_) return;
   loop::LoopKeyFrameInput kf;
   kf.t = f.t;
   kf.T_world_camera = T_cw.inverse();
   kf.features = f.features;
-  // The depth image too (shared pixels): the loop thread samples it for the geometric cue.
-  if (f.has_depth) kf.image.depth = depth;
+  // The images too (shared pixels): the loop thread samples the depth and the colour for the
+  // geometric and floor-texture cues.
+  if (f.has_depth) kf.image.depth = image.depth;
+  kf.image.color = image.color;
   kf.source_id = keyframe;
   loop_->add_keyframe(std::move(kf));
   last_loop_frame_t_ = f.t;

@@ -23,6 +23,7 @@ std::unique_ptr<System> create_system(const SystemOptions& options, const api::C
     o.synchronous = options.synchronous;
     o.loop_closure = options.loop;
     o.geometric_loops = options.geometric_loops;
+    o.floor_loops = options.floor_loops;
     o.load_map = options.load_map;
     return vio::create_ims_system(o, calibration, std::move(on_estimate));
   }
@@ -32,6 +33,7 @@ std::unique_ptr<System> create_system(const SystemOptions& options, const api::C
     o.use_wheel_prior = options.wheel_prior;
     o.loop_closure = options.loop;
     o.geometric_loops = options.geometric_loops;
+    o.floor_loops = options.floor_loops;
     o.load_map = options.load_map;
     return rgbd::create_omff_system(o, calibration, std::move(on_estimate));
   }

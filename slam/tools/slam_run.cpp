@@ -6,7 +6,7 @@
 //            [--stats STATS.json] [--features points|points,lines|points,lines,planes|all]
 //            [--slip-out SLIP.txt] [--encoder-weight slip|fixed|off] [--synchronous]
 //            [--estimates-out ESTIMATES.csv] [--wheel-prior on|off] [--loop on|off]
-//            [--geometric-loops on|off]
+//            [--geometric-loops on|off] [--floor-loops on|off]
 //            [--save-map FILE] [--load-map FILE] [--loops-out LOOPS.txt]
 //            [--online-out TRAJ.txt] [--gap T0:T1] [--cover T0:T1]
 //
@@ -30,15 +30,16 @@
 // (at different times).
 //
 // --geometric-loops (default on; with --loop on) adds depth-geometry loops (docs/loop.md
-// "Depth-geometry loops"); off: ORB place recognition alone.
+// "Depth-geometry loops"); off: ORB place recognition alone. --floor-loops (default on; with
+// --geometric-loops on) adds floor-texture loops within it (docs/loop.md "Floor-texture loops").
 // --loop (default on) runs loop closure in the visual pipelines (docs/loop.md). The trajectory
 // written to --out is then the final one: every pose re-expressed with the last correction of
 // its keyframe, as the run ends (what the map now says the robot did). --online-out writes the
 // poses as they were published, each with the correction known at its time. --loops-out lists
 // the loop corrections, one line each: "t match_t kind inliers tx ty tz qx qy qz qw cue" (stamps
 // in s; kind loop, relocalization or map_localized; then the camera at t in the matched
-// keyframe's camera frame as verification measured it; then the cue: orb, or depth for a
-// depth-geometry loop). --save-map writes the map after the run; --load-map
+// keyframe's camera frame as verification measured it; then the cue: orb, depth for a
+// depth-geometry loop, floor for a floor-texture loop). --save-map writes the map after the run; --load-map
 // localizes the run in a saved map (its poses are then in the map's frame once localized).
 //
 // --wheel-prior off runs OMFF from the camera alone (the wheel and IMU samples are not handed
@@ -86,7 +87,7 @@ constexpr const char* kUsage =
     "                [--stats STATS.json] [--features points|points,lines|points,lines,planes|all]\n"
     "                [--slip-out SLIP.txt] [--encoder-weight slip|fixed|off] [--synchronous]\n"
     "                [--estimates-out ESTIMATES.csv] [--wheel-prior on|off] [--loop on|off]\n"
-    "                [--geometric-loops on|off]\n"
+    "                [--geometric-loops on|off] [--floor-loops on|off]\n"
     "                [--save-map FILE] [--load-map FILE] [--loops-out LOOPS.txt] [--online-out TRAJ.txt]\n"
     "                [--gap T0:T1] [--cover T0:T1]\n";
 
@@ -155,6 +156,7 @@ Args parse(int argc, char** argv) {
     else if (arg == "--wheel-prior") a.system.wheel_prior = on_off(arg, value());
     else if (arg == "--loop") a.system.loop = on_off(arg, value());
     else if (arg == "--geometric-loops") a.system.geometric_loops = on_off(arg, value());
+    else if (arg == "--floor-loops") a.system.floor_loops = on_off(arg, value());
     else if (arg == "--save-map") a.save_map = value();
     else if (arg == "--load-map") a.system.load_map = value();
     else if (arg == "--loops-out") a.loops_out = value();
@@ -285,7 +287,7 @@ int run(const Args& a) {
       char line[320];
       std::snprintf(line, sizeof line, "%s %s %s %d %.6f %.6f %.6f %.9f %.9f %.9f %.9f %s\n", e.loop->t.to_string().c_str(),
                     e.loop->match_t.to_string().c_str(), slam::to_string(e.loop->kind), e.loop->inliers, p.x(), p.y(),
-                    p.z(), q.x(), q.y(), q.z(), q.w(), e.loop->depth_geometry ? "depth" : "orb");
+                    p.z(), q.x(), q.y(), q.z(), q.w(), slam::to_string(e.loop->cue));
       loops_text += line;
     }
     stats.add(e);

@@ -64,6 +64,7 @@ class ImsSystem final : public System {
       loop::LoopCloserOptions lo;
       lo.synchronous = options.synchronous;  // the world's z is already vertical (gravity)
       lo.geometric_loops = options.geometric_loops;
+      lo.floor_loops = options.floor_loops;
       loop_ = std::make_unique<loop::LoopCloser>(loop::shared_default_vocabulary(), calibration, lo);
       if (!options.load_map.empty()) loop_->load_map(options.load_map);
     } else if (!options.load_map.empty()) {

@@ -162,9 +162,11 @@ struct LoopEvent {
   Time t;        ///< stamp of the keyframe (or frame) that recognized the place
   Time match_t;  ///< stamp of the matched keyframe (a loaded map's: that run's clock)
   int inliers = 0;  ///< geometric verification inliers
-  /// What recognized the place: ORB features (bag of words, PnP) or the shape of the depth
-  /// (point-to-plane ICP, docs/loop.md "Depth-geometry loops"). JSON "cue": "orb" | "depth".
-  bool depth_geometry = false;
+  /// What recognized the place: ORB features (bag of words, PnP), the shape of the depth
+  /// (point-to-plane ICP, docs/loop.md "Depth-geometry loops") or the floor's texture
+  /// (docs/loop.md "Floor-texture loops"). JSON "cue": "orb" | "depth" | "floor".
+  enum class Cue : std::uint8_t { kOrb, kDepth, kFloor };
+  Cue cue = Cue::kOrb;
   /// How far the live pose moved with the correction (m) and its heading change (rad): the
   /// jump in the published pose stream.
   double shift_m = 0.0;
@@ -173,6 +175,7 @@ struct LoopEvent {
   std::uint64_t trajectory_revision = 0;
 };
 const char* to_string(LoopEvent::Kind kind);  ///< "loop", "relocalization", "map_localized"
+const char* to_string(LoopEvent::Cue cue);    ///< "orb", "depth", "floor"
 
 /// POST /slam/map/save's answer: the loop closure's map, written while the pipeline runs.
 struct MapSaved {

@@ -66,6 +66,7 @@ api::CameraIntrinsics for_each_dataset_keyframe(const std::filesystem::path& dir
     out.keyframe.T_world_camera = geometry::to_isometry(truth->poses[g]);
     out.keyframe.features = std::move(ff);
     out.depth = f->depth;
+    out.color = f->color;
     on_keyframe(out);
   }
   return player.calibration().camera;

@@ -275,7 +275,7 @@ TEST(DaemonLoopTest, ALoopCorrectionReachesTheWebSocketAndTheServedTrajectoryFol
   again.t = stamps2.back();
   again.match_t = stamps2.front();
   again.inliers = 33;
-  again.depth_geometry = true;  // a depth-geometry loop: the dashboard is told the cue
+  again.cue = slam::LoopCorrection::Cue::kDepth;  // a depth-geometry loop: the dashboard is told the cue
   again.T_world_odom = planar(1.0, 0.0, 0.0);
   again.keyframes = {{stamps2.front(), again.T_world_odom}};
   injector.inject(again);

@@ -281,6 +281,14 @@ TEST(ServerLoopback, LoopEventsGoToEventsSubscribersAfterTheRewrite) {
   json inc = ws.read_type("trajectory");
   EXPECT_EQ(inc["revision"], revision);
   EXPECT_EQ(inc["points"][0]["seq"], 2);
+  // A loop the floor's texture found says so (the dashboard names the cue).
+  e.kind = api::LoopEvent::Kind::kLoop;
+  e.cue = api::LoopEvent::Cue::kFloor;
+  lb.bus.append_loop_event(e);
+  ev = ws.read_type("loop");
+  EXPECT_EQ(ev["seq"], 2);
+  EXPECT_EQ(ev["kind"], "loop");
+  EXPECT_EQ(ev["cue"], "floor");
 }
 
 TEST(ServerLoopback, GoalOverWebSocketIsAnEvent) {

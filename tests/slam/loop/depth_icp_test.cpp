@@ -8,36 +8,18 @@
 #include <memory>
 #include <vector>
 
-#include "sim/recorder.hpp"
-#include "sim/render/renderer.hpp"
 #include "sim/render/scene_builder.hpp"
 #include "slam/loop/depth_icp.hpp"
 #include "slam/loop/geometric_loop_detector.hpp"
 #include "slam/loop/loop_closer.hpp"
+#include "sparse_views.hpp"
 
 namespace slam::loop {
 namespace {
 
 using sim::render::SceneBuilder;
 using sim::render::SurfaceStyle;
-
-// The sparse scenarios' camera: 0.55 m up, 42 deg below the horizontal.
-constexpr double kCameraHeightM = 0.55;
-constexpr double kTiltRad = 42.0 * M_PI / 180.0;
-
-Eigen::Isometry3d to_isometry(const geometry::SE3& T) {
-  Eigen::Isometry3d out = Eigen::Isometry3d::Identity();
-  out.linear() = T.rotation();
-  out.translation() = T.translation();
-  return out;
-}
-geometry::SE3 to_se3(const Eigen::Isometry3d& T) {
-  return geometry::SE3(Eigen::Quaterniond(T.linear()), T.translation());
-}
-
-Eigen::Isometry3d robot_camera(double x, double y, double yaw) {
-  return to_isometry(sim::render::robot_camera_pose(Eigen::Vector2d(x, y), yaw, kCameraHeightM, kTiltRad));
-}
+using namespace sparse_views;
 
 // A sparse-style room, 5 x 5 m, centred at the origin.
 SceneBuilder room() {
@@ -58,20 +40,10 @@ sim::render::Scene cabinets_scene() {
   return b.take();
 }
 
-struct Renderer {
-  Renderer() : renderer([] {
-                 sim::render::RenderOptions o;
-                 o.intrinsics = sim::default_camera_intrinsics();
-                 return o;
-               }()) {}
-  sim::render::RenderedFrame render(const sim::render::Scene& scene, const Eigen::Isometry3d& T_world_camera,
-                                    std::uint64_t seed) {
-    return renderer.render(scene, api::Time::from_ns(0), to_se3(T_world_camera), seed);
-  }
+struct Renderer : ViewRenderer {
   DepthCloud cloud(const sim::render::Scene& scene, const Eigen::Isometry3d& T_world_camera, std::uint64_t seed) {
     return make_depth_cloud(render(scene, T_world_camera, seed).depth, sim::default_camera_intrinsics());
   }
-  sim::render::Renderer renderer;
 };
 
 Eigen::Isometry3d perturbation(double m, double rad) {
@@ -80,8 +52,6 @@ Eigen::Isometry3d perturbation(double m, double rad) {
   D.translation() = Eigen::Vector3d(0.6, -0.7, 0.4).normalized() * m;
   return D;
 }
-
-double angle(const Eigen::Isometry3d& T) { return Eigen::AngleAxisd(T.linear()).angle(); }
 
 TEST(DepthCloud, SamplesTheGridWithNormalsFacingTheCamera) {
   Renderer r;
@@ -185,12 +155,6 @@ TEST(DepthIcp, EmptyOrBadInputDoesNotConverge) {
 
 // --- the detector ---------------------------------------------------------------------------
 
-LoopDetectorOptions drift_rules() {
-  LoopDetectorOptions o;
-  o.max_correction_cap_m = 0.5;  // as the loop closer
-  return o;
-}
-
 struct DetectorRun {
   std::optional<LoopCandidate> loop;
   GeometricLoopReport report;
@@ -289,77 +253,25 @@ TEST(GeometricLoopDetector, BadOptionsAndIdsAreErrors) {
 
 // --- through the loop closer ---------------------------------------------------------------
 
-// A short sparse-style looped sequence: keyframes 1 s apart around a 0.9 m circle in the room,
-// starting and ending in front of the cabinets (the start keyframe and the last three see them),
-// with an odometry that drifts 5 mm and 2 mrad per keyframe. The keyframes come as OMFF hands
-// them over on a textureless floor: no ORB feature at all, the depth image beside them.
+// A short sparse-style looped sequence (run_circle: keyframes around a 0.9 m circle, an
+// odometry that drifts, no ORB feature at all) that starts and ends in front of the cabinets
+// (the start keyframe and the last three see them), with the depth images only.
 TEST(GeometricLoopsInTheLoopCloser, ALoopedSparseSequenceClosesByDepthGeometry) {
-  const auto scene = cabinets_scene();
-  Renderer r;
   api::Calibration calibration;
   calibration.camera = sim::default_camera_intrinsics();
   calibration.T_body_camera = Eigen::Isometry3d::Identity();  // keyframe poses are camera poses
-  LoopCloserOptions o;
-  o.synchronous = true;
-  LoopCloser closer(shared_default_vocabulary(), calibration, o);
-
-  std::vector<Eigen::Isometry3d> truth, drifted;
-  std::vector<api::Time> stamps;
-  std::shared_ptr<const LoopCorrection> last;
-  constexpr int kAround = 30;
-  for (int k = 0; k < kAround + 3; ++k) {
-    const double a = 2.0 * M_PI * std::min(k, kAround) / kAround;
-    // Standing back at the start: a few millimetres of jitter.
-    const double jitter = k > kAround ? 0.004 * (k - kAround) : 0.0;
-    const Eigen::Isometry3d T = robot_camera(0.9 * std::sin(a) + jitter, 0.9 - 0.9 * std::cos(a), a);
-    Eigen::Isometry3d D = Eigen::Isometry3d::Identity();
-    D.linear() = Eigen::AngleAxisd(0.002 * k, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-    D.translation() = Eigen::Vector3d(0.004 * k, -0.003 * k, 0.0);
-    LoopKeyFrameInput in;
-    in.t = api::Time::from_ns(static_cast<std::int64_t>(k + 1) * 1'000'000'000);
-    in.T_world_camera = D * T;
-    in.features = std::make_shared<map::FrameFeatures>();  // textureless: nothing for ORB
-    in.image.t = in.t;
-    in.image.depth = r.render(scene, T, 100 + static_cast<std::uint64_t>(k)).depth;
-    truth.push_back(T);
-    drifted.push_back(in.T_world_camera);
-    stamps.push_back(in.t);
-    closer.add_keyframe(std::move(in));
-    if (auto c = closer.take_correction()) last = c;
-  }
-  closer.finish();
-  const LoopCloserStats st = closer.stats();
+  const LoopedRun run = run_circle(cabinets_scene(), calibration, false);
+  const LoopCloserStats& st = run.stats;
   ASSERT_GE(st.geometric_loops, 1u) << "no-cloud " << st.geometric_no_cloud << " no-candidate "
                                     << st.geometric_no_candidate << " icp " << st.geometric_icp_failed
                                     << " degenerate " << st.geometric_degenerate << " implausible "
                                     << st.geometric_implausible;
   EXPECT_EQ(st.loops_accepted, st.geometric_loops);  // counted as loops too
-  EXPECT_LT(st.geometric_keyframes, truth.size());     // the floor-only views are not kept
-  ASSERT_TRUE(last);
-  EXPECT_EQ(last->kind, LoopCorrection::Kind::kLoop);
-  EXPECT_TRUE(last->depth_geometry);
+  EXPECT_LT(st.geometric_keyframes, run.truth.size());  // the floor-only views are not kept
+  ASSERT_TRUE(run.last);
+  EXPECT_EQ(run.last->cue, LoopCorrection::Cue::kDepth);
   // The measured pose is the true one (a false loop is > 0.3 m / 0.1 rad off).
-  const auto at = [&](api::Time t) {
-    for (std::size_t i = 0; i < stamps.size(); ++i) {
-      if (stamps[i] == t) return truth[i];
-    }
-    ADD_FAILURE() << "no keyframe at " << t.to_string();
-    return Eigen::Isometry3d::Identity();
-  };
-  const Eigen::Isometry3d err = (at(last->match_t).inverse() * at(last->t)).inverse() * last->T_match_camera;
-  EXPECT_LT(err.translation().norm(), 0.02);
-  EXPECT_LT(angle(err), 0.01);
-  // The corrected end of the loop is back where the truth is.
-  const std::size_t end = truth.size() - 1;
-  const Eigen::Isometry3d corrected =
-      apply_loop_correction(*last, stamps[end], drifted[end], Eigen::Isometry3d::Identity());
-  const double before = (drifted[end].translation() - truth[end].translation()).norm();
-  const double after = (corrected.translation() - truth[end].translation()).norm();
-  // (How much of the drift the graph gives back is the pose graph's business: with its 1 cm /
-  // 2 mrad sequential edges to 4 neighbours against one 2 cm / 5 mrad loop edge, a drift this
-  // steady is only partly undone; the test asks for a clear improvement.)
-  EXPECT_GT(before, 0.1);
-  EXPECT_LT(after, 0.9 * before) << "end position error " << after << " m with the loop, " << before << " without";
+  expect_true_loop_that_corrects(run, 0.02, 0.01);
   EXPECT_GT(st.geometric_max_ms, 0.0);
 }
 

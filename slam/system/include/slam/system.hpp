@@ -32,6 +32,9 @@ struct SystemOptions {
   /// OMFF and IMS, with loop closure: depth-geometry loops too (ICP of keyframe depth clouds
   /// where ORB finds no loop; docs/loop.md "Depth-geometry loops"). (default: true)
   bool geometric_loops = true;
+  /// With geometric_loops: floor-texture loops too (bird's-eye patches of the floor aligned
+  /// where the depth sees the floor alone; docs/loop.md "Floor-texture loops"). (default: true)
+  bool floor_loops = true;
   /// OMFF and IMS: a map file written by System::save_map() to localize in; empty: none.
   /// (default: none)
   std::string load_map;

@@ -90,9 +90,10 @@ struct LoopCorrection {
   api::Time t;        ///< stamp of the keyframe (or frame) that found the place
   api::Time match_t;  ///< stamp of the matched keyframe (a loaded map's: its own run's clock)
   int inliers = 0;    ///< geometric verification inliers (PnP's, or ICP's for a depth-geometry loop)
-  /// The loop was found and verified by depth geometry (ICP of the two keyframes' depth clouds),
-  /// not by ORB place recognition.
-  bool depth_geometry = false;
+  /// What found and verified the place: ORB place recognition (PnP), the depth's shape (ICP of
+  /// the two keyframes' depth clouds) or the floor's texture (bird's-eye patches aligned).
+  enum class Cue : std::uint8_t { kOrb, kDepth, kFloor };
+  Cue cue = Cue::kOrb;
   /// The camera at `t` in the matched keyframe's camera frame, as verification measured it (a
   /// benchmark checks it against ground truth to count false loops).
   Eigen::Isometry3d T_match_camera = Eigen::Isometry3d::Identity();
@@ -105,6 +106,8 @@ struct LoopCorrection {
   std::vector<std::pair<api::Time, Eigen::Isometry3d>> keyframes;
 };
 const char* to_string(LoopCorrection::Kind kind);
+/// "orb", "depth", "floor" (the --loops-out column and the JSON "cue").
+const char* to_string(LoopCorrection::Cue cue);
 
 /// The engine's output for one processed sample.
 struct Estimate {

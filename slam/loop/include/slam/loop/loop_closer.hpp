@@ -61,6 +61,11 @@ struct LoopCloserOptions {
   /// its corrected pose; the drift bound and the near-in-time rules are the detector's above.
   /// (default: on)
   bool geometric_loops = true;
+  /// Floor-texture loops within the geometric cue (docs/loop.md "Floor-texture loops"): a
+  /// keyframe with a colour image keeps a bird's-eye patch of the floor ahead; where the depth
+  /// fixes no pose (the floor alone), the patches of the two keyframes are aligned. Needs
+  /// geometric_loops. (default: on)
+  bool floor_loops = true;
   GeometricLoopOptions geometric;
   /// Sequential edges link each keyframe to this many before it (VINS-Mono: 4). (default: 4)
   int sequential_neighbours = 4;
@@ -110,8 +115,9 @@ struct LoopKeyFrameInput {
   /// ORB features (undistorted pixels, depth where known, descriptors), when the pipeline has
   /// them (OMFF); null: extracted from `image` on the loop thread (IMS).
   std::shared_ptr<const map::FrameFeatures> features;
-  /// IMS: the image (colour and depth). OMFF, with `features`: the depth only (for the depth
-  /// cloud of the geometric cue; sharing the pixels, nothing is copied on the tracking thread).
+  /// IMS: the image (colour and depth). OMFF, with `features`: the same images, for the depth
+  /// cloud and the floor patch of the geometric cue (sharing the pixels, nothing is copied on
+  /// the tracking thread).
   api::ImageFrame image;
   /// Tracking was lost since the previous keyframe and the pipeline's pose jumped (it
   /// re-initialized): no sequential edge links this keyframe to the ones before.
@@ -171,7 +177,11 @@ struct LoopCloserStats {
               geometric_implausible = 0;
   double geometric_max_ms = 0.0, geometric_total_ms = 0.0;
   std::size_t geometric_processed = 0;  ///< keyframes the geometric cue looked at (mean = total_ms / this)
-  std::size_t geometric_cloud_bytes = 0;
+  std::size_t geometric_cloud_bytes = 0;  ///< the clouds' and floor patches' memory
+  /// Floor-texture loops (counted in loops_accepted too, not in geometric_loops), floor patches
+  /// kept, alignments tried, and keyframes whose furthest candidate was a floor-only pair that
+  /// did not align.
+  std::size_t floor_loops = 0, floor_keyframes = 0, floor_alignments = 0, floor_mismatch = 0;
 };
 
 /// What LoopCloser::save_map() wrote.
@@ -255,7 +265,8 @@ class LoopCloser {
 /// map_save_ms, and the rejections
 /// loop_rejected_{no_candidate,not_consistent,too_few_matches,geometry,implausible}; the geometric
 /// cue's loop_geometric_{loops,keyframes,icp_runs,max_ms,mean_ms,cloud_bytes} and
-/// loop_geometric_rejected_{no_cloud,no_candidate,icp,degenerate,implausible}.
+/// loop_geometric_rejected_{no_cloud,no_candidate,icp,degenerate,implausible}; the floor
+/// texture's loop_floor_{loops,keyframes,alignments,rejected_mismatch}.
 std::map<std::string, double> to_counters(const LoopCloserStats& stats);
 
 /// The shipped vocabulary (default_vocabulary_path()), loaded once per process and shared.

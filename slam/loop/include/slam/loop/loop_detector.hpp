@@ -146,6 +146,7 @@ enum class LoopGeometry {
   kEssentialDepthScale,    ///< essential matrix, translation length from measured depth
   kEssentialTrackedScale,  ///< essential matrix, translation length from tracking's relative pose
   kDepthIcp,               ///< point-to-plane ICP of the two keyframes' depth (GeometricLoopDetector)
+  kFloorTexture,           ///< the floor's texture seen by both (GeometricLoopDetector, floor_texture.hpp)
 };
 
 /// A verified loop: keyframe `query_id` sees the place of the older keyframe `match_id`.

@@ -134,6 +134,9 @@ struct OmffOptions {
   /// With loop_closure: depth-geometry loops as well (LoopCloserOptions::geometric_loops).
   /// (default: true)
   bool geometric_loops = true;
+  /// With geometric_loops: floor-texture loops as well (LoopCloserOptions::floor_loops).
+  /// (default: true)
+  bool floor_loops = true;
   /// A map file (slam_run --save-map) to localize in; empty: none. Needs loop_closure.
   std::string load_map;
 

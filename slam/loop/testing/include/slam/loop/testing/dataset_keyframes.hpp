@@ -19,6 +19,7 @@ struct DatasetKeyFrame {
   LoopKeyFrame keyframe;         ///< id = the count of keyframes before it; T_world_camera = truth
   double orb_ms = 0.0;           ///< gray conversion + ORB extraction (wall, ms)
   api::Image depth;              ///< the frame's depth image (shared pixels; empty without depth)
+  api::Image color;              ///< the frame's colour image (shared pixels)
 };
 
 struct DatasetKeyFrameOptions {
