@@ -571,20 +571,26 @@ int bench_floor(const Args& a) {
   std::vector<Eigen::Isometry3d> body;  // true body poses
   std::vector<api::Time> stamps;
   std::vector<FloorPatch> patches;
-  std::vector<double> patch_ms, contrast;
+  std::vector<double> patch_ms, contrast, repeat;
   slam::loop::testing::for_each_dataset_keyframe(a.dataset, keyframe_options(a), [&](const slam::loop::testing::DatasetKeyFrame& k) {
     body.push_back(k.keyframe.T_world_camera * T_camera_body);
     stamps.push_back(k.keyframe.t);
     const std::clock_t c0 = std::clock();
     patches.push_back(slam::loop::make_floor_patch(k.color, k.depth, calibration.camera, calibration.T_body_camera));
     patch_ms.push_back(1e3 * static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC);
-    if (!patches.back().empty()) contrast.push_back(patches.back().contrast);
+    if (!patches.back().empty()) {
+      contrast.push_back(patches.back().contrast);
+      repeat.push_back(patches.back().self_similarity);
+    }
   });
   const std::size_t n = body.size();
+  const double max_repeat = slam::loop::FloorAlignOptions{}.max_self_similarity;
+  const auto repeating = std::count_if(repeat.begin(), repeat.end(), [&](double r) { return r > max_repeat; });
   std::printf("%s: %zu keyframes (every %d-th frame from %d); floor patch %.1f ms CPU median, %.1f max; with a patch: %zu "
-              "(contrast median %.2f grey levels)\n",
+              "(contrast median %.2f grey levels; self-similarity min %.2f p10 %.2f median %.2f p90 %.2f max %.2f, above %.2f: %td)\n",
               a.dataset.string().c_str(), n, a.stride, a.offset, percentile(patch_ms, 0.5), percentile(patch_ms, 1.0),
-              contrast.size(), percentile(contrast, 0.5));
+              contrast.size(), percentile(contrast, 0.5), percentile(repeat, 0.0), percentile(repeat, 0.1),
+              percentile(repeat, 0.5), percentile(repeat, 0.9), percentile(repeat, 1.0), max_repeat, repeating);
   const auto yaw_of = [](const Eigen::Isometry3d& T) { return std::atan2(T.linear()(1, 0), T.linear()(0, 0)); };
   struct Pair {
     std::size_t q, m;

@@ -177,6 +177,47 @@ double overlap_correlation(const cv::Mat& m, const cv::Mat& m_valid, const cv::M
   return vm > 0 && vq > 0 ? cov / std::sqrt(vm * vq) : 0.0;
 }
 
+// How strongly a patch repeats itself (a tiled floor, a grid of joints): the normalized
+// cross-correlation of the patch with itself shifted, at the shift beyond `min_shift` cells with
+// at least `min_overlap` of its valid cells overlapping where the (unwhitened) autocorrelation
+// per overlapping cell is highest. ~0 for a texture that does not repeat within the patch.
+double self_similarity(const cv::Mat& v, const cv::Mat& valid, double min_shift, double min_overlap) {
+  const int rows = cv::getOptimalDFTSize(2 * v.rows), cols = cv::getOptimalDFTSize(2 * v.cols);
+  cv::Mat vp = cv::Mat::zeros(rows, cols, CV_32F), wp = cv::Mat::zeros(rows, cols, CV_32F);
+  v.copyTo(vp(cv::Rect(0, 0, v.cols, v.rows)));
+  cv::Mat validf;
+  valid.convertTo(validf, CV_32F);
+  validf.copyTo(wp(cv::Rect(0, 0, v.cols, v.rows)));
+  // Zero-padded to twice the size: the correlations are not circular.
+  const auto autocorrelation = [](const cv::Mat& x) {
+    cv::Mat X, P, r;
+    cv::dft(x, X, cv::DFT_COMPLEX_OUTPUT);
+    cv::mulSpectrums(X, X, P, 0, true);
+    cv::idft(P, r, cv::DFT_REAL_OUTPUT | cv::DFT_SCALE);
+    return r;
+  };
+  const cv::Mat r = autocorrelation(vp), overlap = autocorrelation(wp);
+  const double needed = min_overlap * cv::countNonZero(valid);
+  double best = -1.0;
+  cv::Point at(0, 0);
+  for (int y = 0; y < rows; ++y) {
+    const int dy = y > rows / 2 ? y - rows : y;
+    for (int x = 0; x < cols; ++x) {
+      const int dx = x > cols / 2 ? x - cols : x;
+      if (std::hypot(dx, dy) < min_shift || !(overlap.at<float>(y, x) >= needed)) continue;
+      const double per_cell = r.at<float>(y, x) / overlap.at<float>(y, x);
+      if (per_cell > best) {
+        best = per_cell;
+        at = cv::Point(dx, dy);
+      }
+    }
+  }
+  if (best <= 0.0) return 0.0;
+  cv::Mat shift = (cv::Mat_<float>(2, 3) << 1, 0, static_cast<float>(-at.x), 0, 1, static_cast<float>(-at.y));
+  int unused = 0;
+  return std::max(0.0, overlap_correlation(v, valid, v, valid, shift, &unused));
+}
+
 }  // namespace
 
 void FloorPatch::set_value(std::size_t i, float v) {
@@ -267,6 +308,19 @@ FloorPatch make_floor_patch(const api::Image& color, const api::Image& depth, co
   patch.values.resize(static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols));
   for (std::size_t i = 0; i < patch.values.size(); ++i) patch.set_value(i, normalized.at<float>(static_cast<int>(i)));
   patch.valid.assign(valid.begin<std::uint8_t>(), valid.end<std::uint8_t>());
+  {
+    // At half the resolution (the repeats that matter are longer than the blur): a quarter of
+    // the cells.
+    cv::Mat half, half_valid;
+    cv::resize(values_of(patch), half, cv::Size((cols + 1) / 2, (rows + 1) / 2), 0, 0, cv::INTER_AREA);
+    cv::Mat validf;
+    valid.convertTo(validf, CV_32F);
+    cv::resize(validf, validf, half.size(), 0, 0, cv::INTER_AREA);
+    half_valid = validf > 0.99f;
+    half.setTo(0.0f, ~half_valid);
+    patch.self_similarity =
+        self_similarity(half, half_valid / 255, 0.5 * o.min_repeat_shift_m / o.resolution_m, o.min_repeat_overlap_fraction);
+  }
   return patch;
 }
 
@@ -354,11 +408,15 @@ FloorAlignment align_floor_patches(const FloorPatch& query, const FloorPatch& ma
   }
   const int match_cells = std::max(1, cv::countNonZero(m_valid));
   out.overlap_fraction = static_cast<double>(overlap) / match_cells;
+  // A floor that repeats itself within the patch aligns as well one period off (and the
+  // second peak need not show it: the period's shift overlaps less).
+  out.self_similarity = std::max(query.self_similarity, match.self_similarity);
   out.T_match_query = Eigen::Isometry3d::Identity();
   out.T_match_query.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
   out.T_match_query.translation() = Eigen::Vector3d(t.x(), t.y(), 0.0);
   out.accepted = out.response >= o.min_response && out.second_peak_ratio <= o.max_second_peak_ratio &&
-                 out.overlap_fraction >= o.min_overlap_fraction && out.correlation >= o.min_correlation;
+                 out.overlap_fraction >= o.min_overlap_fraction && out.correlation >= o.min_correlation &&
+                 out.self_similarity <= o.max_self_similarity;
   return out;
 }
 

@@ -30,6 +30,10 @@ bool GeometricLoopDetector::has_structure(const DepthCloud* cloud) const {
          cloud->structure_eigenvalue >= options_.min_structure_fraction * options_.min_eigenvalue;
 }
 
+bool GeometricLoopDetector::usable_floor(const FloorPatch* floor) const {
+  return floor && !floor->empty() && floor->self_similarity <= options_.floor_align.max_self_similarity;
+}
+
 void GeometricLoopDetector::add(map::Id id, api::Time t, const Eigen::Isometry3d& T_world_camera,
                                 std::shared_ptr<const DepthCloud> cloud, std::shared_ptr<const FloorPatch> floor) {
   if (!keyframes_.empty() && id <= keyframes_.back().id) {
@@ -43,7 +47,9 @@ void GeometricLoopDetector::add(map::Id id, api::Time t, const Eigen::Isometry3d
   const double path_m = keyframes_.empty() ? 0.0 : keyframes_.back().path_m + step_m;
   // Only clouds with structure are kept: the others could never verify a loop.
   if (!has_structure(cloud.get())) cloud.reset();
-  if (floor && floor->empty()) floor.reset();
+  // Only patches of a floor that does not repeat itself within them are kept (the others would
+  // align one period off as well).
+  if (!usable_floor(floor.get())) floor.reset();
   keyframes_.push_back({id, t, T_world_camera, path_m, std::move(cloud), std::move(floor)});
   ++keyframes_since_loop_;
 }
@@ -60,8 +66,7 @@ std::optional<LoopCandidate> GeometricLoopDetector::process(map::Id id, api::Tim
                                                             std::shared_ptr<const DepthCloud> cloud,
                                                             std::shared_ptr<const FloorPatch> floor) {
   report_ = {};
-  const bool usable =
-      (has_structure(cloud.get()) || (floor && !floor->empty())) && T_world_camera.matrix().allFinite();
+  const bool usable = (has_structure(cloud.get()) || usable_floor(floor.get())) && T_world_camera.matrix().allFinite();
   add(id, t, T_world_camera, std::move(cloud), std::move(floor));
   if (!usable) {
     report_.rejection = GeometricRejection::kNoCloud;

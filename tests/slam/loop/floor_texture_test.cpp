@@ -97,6 +97,37 @@ TEST(FloorPatch, SamplesTheFloorAheadAndLeavesOutWhatStandsOnIt) {
   EXPECT_TRUE(make_floor_patch(frame.color, api::Image{}, sim::default_camera_intrinsics(), up).empty());
 }
 
+// A room of another style: its floor's tiles (regular) or paving (outdoor) repeat within a
+// patch.
+sim::render::Scene room_of(SurfaceStyle style) {
+  SceneBuilder b(style, 7);
+  const Eigen::AlignedBox2d box(Eigen::Vector2d(-4, -4), Eigen::Vector2d(4, 4));
+  b.add_ground(box);
+  b.add_room(box, sim::render::RoomOptions{});
+  return b.take();
+}
+
+TEST(FloorPatch, AFloorThatRepeatsItselfWithinThePatchIsMarkedAndNotKept) {
+  Renderer r;
+  const double limit = FloorAlignOptions{}.max_self_similarity;
+  const FloorPatch sparse = r.patch(sparse_room(), body(0.2, 0.1, 0.3), 1);
+  ASSERT_FALSE(sparse.empty());
+  EXPECT_LT(sparse.self_similarity, 0.35) << "the sparse floor's speckle does not repeat within a patch";
+  for (const SurfaceStyle style : {SurfaceStyle::kRegular, SurfaceStyle::kOutdoor}) {
+    const FloorPatch tiled = r.patch(room_of(style), body(0.2, 0.1, 0.3), 1);
+    ASSERT_FALSE(tiled.empty());
+    EXPECT_GT(tiled.self_similarity, limit) << "style " << static_cast<int>(style);
+    // The detector keeps no such patch: nothing to align, no loop from it.
+    GeometricLoopDetector d(LoopDetectorOptions{}, GeometricLoopOptions{}, body_camera());
+    d.process(0, api::Time::from_ns(0), body_camera(), nullptr, std::make_shared<const FloorPatch>(tiled));
+    EXPECT_EQ(d.stored_floor_patches(), 0u);
+    EXPECT_EQ(d.last_report().rejection, GeometricRejection::kNoCloud);
+  }
+  GeometricLoopDetector d(LoopDetectorOptions{}, GeometricLoopOptions{}, body_camera());
+  d.process(0, api::Time::from_ns(0), body_camera(), nullptr, std::make_shared<const FloorPatch>(sparse));
+  EXPECT_EQ(d.stored_floor_patches(), 1u);
+}
+
 TEST(FloorAlignment, RecoversAKnownOffsetOnTheSparseFloor) {
   Renderer r;
   const auto scene = sparse_room();

@@ -42,6 +42,11 @@ struct FloorPatchOptions {
   double floor_tolerance_m = 0.03;
   /// A patch with fewer floor cells (a fraction of all) is no patch. (default: 0.6)
   double min_floor_fraction = 0.6;
+  /// FloorPatch::self_similarity looks for the floor repeating itself at shifts of at least
+  /// this (beyond the texture's own blur) that overlap at least this fraction of the cells.
+  /// (default: 0.12 m, 0.25)
+  double min_repeat_shift_m = 0.12;
+  double min_repeat_overlap_fraction = 0.25;
 };
 
 /// A keyframe's bird's-eye view of the floor. Cell (row r, column c) is the body-frame floor
@@ -67,6 +72,11 @@ struct FloorPatch {
   /// (grey levels): how much texture the floor shows.
   double contrast = 0.0;
   double floor_fraction = 0.0;
+  /// How strongly the floor repeats itself within the patch (tiles, a grid of joints: the
+  /// simulator's outdoor paving every 0.5 m): the normalized cross-correlation of the patch with
+  /// itself shifted, at the shift (FloorPatchOptions::min_repeat_*) where it is highest; ~0 for
+  /// a texture that does not repeat within the patch.
+  double self_similarity = 0.0;
 
   bool empty() const { return values.empty(); }
   std::size_t bytes() const { return values.size() + valid.size(); }
@@ -95,6 +105,13 @@ struct FloorAlignOptions {
   double min_correlation = 0.5;
   double min_overlap_fraction = 0.35;
   double max_second_peak_ratio = 0.6;
+  /// A floor that repeats itself within the patch (FloorPatch::self_similarity above this)
+  /// aligns one period off as well as at the truth, and the second peak need not show it (a
+  /// period's shift overlaps less): refused. The measure compares the near part of a patch
+  /// with its far part, seen at a coarser resolution, and so stays well below the 0.9 that two
+  /// patches one period apart reach: on the simulator's tiled and paved floors it is 0.40-0.94,
+  /// on the sparse floor's speckle 0.15-0.31 (loop_bench floor). (default: 0.35)
+  double max_self_similarity = 0.35;
 };
 
 /// What align_floor_patches() found.
@@ -107,6 +124,7 @@ struct FloorAlignment {
   double second_peak_ratio = 1.0;  ///< correlation at the second-best shift / correlation
   double overlap_fraction = 0.0;   ///< of the match's floor cells
   double correlation = 0.0;        ///< refined normalized cross-correlation (ECC)
+  double self_similarity = 0.0;    ///< the more self-similar patch's (FloorAlignOptions)
 };
 
 /// Aligns two patches of the same floor. `guess_yaw_rad`: the heading of the query in the

@@ -90,7 +90,8 @@ class GeometricLoopDetector {
                         const Eigen::Isometry3d& T_body_camera = Eigen::Isometry3d::Identity());
 
   /// Queries with the keyframe (id increasing, T_world_camera corrected), then keeps its cloud
-  /// when it has structure and its floor patch when it has one (either may be null). Throws
+  /// when it has structure and its floor patch when it has one of a floor that does not repeat
+  /// itself (FloorPatch::self_similarity; either may be null). Throws
   /// std::invalid_argument for an id not above the previous one.
   std::optional<LoopCandidate> process(map::Id id, api::Time t, const Eigen::Isometry3d& T_world_camera,
                                        std::shared_ptr<const DepthCloud> cloud,
@@ -121,6 +122,7 @@ class GeometricLoopDetector {
   void add(map::Id id, api::Time t, const Eigen::Isometry3d& T_world_camera, std::shared_ptr<const DepthCloud> cloud,
            std::shared_ptr<const FloorPatch> floor);
   bool has_structure(const DepthCloud* cloud) const;
+  bool usable_floor(const FloorPatch* floor) const;
 
   LoopDetectorOptions drift_;
   GeometricLoopOptions options_;
