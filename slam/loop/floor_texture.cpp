@@ -327,7 +327,11 @@ FloorPatch make_floor_patch(const api::Image& color, const api::Image& depth, co
 FloorAlignment align_floor_patches(const FloorPatch& query, const FloorPatch& match, double guess_yaw_rad,
                                    const FloorAlignOptions& o) {
   FloorAlignment out;
-  if (query.empty() || match.empty() || query.rows != match.rows || query.cols != match.cols ||
+  const auto consistent = [](const FloorPatch& p) {
+    const auto cells = static_cast<std::size_t>(std::max(0, p.rows)) * static_cast<std::size_t>(std::max(0, p.cols));
+    return p.rows > 0 && p.cols > 0 && p.values.size() == cells && p.valid.size() == cells && p.resolution_m > 0;
+  };
+  if (!consistent(query) || !consistent(match) || query.rows != match.rows || query.cols != match.cols ||
       query.resolution_m != match.resolution_m || query.far_m != match.far_m ||
       query.half_width_m != match.half_width_m || !std::isfinite(guess_yaw_rad) || !(o.yaw_step_rad > 0) ||
       !(o.fine_step_rad > 0) || !(o.yaw_range_rad >= 0)) {

@@ -209,6 +209,10 @@ TEST(FloorAlignment, AFloorWithoutTextureIsNotAccepted) {
   FloorPatch other = b;
   other.resolution_m = 0.01;
   EXPECT_FALSE(align_floor_patches(a, other, 0.0).accepted);
+  FloorPatch short_values = b;
+  short_values.values.resize(10);  // fewer values than rows x cols: refused, nothing read past them
+  EXPECT_FALSE(align_floor_patches(a, short_values, 0.0).accepted);
+  EXPECT_FALSE(align_floor_patches(short_values, a, 0.0).accepted);
   EXPECT_FALSE(align_floor_patches(a, a, std::nan("")).accepted);
   EXPECT_TRUE(align_floor_patches(a, a, 0.0).accepted) << "a patch against itself";
 }
