@@ -40,11 +40,8 @@ void GeometricLoopDetector::add(map::Id id, api::Time t, const Eigen::Isometry3d
     throw std::invalid_argument("geometric loop detector: keyframe id " + std::to_string(id) +
                                 " not above the previous " + std::to_string(keyframes_.back().id));
   }
-  double step_m = keyframes_.empty()
-                      ? 0.0
-                      : (T_world_camera.translation() - keyframes_.back().T_world_camera.translation()).norm();
-  if (!std::isfinite(step_m)) step_m = 0.0;
-  const double path_m = keyframes_.empty() ? 0.0 : keyframes_.back().path_m + step_m;
+  const double path_m =
+      keyframes_.empty() ? 0.0 : path_after(keyframes_.back().path_m, keyframes_.back().T_world_camera, T_world_camera);
   // Only clouds with structure are kept: the others could never verify a loop.
   if (!has_structure(cloud.get())) cloud.reset();
   // Only patches of a floor that does not repeat itself within them are kept (the others would

@@ -98,13 +98,9 @@ std::optional<LoopCandidate> LoopDetector::process(const LoopKeyFrame& keyframe)
   if (keyframe.features) bow = vocabulary_->transform(keyframe.features->point_descriptors);
   std::vector<Candidate> candidates = database_.query(bow, keyframe.id, keyframe.t);
   database_.add(keyframe.id, keyframe.t, bow);
-  // A tracked pose that is not finite adds nothing to the path (and its loops fail the drift
-  // check below, whose comparisons are written to refuse NaN).
-  double step_m = keyframes_.empty()
-                      ? 0.0
-                      : (keyframe.T_world_camera.translation() - keyframes_.back().T_world_camera.translation()).norm();
-  if (!std::isfinite(step_m)) step_m = 0.0;
-  const double path_m = keyframes_.empty() ? 0.0 : keyframes_.back().path_m + step_m;
+  const double path_m =
+      keyframes_.empty() ? 0.0
+                         : path_after(keyframes_.back().path_m, keyframes_.back().T_world_camera, keyframe.T_world_camera);
   keyframes_.push_back({keyframe.id, keyframe.t, keyframe.T_world_camera, path_m, keyframe.features});
   ++keyframes_since_loop_;
 
@@ -248,8 +244,7 @@ void LoopDetector::insert(const LoopKeyFrame& keyframe, BowVector bow) {
   database_.add(keyframe.id, keyframe.t, std::move(bow));
   const double path_m =
       keyframes_.empty() ? 0.0
-                         : keyframes_.back().path_m +
-                               (keyframe.T_world_camera.translation() - keyframes_.back().T_world_camera.translation()).norm();
+                         : path_after(keyframes_.back().path_m, keyframes_.back().T_world_camera, keyframe.T_world_camera);
   keyframes_.push_back({keyframe.id, keyframe.t, keyframe.T_world_camera, path_m, keyframe.features});
 }
 
@@ -263,6 +258,12 @@ const LoopDetector::Stored* LoopDetector::find(map::Id id) const {
   const auto it = std::lower_bound(keyframes_.begin(), keyframes_.end(), id,
                                    [](const Stored& s, map::Id key) { return s.id < key; });
   return it == keyframes_.end() || it->id != id ? nullptr : &*it;
+}
+
+double path_after(double previous_path_m, const Eigen::Isometry3d& T_world_previous,
+                  const Eigen::Isometry3d& T_world_camera) {
+  const double step_m = (T_world_camera.translation() - T_world_previous.translation()).norm();
+  return previous_path_m + (std::isfinite(step_m) ? step_m : 0.0);
 }
 
 double max_correction_m(const LoopDetectorOptions& o, double travelled_m) {

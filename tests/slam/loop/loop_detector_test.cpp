@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <memory>
 #include <optional>
@@ -327,6 +328,18 @@ TEST(LoopDetector, RejectsBadInput) {
   EXPECT_FALSE(detector.process(kf));  // no features: nothing found, no crash
   EXPECT_THROW(detector.process(kf), std::invalid_argument);  // id not increasing
   EXPECT_FALSE(detector.relocalize(kf));
+}
+
+TEST(LoopDetector, TheDriftBoundsPathAddsStepsAndNothingForANonFinitePose) {
+  Eigen::Isometry3d a = Eigen::Isometry3d::Identity(), b = Eigen::Isometry3d::Identity();
+  b.translation() = Eigen::Vector3d(3.0, 4.0, 0.0);
+  EXPECT_DOUBLE_EQ(path_after(1.5, a, b), 6.5);
+  Eigen::Isometry3d lost = Eigen::Isometry3d::Identity();
+  lost.translation().x() = std::nan("");
+  // A keyframe whose tracked pose is not finite must not make every later path NaN (which would
+  // refuse every later loop as implausible).
+  EXPECT_DOUBLE_EQ(path_after(1.5, a, lost), 1.5);
+  EXPECT_DOUBLE_EQ(path_after(1.5, lost, b), 1.5);
 }
 
 }  // namespace

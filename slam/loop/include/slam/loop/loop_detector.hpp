@@ -292,6 +292,12 @@ class LoopDetector {
 /// and turns at most `max_rotation_rad`; non-finite offsets are refused.
 bool offset_within(const Eigen::Isometry3d& offset, double max_distance_m, double max_rotation_rad);
 
+/// The camera path length (m) at a keyframe at `T_world_camera`, `previous_path_m` having been
+/// the path at the previous keyframe at `T_world_previous`: what the drift bound's "travelled"
+/// counts. A step between non-finite poses adds nothing (the loops of such a keyframe fail the
+/// drift check, whose comparisons refuse NaN).
+double path_after(double previous_path_m, const Eigen::Isometry3d& T_world_previous,
+                  const Eigen::Isometry3d& T_world_camera);
 /// The drift bound (m) of `o`: how far a loop's correction may move the query camera after the
 /// camera travelled `travelled_m` since the matched keyframe (floor + fraction * path, capped).
 double max_correction_m(const LoopDetectorOptions& o, double travelled_m);
