@@ -39,7 +39,7 @@
 //       GeometricLoopDetector with the simulated odometry of `correct` (drift 0 and scale 1:
 //       the truth): loops accepted, false ones (measured pose > 0.3 m or 0.1 rad off the
 //       truth), rejections, and the time per keyframe (cloud + candidates + ICP)
-//   loop_bench floor --dataset DIR [--stride N] [--offset N] [--max-pairs N]
+//   loop_bench floor --dataset DIR [--stride N] [--offset N] [--max-pairs N] [--min-overlap F]
 //       the floor-texture cue (docs/loop.md "Floor-texture loops"): each keyframe's floor patch
 //       (time, contrast, how many keyframes have one), then align_floor_patches() over pairs of
 //       keyframes > 10 s apart whose cameras look within 0.5 rad of each other, by how far
@@ -47,7 +47,7 @@
 //       overlap; 0.8-3 m: another place), each from the true heading 2 deg off (tracking's
 //       drift): accepted, right (the measured pose within 2 cm and 0.02 rad of the truth),
 //       wrong, and the time per alignment. At most N pairs per class (default 150), spread
-//       over the run.
+//       over the run. --min-overlap: the alignment's FloorAlignOptions::min_overlap_fraction.
 //
 // Figures go to bench/RESULTS.md.
 
@@ -98,6 +98,7 @@ struct Args {
   bool depth = true;  // detect, alias: --depth off drops every keypoint's depth (verification without depth)
   double drift_per_m = 0.005, scale = 1.005;  // correct: the simulated odometry's errors
   int max_pairs = 150;  // floor: pairs aligned per distance class
+  double min_overlap = -1.0;  // floor: FloorAlignOptions::min_overlap_fraction; < 0: the default
 };
 
 Args parse(int argc, char** argv) {
@@ -121,6 +122,7 @@ Args parse(int argc, char** argv) {
     else if (arg == "--drift-per-m") a.drift_per_m = std::stod(v);
     else if (arg == "--scale") a.scale = std::stod(v);
     else if (arg == "--max-pairs") a.max_pairs = std::max(1, std::stoi(v));
+    else if (arg == "--min-overlap") a.min_overlap = std::stod(v);
     else throw std::invalid_argument("unknown option " + std::string(arg));
   }
   return a;
@@ -609,6 +611,8 @@ int bench_floor(const Args& a) {
       }
     }
   }
+  slam::loop::FloorAlignOptions align_options;
+  if (a.min_overlap >= 0) align_options.min_overlap_fraction = a.min_overlap;
   std::vector<double> align_ms;
   for (int c = 0; c < 3; ++c) {
     // At most max_pairs, spread evenly over the class.
@@ -623,7 +627,7 @@ int bench_floor(const Args& a) {
       const Eigen::Isometry3d truth = body[p.m].inverse() * body[p.q];
       const std::clock_t c0 = std::clock();
       const slam::loop::FloorAlignment al =
-          slam::loop::align_floor_patches(patches[p.q], patches[p.m], yaw_of(truth) + 0.035);
+          slam::loop::align_floor_patches(patches[p.q], patches[p.m], yaw_of(truth) + 0.035, align_options);
       align_ms.push_back(1e3 * static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC);
       if (!al.accepted) continue;
       ++accepted;
