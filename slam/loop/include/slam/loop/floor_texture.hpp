@@ -128,8 +128,9 @@ struct FloorAlignment {
 };
 
 /// Aligns two patches of the same floor. `guess_yaw_rad`: the heading of the query in the
-/// match's frame from tracking (the search is around it; the shift is searched over the whole
-/// patch). Never throws; empty patches, or patches of another geometry, are not accepted.
+/// match's frame from tracking (the search is around it; the shift is found within half the
+/// patch's size either way: the phase correlation is circular). Never throws; empty or
+/// inconsistent patches, or patches of another geometry, are not accepted.
 FloorAlignment align_floor_patches(const FloorPatch& query, const FloorPatch& match, double guess_yaw_rad,
                                    const FloorAlignOptions& options = {});
 
