@@ -36,5 +36,8 @@ function(robot_add_test name)
     ROBOT_FIXTURES_DIR="${PROJECT_SOURCE_DIR}/tests/fixtures"
     ROBOT_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
   robot_warnings(${name})
+  # Run through tests/tools/gtest_run: a suite whose SetUpTestSuite() throws must show as failed,
+  # not as "Skipped" (see there).
+  set_property(TARGET ${name} PROPERTY CROSSCOMPILING_EMULATOR ${PROJECT_SOURCE_DIR}/tests/tools/gtest_run)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 endfunction()
