@@ -593,7 +593,7 @@ int bench_floor(const Args& a) {
               a.dataset.string().c_str(), n, a.stride, a.offset, percentile(patch_ms, 0.5), percentile(patch_ms, 1.0),
               contrast.size(), percentile(contrast, 0.5), percentile(repeat, 0.0), percentile(repeat, 0.1),
               percentile(repeat, 0.5), percentile(repeat, 0.9), percentile(repeat, 1.0), max_repeat, repeating);
-  const auto yaw_of = [](const Eigen::Isometry3d& T) { return std::atan2(T.linear()(1, 0), T.linear()(0, 0)); };
+  const auto yaw_of = [](const Eigen::Isometry3d& T) { return slam::loop::yaw_pitch_roll(T.linear()).x(); };
   struct Pair {
     std::size_t q, m;
   };

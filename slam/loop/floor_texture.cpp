@@ -411,6 +411,7 @@ FloorAlignment align_floor_patches(const FloorPatch& query, const FloorPatch& ma
     out.second_peak_ratio = out.correlation > 0 ? std::max(0.0, second) / out.correlation : 1.0;
   }
   const int match_cells = std::max(1, cv::countNonZero(m_valid));
+  out.overlap_cells = overlap;
   out.overlap_fraction = static_cast<double>(overlap) / match_cells;
   // A floor that repeats itself within the patch aligns as well one period off (and the
   // second peak need not show it: the period's shift overlaps less).

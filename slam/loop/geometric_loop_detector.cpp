@@ -1,4 +1,4 @@
-// Loops from depth geometry alone (geometric_loop_detector.hpp, docs/loop.md).
+// Loops from the depth's geometry and the floor's texture (geometric_loop_detector.hpp, docs/loop.md).
 
 #include "slam/loop/geometric_loop_detector.hpp"
 
@@ -6,6 +6,8 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+
+#include "slam/loop/pose_graph.hpp"
 
 namespace slam::loop {
 
@@ -140,7 +142,7 @@ std::optional<LoopCandidate> GeometricLoopDetector::process(map::Id id, api::Tim
     // The floor's texture: the depth fixed no pose (or there is none to compare).
     if (!(m.floor && query.floor)) continue;
     const Eigen::Isometry3d T_tracked_body = T_body_camera_ * T_tracked * T_camera_body_;
-    const double guess_yaw = std::atan2(T_tracked_body.linear()(1, 0), T_tracked_body.linear()(0, 0));
+    const double guess_yaw = yaw_pitch_roll(T_tracked_body.linear()).x();
     const FloorAlignment aligned = align_floor_patches(*query.floor, *m.floor, guess_yaw, options_.floor_align);
     ++report_.floor_alignments;
     report_.best_floor_correlation = std::max(report_.best_floor_correlation, aligned.correlation);
@@ -154,9 +156,7 @@ std::optional<LoopCandidate> GeometricLoopDetector::process(map::Id id, api::Tim
       continue;
     }
     // "Inliers": the floor cells the two patches share.
-    const int cells = static_cast<int>(std::lround(aligned.overlap_fraction *
-                                                   static_cast<double>(std::count(m.floor->valid.begin(), m.floor->valid.end(), 1))));
-    return accept(m, T_match_query, cells, LoopGeometry::kFloorTexture);
+    return accept(m, T_match_query, aligned.overlap_cells, LoopGeometry::kFloorTexture);
   }
   report_.rejection = why;
   return std::nullopt;

@@ -13,6 +13,7 @@
 #include "slam/loop/floor_texture.hpp"
 #include "slam/loop/geometric_loop_detector.hpp"
 #include "slam/loop/loop_closer.hpp"
+#include "slam/loop/pose_graph.hpp"
 #include "sparse_views.hpp"
 
 namespace slam::loop {
@@ -32,7 +33,7 @@ Eigen::Isometry3d body(double x, double y, double yaw) {
 // The camera on the body at (0, 0, 0).
 Eigen::Isometry3d body_camera() { return robot_camera(0.0, 0.0, 0.0); }
 
-double yaw_of(const Eigen::Isometry3d& T) { return std::atan2(T.linear()(1, 0), T.linear()(0, 0)); }
+double yaw_of(const Eigen::Isometry3d& T) { return yaw_pitch_roll(T.linear()).x(); }
 
 // A sparse-style room, 8 x 8 m, centred at the origin; with cabinet_ahead, a box 1 m ahead of
 // the origin.

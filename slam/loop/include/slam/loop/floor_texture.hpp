@@ -122,7 +122,8 @@ struct FloorAlignment {
   Eigen::Isometry3d T_match_query = Eigen::Isometry3d::Identity();
   double response = 0.0;           ///< phase correlation peak at the best heading
   double second_peak_ratio = 1.0;  ///< correlation at the second-best shift / correlation
-  double overlap_fraction = 0.0;   ///< of the match's floor cells
+  int overlap_cells = 0;           ///< floor cells valid in both, aligned
+  double overlap_fraction = 0.0;   ///< overlap_cells / the match's floor cells
   double correlation = 0.0;        ///< refined normalized cross-correlation (ECC)
   double self_similarity = 0.0;    ///< the more self-similar patch's (FloorAlignOptions)
 };
