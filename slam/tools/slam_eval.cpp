@@ -10,6 +10,7 @@
 #include <exception>
 #include <filesystem>
 #include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -35,6 +36,8 @@ constexpr const char* kUsage =
     "  --json                    print one JSON object instead of the summary\n"
     "  --plot FILE.svg           draw ground truth, aligned estimate and the error of each pair\n"
     "  --plot-plane xy|xz|yz     plane of the plot (default: xy, top-down)\n"
+    "  --errors FILE.txt         write each ATE pair: stamp, ground truth and aligned estimate\n"
+    "                            position, error (m), one line each\n"
     "  --rpe-delta SECONDS       time between the poses of an RPE pair (default: 1)\n"
     "  --max-difference SECONDS  association window for stamps (default: 0.02)\n"
     "  --offset SECONDS          time offset added to the estimate's stamps (default: 0)\n"
@@ -54,6 +57,7 @@ struct Arguments {
   bool json = false;
   std::optional<std::string> plot;
   std::optional<slam::eval::PlotPlane> plot_plane;
+  std::optional<std::string> errors;
   slam::eval::EvaluationOptions options;
   bool help = false;
 };
@@ -115,6 +119,10 @@ Arguments parse(int argc, char** argv) {
       const std::string_view v = value();
       if (v.empty()) throw UsageError{"--plot needs a file name"};
       args.plot = std::string(v);
+    } else if (flag == "--errors") {
+      const std::string_view v = value();
+      if (v.empty()) throw UsageError{"--errors needs a file name"};
+      args.errors = std::string(v);
     } else if (flag == "--plot-plane") {
       const std::string_view v = value();
       if (v == "xy") {
@@ -178,6 +186,22 @@ std::vector<api::StampedPose> read(const std::string& path) {
   return poses;
 }
 
+// One line per ATE pair, in the ground truth's frame: where the error of a run comes from.
+void write_errors(const std::string& path, std::span<const api::StampedPose> gt,
+                  std::span<const api::StampedPose> est, const slam::eval::AteResult& ate) {
+  std::FILE* f = std::fopen(path.c_str(), "w");
+  if (f == nullptr) throw slam::eval::EvalError("cannot write " + path);
+  std::fprintf(f, "# t gt_x gt_y gt_z est_x est_y est_z error_m\n");
+  for (const slam::eval::AtePair& pair : ate.pairs) {
+    const Eigen::Vector3d& p_gt = gt[pair.gt_index].p;
+    const Eigen::Vector3d p_est = slam::eval::aligned_position(ate, est[pair.est_index].p);
+    std::fprintf(f, "%s %.6f %.6f %.6f %.6f %.6f %.6f %.6f\n",
+                 gt[pair.gt_index].t.to_string().c_str(), p_gt.x(), p_gt.y(), p_gt.z(), p_est.x(),
+                 p_est.y(), p_est.z(), pair.error_m);
+  }
+  if (std::fclose(f) != 0) throw slam::eval::EvalError("cannot write " + path);
+}
+
 int run(const Arguments& args) {
   const std::vector<api::StampedPose> gt = read(args.groundtruth);
   const std::vector<api::StampedPose> est = read(args.estimate);
@@ -201,6 +225,8 @@ int run(const Arguments& args) {
     }
     slam::eval::write_trajectory_svg(*args.plot, gt, est, evaluation.ate, plot);
   }
+
+  if (args.errors) write_errors(*args.errors, gt, est, evaluation.ate);
 
   const std::string out = args.json ? slam::eval::format_json(evaluation, labels)
                                     : slam::eval::format_summary(evaluation, labels);

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <regex>
+#include <sstream>
 
 #include "eval_test_util.hpp"
 #include "slam/io/trajectory.hpp"
@@ -176,6 +177,61 @@ TEST(SlamEvalCliTest, PlotWritesAWellFormedSvg) {
   EXPECT_NE(svg.find("ATE RMSE 0.3162 m"), std::string::npos);
 }
 
+TEST(SlamEvalCliTest, ErrorsFileGivesEachPairInTheGroundTruthFrame) {
+  // The estimate is the ground truth in another frame, one pose pushed 0.2 m along +y (ground
+  // truth frame): the file lists every pair once, in the ground truth's frame, and that pose's
+  // error is where the push put it (less what the alignment spreads over all poses).
+  TempDir dir;
+  std::vector<api::StampedPose> gt;
+  std::vector<api::StampedPose> est;
+  for (int i = 0; i < 100; ++i) {
+    const double a = 2.0 * std::numbers::pi * i / 100;
+    gt.push_back(pose_at(10.0 + 0.1 * i, Eigen::Vector3d(3.0 * std::cos(a), 2.0 * std::sin(a), 0.2)));
+    est.push_back(gt.back());
+  }
+  est[40].p.y() += 0.2;
+  write_precise_tum(dir / "gt.txt", gt);
+  write_precise_tum(dir / "est.txt", moved(est, some_rigid_transform()));
+  const auto errors_path = dir / "errors.txt";
+  const CliRun r = slam_eval(dir, {(dir / "gt.txt").string(), (dir / "est.txt").string(), "--json",
+                                   "--errors", errors_path.string()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  std::istringstream lines(read_text(errors_path));
+  std::string line;
+  ASSERT_TRUE(std::getline(lines, line));
+  EXPECT_EQ(line, "# t gt_x gt_y gt_z est_x est_y est_z error_m");
+  int n = 0;
+  double sum_sq = 0.0;
+  while (std::getline(lines, line)) {
+    std::istringstream row(line);
+    double t = 0, gx = 0, gy = 0, gz = 0, ex = 0, ey = 0, ez = 0, e = 0;
+    ASSERT_TRUE(row >> t >> gx >> gy >> gz >> ex >> ey >> ez >> e) << line;
+    EXPECT_NEAR(t, gt[n].t.seconds(), 1e-9);
+    EXPECT_NEAR(gx, gt[n].p.x(), 1e-6);
+    EXPECT_NEAR(gy, gt[n].p.y(), 1e-6);
+    EXPECT_NEAR(e, std::hypot(ex - gx, ey - gy, ez - gz), 2e-6);
+    if (n == 40) {
+      EXPECT_NEAR(ey - gy, 0.2, 0.01) << line;  // the push, in the ground truth's frame
+    } else {
+      EXPECT_LT(e, 0.01) << line;
+    }
+    sum_sq += e * e;
+    ++n;
+  }
+  EXPECT_EQ(n, 100);
+  EXPECT_NEAR(std::sqrt(sum_sq / n), j["ate"]["rmse"].get<double>(), 1e-6);
+}
+
+TEST(SlamEvalCliTest, UnwritableErrorsFileExitsOneNamingIt) {
+  TempDir dir;
+  const std::string bad = (dir / "no-such-dir" / "errors.txt").string();
+  const CliRun r = slam_eval(dir, {kFixtures + "/square_groundtruth.txt",
+                                   kFixtures + "/square_estimate.txt", "--errors", bad});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("slam_eval: cannot write " + bad), std::string::npos) << r.err;
+}
+
 TEST(SlamEvalCliTest, MissingFileExitsOne) {
   TempDir dir;
   const CliRun r = slam_eval(dir, {kFixtures + "/square_groundtruth.txt", "/nonexistent/est.txt"});
@@ -228,6 +284,8 @@ TEST(SlamEvalCliTest, UsageErrorsExitTwo) {
       {g, e, "--scale", "nan"},
       {g, e, "--align", "affine"},
       {g, e, "--plot-plane", "xw"},
+      {g, e, "--errors"},
+      {g, e, "--errors="},
       {g, e, "--json=yes"},
       {g},        // one file
       {g, e, e},  // three files
