@@ -146,7 +146,21 @@ class ImsSystem final : public System {
   }
 
   std::map<std::string, double> counters() const override {
-    return loop_ ? loop::to_counters(loop_->stats()) : std::map<std::string, double>{};
+    std::map<std::string, double> out = loop_ ? loop::to_counters(loop_->stats()) : std::map<std::string, double>{};
+    internal::InitStats init;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      init = init_stats_;
+    }
+    // How the window started (docs/ims.md "Initialization"): 0 not yet, 1 at rest, 2 moving
+    // (visual gyro bias), 3 moving with the prior bias.
+    out["ims_init_method"] = static_cast<double>(init.method);
+    out["ims_init_attempts"] = init.attempts;
+    out["ims_init_refused_slip"] = init.refused_slip;
+    out["ims_init_pairs_rejected"] = init.pairs_rejected;
+    out["ims_init_refused_bias"] = init.refused_bias;
+    out["ims_init_refused_alignment"] = init.refused_alignment;
+    return out;
   }
 
   void save_map(const std::string& path) const override {
@@ -288,6 +302,10 @@ class ImsSystem final : public System {
     double solve_ms = 0.0, solve_cpu_ms = 0.0;
     if (options_.synchronous) {
       state = estimator_->process(packet);
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        init_stats_ = estimator_->init_stats();
+      }
       solve_ms = state.solve_ms;
       solve_cpu_ms = state.solve_cpu_ms;
     } else {
@@ -483,6 +501,7 @@ class ImsSystem final : public System {
       const WindowState s = estimator_->process(packet);
       std::lock_guard<std::mutex> lock(mutex_);
       latest_ = s;
+      init_stats_ = estimator_->init_stats();
       // The window's own findings; the front-end bits of that (older) frame were reported with it.
       window_issues_ |= s.issues & kWindowIssues;
     }
@@ -544,10 +563,11 @@ class ImsSystem final : public System {
   api::Time last_loop_keyframe_t_;
 
   // Shared with the window thread.
-  std::mutex mutex_;
+  mutable std::mutex mutex_;
   std::condition_variable work_, space_;
   std::deque<FramePacket> queue_;
   WindowState latest_;
+  internal::InitStats init_stats_;  // the estimator's, copied after each window step (mutex_)
   static constexpr std::uint32_t kWindowIssues = kIssueInitFailed | kIssueOptimizerFailed | kIssueInitBiasPrior;
   std::uint32_t window_issues_ = kIssueNone;  // under mutex_: window issues not yet reported
   bool stop_ = false;

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <map>
 #include <optional>
 #include <random>
 #include <variant>
@@ -61,6 +62,7 @@ api::Image random_texture(int w, int h, std::uint32_t seed) {
 struct PipelineRun {
   std::vector<Estimate> estimates;
   std::vector<SlipEvent> slips;
+  std::map<std::string, double> counters;  // System::counters() after finish()
 };
 
 // 5 s at rest: IMU with bias and noise, wheels still (or none), a static textured image.
@@ -175,6 +177,7 @@ PipelineRun play(const fs::path& dir, const std::string& encoder_weight, Mutate 
   }
   sys->finish();
   r.slips = sys->slip_events();
+  r.counters = sys->counters();
   return r;
 }
 
@@ -235,6 +238,9 @@ TEST_F(ImsSimulated, TracksTheSequenceWithinTheAteBound) {
   // in the window (the visual factors are in use).
   EXPECT_GT(tracked, r.estimates.size() * 7 / 10);
   EXPECT_GT(points / static_cast<double>(tracked), 30.0);
+  // It started from the rest, and stats.json says so (pipeline_counters).
+  EXPECT_EQ(r.counters.at("ims_init_method"), 1.0);
+  EXPECT_EQ(r.counters.at("ims_init_attempts"), 0.0);
   // Measured 1.4 mm over 2.6 m (0.06 %; RelWithDebInfo, synchronous, seed 1). IMU + wheels
   // alone drift ~1.4 cm over a comparable in_sp_slip stretch; the bound, 7x the measurement and
   // 0.4 % of the distance, fails if the visual part stops helping or anything breaks.
@@ -327,6 +333,11 @@ TEST_F(ImsMovingStart, InitializesInMotionWithTheTrueGyroBias) {
   // which the first bound rejects (the window then corrects the bias within seconds on this
   // textured room, so the ATE alone would not tell: 2.9 mm with the zero bias).
   EXPECT_LT(init_delay_s, 1.5);
+  // A moving start with the visual bias, after at least one full buffer's solve.
+  EXPECT_EQ(r.counters.at("ims_init_method"), 2.0);
+  EXPECT_GE(r.counters.at("ims_init_attempts"), 1.0);
+  EXPECT_TRUE(r.counters.count("ims_init_pairs_rejected") && r.counters.count("ims_init_refused_bias") &&
+              r.counters.count("ims_init_refused_alignment") && r.counters.count("ims_init_refused_slip"));
   EXPECT_LT((bias_first - kTrueGyroBias).norm(), 1.5e-3);
   EXPECT_LT((bias_last - kTrueGyroBias).norm(), 1e-3);
   EXPECT_LT(rmse, 0.01);
