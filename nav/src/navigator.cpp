@@ -88,6 +88,23 @@ class NavigatorImpl final : public Navigator {
     tracking_ok_ = tracking_ok;
   }
 
+  bool apply_correction(const Eigen::Isometry3d& T_new_old) override {
+    std::lock_guard lock(mutex_);
+    if (!T_new_old.matrix().allFinite()) return false;
+    // The planar part: heading about z (the x axis's direction) and the xy shift.
+    const Eigen::Vector3d x_axis = T_new_old.linear().col(0);
+    Eigen::Isometry2d T = Eigen::Isometry2d::Identity();
+    T.linear() = Eigen::Rotation2Dd(std::atan2(x_axis.y(), x_axis.x())).toRotationMatrix();
+    T.translation() = T_new_old.translation().head<2>();
+    grid_.transform(T);
+    tracker_.clear();
+    path_.clear();  // step() plans again on an empty path
+    path_index_ = 0;
+    last_plan_t_.reset();
+    if (pose_) pose_ = T_new_old * *pose_;  // until the next update_pose
+    return true;
+  }
+
   GridUpdateStats update_depth(api::Time t, const api::Image& depth, const api::CameraIntrinsics& K,
                                const Eigen::Isometry3d& T_world_camera) override {
     std::lock_guard lock(mutex_);

@@ -55,6 +55,62 @@ void OccupancyGrid::clear() {
   ++version_;
 }
 
+bool OccupancyGrid::transform(const Eigen::Isometry2d& T_new_old) {
+  if (!T_new_old.matrix().allFinite()) return false;
+  ++version_;
+  if (touched_max_x_ < touched_min_x_) return true;  // nothing mapped
+  const int x0 = touched_min_x_, x1 = touched_max_x_, y0 = touched_min_y_, y1 = touched_max_y_;
+  // The old contents of the touched box; the grid outside it is unknown already.
+  const int bw = x1 - x0 + 1, bh = y1 - y0 + 1;
+  std::vector<float> old_cells(static_cast<std::size_t>(bw) * bh);
+  std::vector<double> old_free(old_cells.size());
+  std::vector<std::uint8_t> old_transient(old_cells.size());
+  for (int y = y0; y <= y1; ++y) {
+    for (int x = x0; x <= x1; ++x) {
+      const std::size_t i = index({x, y});
+      const std::size_t j = static_cast<std::size_t>(y - y0) * bw + static_cast<std::size_t>(x - x0);
+      old_cells[j] = cells_[i];
+      old_free[j] = last_free_s_[i];
+      old_transient[j] = transient_[i];
+      cells_[i] = 0.0f;
+      last_free_s_[i] = -std::numeric_limits<double>::infinity();
+      transient_[i] = 0;
+    }
+  }
+  transient_list_.clear();
+  // The box the old one lands on (its corners moved), on the grid.
+  Eigen::AlignedBox2d moved;
+  for (const Cell& c : {Cell{x0, y0}, Cell{x1, y0}, Cell{x0, y1}, Cell{x1, y1}}) {
+    const Eigen::Vector2d half = Eigen::Vector2d::Constant(0.5 * options_.resolution_m);
+    moved.extend(T_new_old * (centre_of(c) - half));
+    moved.extend(T_new_old * (centre_of(c) + half));
+    moved.extend(T_new_old * (centre_of(c) + Eigen::Vector2d(half.x(), -half.y())));
+    moved.extend(T_new_old * (centre_of(c) + Eigen::Vector2d(-half.x(), half.y())));
+  }
+  const Cell lo = cell_of(moved.min()), hi = cell_of(moved.max());
+  const int nx0 = std::max(lo.x, 0), ny0 = std::max(lo.y, 0);
+  const int nx1 = std::min(hi.x, width() - 1), ny1 = std::min(hi.y, height() - 1);
+  touched_min_x_ = touched_min_y_ = 0;
+  touched_max_x_ = touched_max_y_ = -1;
+  const Eigen::Isometry2d T_old_new = T_new_old.inverse();
+  for (int y = ny0; y <= ny1; ++y) {
+    for (int x = nx0; x <= nx1; ++x) {
+      const Cell src = cell_of(T_old_new * centre_of({x, y}));
+      if (src.x < x0 || src.x > x1 || src.y < y0 || src.y > y1) continue;
+      const std::size_t j = static_cast<std::size_t>(src.y - y0) * bw + static_cast<std::size_t>(src.x - x0);
+      if (old_cells[j] == 0.0f && !std::isfinite(old_free[j])) continue;  // never touched
+      const std::size_t i = index({x, y});
+      add(i, old_cells[j]);  // from 0: the old value, and the touched bounds follow
+      last_free_s_[i] = old_free[j];
+      if (old_transient[j]) {
+        transient_[i] = 1;
+        transient_list_.push_back(i);
+      }
+    }
+  }
+  return true;
+}
+
 Cell OccupancyGrid::cell_of(const Eigen::Vector2d& xy) const {
   const Eigen::Vector2d q = (xy - options_.origin_xy_m) / options_.resolution_m;
   // Clamp before the cast: a far or non-finite point must not overflow int.

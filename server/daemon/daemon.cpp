@@ -191,6 +191,9 @@ struct Daemon::Impl {
     double shift_m = 0.0, yaw_change_rad = 0.0;
   };
   std::vector<PendingLoop> pending_loops;  // for the publisher thread
+  // The world's re-expression at the robot (new <- old) of each loop correction, for the
+  // navigator's grid (nav thread).
+  std::vector<Eigen::Isometry3d> pending_grid_corrections;
   std::array<std::uint64_t, 3> loop_counts{};  // by slam::LoopCorrection::Kind
   slam::TrackingState tracking = slam::TrackingState::kNotInitialized;
   bool relocalized_recently = false;
@@ -318,6 +321,7 @@ struct Daemon::Impl {
         const Eigen::Isometry3d after = T_world_pipeline * e.T_world_body;
         p.shift_m = (after.translation() - before.translation()).norm();
         p.yaw_change_rad = std::remainder(yaw_of(after) - yaw_of(before), 2.0 * M_PI);
+        if (navigator) pending_grid_corrections.push_back(after * before.inverse());
       }
       correction_in_force = p.index;
       ++loop_counts[static_cast<std::size_t>(e.loop->kind)];
@@ -792,11 +796,15 @@ struct Daemon::Impl {
       const auto est = estimate();
       bool tracking_ok = false;
       api::Calibration cal;
+      std::vector<Eigen::Isometry3d> corrections;
       {
         std::lock_guard<std::mutex> lock(odo_mutex);
         tracking_ok = tracking == slam::TrackingState::kTracking;
         cal = calibration;
+        corrections.swap(pending_grid_corrections);  // taken after est: est's own are among them
       }
+      // A loop moved the world: the grid moves with it before the corrected pose maps into it.
+      for (const Eigen::Isometry3d& T_new_old : corrections) navigator->apply_correction(T_new_old);
       // A live stream that stopped counts as lost tracking: the navigator stops the robot.
       if (tracking_ok && live_source && !live_source->health().stopped().empty()) tracking_ok = false;
       if (est) navigator->update_pose(est->t, to_isometry(*est), tracking_ok);

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "nav/occupancy_grid.hpp"
 #include "synthetic_depth.hpp"
 
@@ -110,6 +112,55 @@ TEST(OccupancyGrid, WhatWalkedOntoFreeFloorFadesOutOfViewStaticObstaclesStay) {
   integrate(grid, {a, b}, 20, 2.5, testing::camera_pose(0, 0, M_PI));
   EXPECT_FALSE(grid.occupied(cb));
   EXPECT_TRUE(grid.occupied(ca));
+}
+
+TEST(OccupancyGrid, ALoopCorrectionMovesWhatWasMappedWithTheWorld) {
+  // A box mapped from the origin, then the world re-expressed: turned 0.1 rad about z and
+  // shifted (0.3, -0.2) m. Its face is where the same motion takes it, nothing is left at the
+  // old place (the correction moves, it does not copy), and what was free stays free.
+  OccupancyGrid grid(small_grid());
+  integrate(grid, {Box{{2.0, -0.3, 0.0}, {2.4, 0.3, 0.5}}}, 3);
+  Eigen::Isometry2d T = Eigen::Isometry2d::Identity();
+  T.linear() = Eigen::Rotation2Dd(0.1).toRotationMatrix();
+  T.translation() = Eigen::Vector2d(0.3, -0.2);
+  const Cell face = grid.cell_of({2.01, 0.0});
+  ASSERT_TRUE(grid.occupied(face));
+  const float face_value = grid.log_odds(face);
+  const Eigen::Vector2d free_xy(1.2, 0.0);
+  ASSERT_LT(grid.log_odds(grid.cell_of(free_xy)), 0.0f);
+  const std::uint64_t version = grid.version();
+
+  ASSERT_TRUE(grid.transform(T));
+  EXPECT_GT(grid.version(), version);  // the dashboard's map is sent again
+  int occupied_on_moved_face = 0, occupied_on_old_face = 0;
+  for (double y = -0.25; y <= 0.25; y += 0.05) {
+    occupied_on_moved_face += grid.occupied(grid.cell_of(T * Eigen::Vector2d(2.01, y)));
+    occupied_on_old_face += grid.occupied(grid.cell_of({2.01, y}));
+  }
+  EXPECT_GE(occupied_on_moved_face, 10);  // of 11 (nearest-cell resampling may miss one)
+  EXPECT_EQ(occupied_on_old_face, 0);
+  EXPECT_FLOAT_EQ(grid.log_odds(grid.cell_of(T * grid.centre_of(face))), face_value);
+  EXPECT_LT(grid.log_odds(grid.cell_of(T * free_xy)), 0.0f);
+  // The snapshot's known area moved with it.
+  const auto box = grid.known_bounds();
+  ASSERT_TRUE(box.has_value());
+  EXPECT_TRUE(box->contains(Eigen::Vector2i(grid.cell_of(T * Eigen::Vector2d(2.01, 0.0)).x,
+                                            grid.cell_of(T * Eigen::Vector2d(2.01, 0.0)).y)));
+}
+
+TEST(OccupancyGrid, ACorrectionOffTheGridDropsWhatLeavesItAndANonFiniteOneIsIgnored) {
+  OccupancyGrid grid(small_grid());  // x, y in [-5, 5)
+  integrate(grid, {Box{{2.0, -0.3, 0.0}, {2.4, 0.3, 0.5}}}, 3);
+  const Cell face = grid.cell_of({2.01, 0.0});
+  Eigen::Isometry2d bad = Eigen::Isometry2d::Identity();
+  bad.translation().x() = std::nan("");
+  EXPECT_FALSE(grid.transform(bad));
+  EXPECT_TRUE(grid.occupied(face));  // unchanged
+  Eigen::Isometry2d far = Eigen::Isometry2d::Identity();
+  far.translation() = Eigen::Vector2d(20.0, 0.0);  // everything lands beyond x = 5
+  ASSERT_TRUE(grid.transform(far));
+  EXPECT_FALSE(grid.known_bounds().has_value());
+  EXPECT_FALSE(grid.occupied(face));
 }
 
 TEST(OccupancyGrid, BadFramesAreRejectedAndChangeNothing) {

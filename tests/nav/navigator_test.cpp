@@ -184,6 +184,47 @@ TEST(Navigator, GoalBehindAWallAcrossTheMapIsAbortedAsUnreachable) {
   EXPECT_EQ(r.v_mps, 0.0);
 }
 
+TEST(Navigator, ALoopCorrectionMovesTheGridAndThePathIsPlannedAgain) {
+  // A wall across x = 2 with a gap at y in [-0.6, 0.6]; the goal beyond it. Then a loop
+  // correction shifts the world by 0.6 m in y: the gap is now at y in [0, 1.2] and the path
+  // planned after the correction runs through the moved gap, not through the old one (which is
+  // wall after the shift).
+  auto nav = create_navigator(small());
+  nav->update_pose(at(0), body(0, 0, 0), true);
+  const std::vector<Box> wall = {Box{{2.0, -3.5, 0.0}, {2.2, -0.6, 1.0}}, Box{{2.0, 0.6, 0.0}, {2.2, 3.5, 1.0}}};
+  look_around(*nav, wall, 0.0);
+  ASSERT_TRUE(nav->set_goal({4.0, 0.6, std::nullopt}).accepted);
+  nav->update_pose(at(3.0), body(0, 0, 0), true);
+  StepResult r = nav->step(at(3.0));
+  ASSERT_TRUE(r.replanned);
+  const auto crossing_y = [](const std::vector<Eigen::Vector2d>& path) {
+    for (std::size_t i = 1; i < path.size(); ++i) {
+      if (path[i - 1].x() < 2.1 && path[i].x() >= 2.1) return 0.5 * (path[i - 1].y() + path[i].y());
+    }
+    return std::nan("");
+  };
+  const double before = crossing_y(nav->planned_path());
+  ASSERT_LT(std::abs(before), 0.3) << "the first path crosses x = 2.1 at y " << before << " (" << nav->planned_path().size()
+                                   << " points, " << r.status.reason << ")";
+
+  Eigen::Isometry3d T_new_old = Eigen::Isometry3d::Identity();
+  T_new_old.translation() = Eigen::Vector3d(0.0, 0.6, 0.0);
+  ASSERT_TRUE(nav->apply_correction(T_new_old));
+  EXPECT_TRUE(nav->planned_path().empty());  // dropped until the next step plans again
+  nav->update_pose(at(3.1), T_new_old * body(0, 0, 0), true);  // the corrected pose
+  r = nav->step(at(3.1));
+  EXPECT_TRUE(r.replanned);
+  const double after = crossing_y(nav->planned_path());
+  EXPECT_GT(after, 0.3) << "the path after the correction crosses x = 2.1 at y " << after;
+  EXPECT_LT(after, 0.9);
+  EXPECT_GT(after - before, 0.3);
+  // A non-finite correction changes nothing.
+  Eigen::Isometry3d bad = Eigen::Isometry3d::Identity();
+  bad.translation().x() = std::nan("");
+  EXPECT_FALSE(nav->apply_correction(bad));
+  EXPECT_FALSE(nav->planned_path().empty());
+}
+
 TEST(Navigator, GridSnapshotShowsWhatWasSeen) {
   auto nav = create_navigator(small());
   EXPECT_EQ(nav->grid_snapshot().width, 0);  // nothing seen yet

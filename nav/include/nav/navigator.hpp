@@ -113,6 +113,12 @@ class Navigator {
   virtual void cancel(const std::string& reason = "canceled") = 0;
   /// The latest body pose and whether the SLAM is tracking (false: lost, dead reckoning).
   virtual void update_pose(api::Time t, const Eigen::Isometry3d& T_world_body, bool tracking_ok) = 0;
+  /// The world the poses are given in was re-expressed (a loop correction): T_new_old maps a
+  /// point's old world coordinates to its new ones (at the robot, where it matters most). The
+  /// grid moves with it (its planar part: heading and x, y), tracked obstacles are dropped (they
+  /// are found again within frames) and the path is planned again on the next step; the goal
+  /// stays where it was given. A non-finite motion is ignored (returns false).
+  virtual bool apply_correction(const Eigen::Isometry3d& T_new_old) = 0;
   /// Integrates a depth image (kDepthU16 or kDepthF32) seen from T_world_camera.
   virtual GridUpdateStats update_depth(api::Time t, const api::Image& depth,
                                        const api::CameraIntrinsics& intrinsics,

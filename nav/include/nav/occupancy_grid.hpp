@@ -115,6 +115,14 @@ class OccupancyGrid {
   /// Clears everything to unknown.
   void clear();
 
+  /// Moves what the grid holds by a rigid motion of the floor plane: the cell at world xy p
+  /// afterwards holds what was at T_new_old^-1 p (nearest cell), log-odds, last-free time and
+  /// transient mark alike. For a loop correction, which re-expresses the world the poses are
+  /// given in: what was mapped stays where the corrected poses will see it. What moves off the
+  /// grid is dropped; cells nothing maps onto become unknown. A non-finite motion is ignored
+  /// (returns false).
+  bool transform(const Eigen::Isometry2d& T_new_old);
+
   const GridOptions& options() const { return options_; }
   int width() const { return options_.width_cells; }
   int height() const { return options_.height_cells; }
