@@ -15,6 +15,7 @@ if(OpenCV_FOUND)
     DEPS robot::slam_io robot::slam_core robot::slam_geometry nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_rgbd)
 endif()
 robot_add_executable(nav_bench SOURCES nav_bench.cpp DEPS robot::nav_sim nlohmann_json::nlohmann_json)
+robot_add_executable(grid_transform_bench SOURCES grid_transform_bench.cpp DEPS robot::nav)
 # The latency the ros2 source adds (issue 11): a forked publisher of RealSense-like topics on loopback.
 robot_add_executable(live_bench SOURCES live_bench.cpp DEPS robot::server_live robot::server_live_publisher nlohmann_json::nlohmann_json)
 target_compile_definitions(live_bench PRIVATE ROBOT_DDS_LOOPBACK_XML="${PROJECT_SOURCE_DIR}/server/dds/cyclonedds-loopback.xml")
