@@ -307,9 +307,9 @@ TEST(OmffSystem, ACoveredLensIsLostThenRelocalizedWhereTheCameraIs) {
   ASSERT_NE(relocalized, nullptr) << "never relocalized after the cover";
   const double latency = relocalized->t.seconds() - kTo;
   const auto [gt, err] = motion_across(truth, *before, *relocalized);
-  std::printf("omff covered %.1f-%.1f s: relocalized %.3f s after, motion across the cover %.2f m, off by %.4f m "
-              "%.4f rad\n",
-              kFrom, kTo, latency, gt.translation().norm(), err.translation().norm(),
+  std::printf("omff covered %.1f-%.1f s: relocalized %.3f s after (a new keyframe there: %d), motion across the "
+              "cover %.2f m, off by %.4f m %.4f rad\n",
+              kFrom, kTo, latency, relocalized->keyframe ? 1 : 0, gt.translation().norm(), err.translation().norm(),
               Eigen::AngleAxisd(err.linear()).angle());
   EXPECT_LE(latency, 1.0);
   EXPECT_GT(gt.translation().norm(), 0.25);  // the robot did move while covered
@@ -324,6 +324,53 @@ TEST(OmffSystem, ACoveredLensIsLostThenRelocalizedWhereTheCameraIs) {
 
 namespace slam {
 namespace {
+
+// A cover from 50 to 59 s of in_ge_quad (3.6 m driven blind), freed as the robot comes back to
+// its start (slam_bench --mode reloc's row): the loop closer verifies the place (PnP guided by
+// the wheels' prior) but the map points there do not track from where the camera is (0.4-0.5 m
+// behind the start's keyframes the floor's landmarks fall short of the inlier count). OMFF maps
+// on from the verified pose: one estimate both relocalized and a new keyframe, within 1 s of the
+// lens being free, where the camera really is in the map (its pose against the run's first one,
+// where the map is: the 50 s of drift before the cover are not in it), and tracking from then on.
+TEST(OmffSystem, MapsOnFromAPoseTheLoopCloserVerifiedWhenTheMapPointsDoNotTrack) {
+  const fs::path dir = sim::record_once("in_ge_quad", 62.0, fs::temp_directory_path() / "robotd_omff_test_in_ge_quad_62s");
+  const double kFrom = 50.0, kTo = 59.0;
+  const Result r = run(dir, "all", Input::kAll, [&](int, api::ImageFrame& f) {
+    if (!(f.t.seconds() > kFrom && f.t.seconds() < kTo)) return;
+    cover_frame(f);
+  });
+  const auto truth = io::read_tum_trajectory(dir / "groundtruth.txt");
+  const Estimate* first = nullptr;
+  const Estimate* again = nullptr;
+  std::size_t tracked_after = 0, frames_after = 0;
+  for (const auto& e : r.estimates) {
+    ASSERT_TRUE(e.T_world_camera.matrix().allFinite());
+    const double t = e.t.seconds();
+    if (!first && e.state == TrackingState::kTracking) first = &e;
+    if (t > kFrom && t < kTo) {
+      EXPECT_NE(e.state, TrackingState::kTracking) << t;
+    }
+    if (t >= kTo && e.state == TrackingState::kTracking && !again) again = &e;
+    if (again) {
+      ++frames_after;
+      tracked_after += e.state == TrackingState::kTracking ? 1 : 0;
+    }
+  }
+  ASSERT_NE(first, nullptr);
+  ASSERT_NE(again, nullptr) << "never tracking after the cover";
+  const auto [gt, err] = motion_across(truth, *first, *again);
+  std::printf("omff covered %.1f-%.1f s: tracking %.3f s after (relocalized %d, new keyframe %d), %.2f m from the "
+              "first pose, off by %.4f m %.4f rad; %zu of %zu frames tracked from then on\n",
+              kFrom, kTo, again->t.seconds() - kTo, again->relocalized ? 1 : 0, again->keyframe ? 1 : 0,
+              gt.translation().norm(), err.translation().norm(), Eigen::AngleAxisd(err.linear()).angle(),
+              tracked_after, frames_after);
+  EXPECT_LE(again->t.seconds() - kTo, 1.0);
+  EXPECT_TRUE(again->relocalized);  // re-anchored in the old map, not mapping on from the wheels
+  EXPECT_TRUE(again->keyframe);     // a new keyframe from the verified pose
+  EXPECT_LT(err.translation().norm(), 0.03);
+  EXPECT_LT(Eigen::AngleAxisd(err.linear()).angle(), 0.02);
+  EXPECT_EQ(tracked_after, frames_after);
+}
 
 // A 3 s cover on in_ge_quad's first leg (1.2 m driven blind): the first view after it is too far
 // from every keyframe's to relocalize (the floor's features do not match across that), so 1 s
