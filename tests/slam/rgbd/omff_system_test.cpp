@@ -274,6 +274,14 @@ namespace {
 using test::cover_frame;
 using test::motion_across;
 
+// Plays `dir` (all sensors, all features) with the lens covered on the frames strictly between
+// from_s and to_s.
+Result run_covered(const fs::path& dir, double from_s, double to_s) {
+  return run(dir, "all", Input::kAll, [&](int, api::ImageFrame& f) {
+    if (f.t.seconds() > from_s && f.t.seconds() < to_s) cover_frame(f);
+  });
+}
+
 // A covered lens (slam_run --cover): 1 s of black frames with no valid depth while the robot
 // drives on and the wheels and the IMU keep counting. OMFF must not claim tracking on them
 // (lost, the wheels' prediction as the pose) and must re-anchor in its map within 1 s of the
@@ -282,11 +290,7 @@ using test::motion_across;
 TEST(OmffSystem, ACoveredLensIsLostThenRelocalizedWhereTheCameraIs) {
   const fs::path dir = record("in_ge_quad");
   const double kFrom = 3.3, kTo = 4.3;  // s; the robot drives at 0.4 m/s from ~2 s on
-  const auto covered = [&](const api::ImageFrame& f) { return f.t.seconds() > kFrom && f.t.seconds() < kTo; };
-  const Result r = run(dir, "all", Input::kAll, [&](int, api::ImageFrame& f) {
-    if (!covered(f)) return;
-    cover_frame(f);
-  });
+  const Result r = run_covered(dir, kFrom, kTo);
   ASSERT_EQ(r.estimates.size(), r.frames);
   const auto truth = io::read_tum_trajectory(dir / "groundtruth.txt");
   const Estimate* before = nullptr;
@@ -335,10 +339,7 @@ namespace {
 TEST(OmffSystem, MapsOnFromAPoseTheLoopCloserVerifiedWhenTheMapPointsDoNotTrack) {
   const fs::path dir = sim::record_once("in_ge_quad", 62.0, fs::temp_directory_path() / "robotd_omff_test_in_ge_quad_62s");
   const double kFrom = 50.0, kTo = 59.0;
-  const Result r = run(dir, "all", Input::kAll, [&](int, api::ImageFrame& f) {
-    if (!(f.t.seconds() > kFrom && f.t.seconds() < kTo)) return;
-    cover_frame(f);
-  });
+  const Result r = run_covered(dir, kFrom, kTo);
   const auto truth = io::read_tum_trajectory(dir / "groundtruth.txt");
   const Estimate* first = nullptr;
   const Estimate* again = nullptr;
@@ -380,10 +381,7 @@ TEST(OmffSystem, MapsOnFromAPoseTheLoopCloserVerifiedWhenTheMapPointsDoNotTrack)
 TEST(OmffSystem, MapsOnFromTheWheelsWhenNoMappedPlaceIsInSightAfterACover) {
   const fs::path dir = sim::record_once("in_ge_quad", 9.0, fs::temp_directory_path() / "robotd_omff_test_in_ge_quad_9s");
   const double kFrom = 4.0, kTo = 7.0;
-  const Result r = run(dir, "all", Input::kAll, [&](int, api::ImageFrame& f) {
-    if (!(f.t.seconds() > kFrom && f.t.seconds() < kTo)) return;
-    cover_frame(f);
-  });
+  const Result r = run_covered(dir, kFrom, kTo);
   const auto truth = io::read_tum_trajectory(dir / "groundtruth.txt");
   const Estimate* before = nullptr;
   const Estimate* again = nullptr;
