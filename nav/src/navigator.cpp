@@ -10,6 +10,9 @@
 namespace nav {
 namespace {
 
+// Heading about z: the direction of the body's x axis in the world's xy plane.
+double yaw_of(const Eigen::Isometry3d& T) { return std::atan2(T.linear()(1, 0), T.linear()(0, 0)); }
+
 double wrap(double a) {
   while (a > M_PI) a -= 2.0 * M_PI;
   while (a < -M_PI) a += 2.0 * M_PI;
@@ -91,10 +94,9 @@ class NavigatorImpl final : public Navigator {
   bool apply_correction(const Eigen::Isometry3d& T_new_old) override {
     std::lock_guard lock(mutex_);
     if (!T_new_old.matrix().allFinite()) return false;
-    // The planar part: heading about z (the x axis's direction) and the xy shift.
-    const Eigen::Vector3d x_axis = T_new_old.linear().col(0);
+    // The planar part: heading about z and the xy shift.
     Eigen::Isometry2d T = Eigen::Isometry2d::Identity();
-    T.linear() = Eigen::Rotation2Dd(std::atan2(x_axis.y(), x_axis.x())).toRotationMatrix();
+    T.linear() = Eigen::Rotation2Dd(yaw_of(T_new_old)).toRotationMatrix();
     T.translation() = T_new_old.translation().head<2>();
     grid_.transform(T);
     tracker_.clear();
@@ -143,7 +145,7 @@ class NavigatorImpl final : public Navigator {
     }
     lost_since_.reset();
     const Eigen::Vector2d p = pose_->translation().head<2>();
-    const double yaw = std::atan2(pose_->linear()(1, 0), pose_->linear()(0, 0));
+    const double yaw = yaw_of(*pose_);
     const Eigen::Vector2d goal(goal_.x_m, goal_.y_m);
 
     // Local distance field around the robot.
