@@ -4,8 +4,9 @@
 // (GET /api/v1/trajectory: same seqs, new revision), reaches a WebSocket client as a "loop"
 // event, is counted in /metrics and corrects output.trajectory_path; the published pose moves
 // by the correction and nothing more; after a pipeline restart a correction touches only the new
-// run's points. The map saved while running (POST /slam/map/save) loads, and its refusals are
-// clear. Generous waits, no timing assertions.
+// run's points; the navigator's grid (GET /map) moves with the correction. The map saved while
+// running (POST /slam/map/save) loads, and its refusals are clear. Generous waits, no timing
+// assertions.
 
 #include <gtest/gtest.h>
 
@@ -348,6 +349,116 @@ std::string config_error(const Config& c) {
 // slam.save_map writes the visual pipeline's map when the daemon stops (not an empty one over it),
 // and slam.load_map takes it at the next start; a file that is not a map, or a save_map folder that does not exist, stops
 // the daemon before it starts, naming the key.
+// The occupied cells' centres (world xy) of a published map payload (GET /map's JSON).
+std::vector<Eigen::Vector2d> occupied_cells(const std::shared_ptr<const std::string>& payload) {
+  const json m = json::parse(*payload);
+  const json& g = m["grid"];
+  const std::string b64 = g["cells"].get<std::string>();
+  std::vector<std::int8_t> cells;
+  std::uint32_t acc = 0;
+  int bits = 0;
+  for (const char ch : b64) {
+    int v = -1;
+    if (ch >= 'A' && ch <= 'Z') v = ch - 'A';
+    else if (ch >= 'a' && ch <= 'z') v = ch - 'a' + 26;
+    else if (ch >= '0' && ch <= '9') v = ch - '0' + 52;
+    else if (ch == '+') v = 62;
+    else if (ch == '/') v = 63;
+    if (v < 0) continue;  // '=' padding
+    acc = (acc << 6) | static_cast<std::uint32_t>(v);
+    bits += 6;
+    if (bits >= 8) {
+      bits -= 8;
+      cells.push_back(static_cast<std::int8_t>((acc >> bits) & 0xFF));
+    }
+  }
+  const int w = g["width"].get<int>(), h = g["height"].get<int>();
+  const double res = g["resolution_m"].get<double>();
+  const Eigen::Vector2d origin(g["origin_x_m"].get<double>(), g["origin_y_m"].get<double>());
+  EXPECT_EQ(cells.size(), static_cast<std::size_t>(w) * h);
+  std::vector<Eigen::Vector2d> out;
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      if (cells[static_cast<std::size_t>(y) * w + x] > 50) out.push_back(origin + res * Eigen::Vector2d(x + 0.5, y + 0.5));
+    }
+  }
+  return out;
+}
+
+// A loop correction moves the navigator's grid with the world: the robot stands seeing the
+// room, the correction moves the world 0.4 m / 0.4 m and 0.1 rad at the robot, and the next
+// published map has the walls where the correction took them, not where they were (without the
+// grid's move the old cells stay occupied for seconds beside the newly seen ones).
+TEST(DaemonLoopTest, ALoopCorrectionMovesTheNavigatorsGridWithTheWorld) {
+  Config c;  // the simulator rendering, navigation on
+  LoopInjector injector;
+  Daemon d(c, quiet_logger(), injector.seams());
+  const Eigen::Isometry3d anchor = slam::geometry::to_isometry(*d.ground_truth());
+  ASSERT_EQ(d.start(), "");
+  // The room mapped while the robot turns on the spot, then stands.
+  std::this_thread::sleep_for(1500ms);
+  drive_for(d, 0.0, 0.6, 3000ms);
+  ASSERT_TRUE(wait_until_still(d, 10s));
+  std::vector<Eigen::Vector2d> before;
+  std::uint64_t version = 0;
+  for (int i = 0; i < 100 && before.size() < 50; ++i) {
+    std::this_thread::sleep_for(100ms);
+    const auto m = d.state_bus().map();
+    if (m.payload) {
+      before = occupied_cells(m.payload);
+      version = m.version;
+    }
+  }
+  ASSERT_GE(before.size(), 50u) << "the room was not mapped";
+  const std::vector<api::Time> stamps = injector.stamps();
+  ASSERT_FALSE(stamps.empty());
+  const Eigen::Isometry3d T_world_pipeline = anchor * injector.first_pose().inverse();
+  const Eigen::Isometry3d C = planar(0.4, 0.4, 0.1);
+  slam::LoopCorrection loop;
+  loop.kind = slam::LoopCorrection::Kind::kLoop;
+  loop.t = stamps.back();
+  loop.match_t = stamps.front();
+  loop.inliers = 50;
+  loop.T_world_odom = C;
+  loop.keyframes = {{stamps.front(), C}};
+  injector.inject(loop);
+  // The world's motion (the robot had no correction before): T_world_pipeline C T_world_pipeline^-1.
+  const Eigen::Isometry3d M3 = T_world_pipeline * C * T_world_pipeline.inverse();
+  Eigen::Isometry2d M = Eigen::Isometry2d::Identity();
+  M.linear() = Eigen::Rotation2Dd(yaw_of(M3)).toRotationMatrix();
+  M.translation() = M3.translation().head<2>();
+  // The first map published after the correction reached the navigator (within 1 s of it).
+  std::this_thread::sleep_for(300ms);
+  std::vector<Eigen::Vector2d> after;
+  for (int i = 0; i < 50; ++i) {
+    const auto m = d.state_bus().map();
+    if (m.version > version) {
+      after = occupied_cells(m.payload);
+      break;
+    }
+    std::this_thread::sleep_for(100ms);
+  }
+  ASSERT_FALSE(after.empty()) << "no map published after the correction";
+  const auto occupied_near = [&](const Eigen::Vector2d& xy) {
+    for (const auto& q : after) {
+      if ((q - xy).norm() < 0.06) return true;
+    }
+    return false;
+  };
+  int stayed = 0, moved = 0;
+  for (const auto& p : before) {
+    stayed += occupied_near(p) ? 1 : 0;
+    moved += occupied_near(M * p) ? 1 : 0;
+  }
+  const double n = static_cast<double>(before.size());
+  std::printf("grid after the correction: %zu occupied cells before, %.0f%% where the correction took them, %.0f%% "
+              "still where they were\n",
+              before.size(), 100.0 * moved / n, 100.0 * stayed / n);
+  EXPECT_GT(moved / n, 0.6);
+  EXPECT_LT(stayed / n, 0.3);
+  d.stop();
+}
+
 TEST(DaemonMapTest, TheMapIsSavedOnStopAndLoadsAtTheNextStart) {
   namespace fs = std::filesystem;
   const fs::path dir = fs::path(::testing::TempDir()) / ("robotd_map_test_" + std::to_string(::getpid()));
