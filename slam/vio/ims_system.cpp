@@ -147,14 +147,14 @@ class ImsSystem final : public System {
 
   std::map<std::string, double> counters() const override {
     std::map<std::string, double> out = loop_ ? loop::to_counters(loop_->stats()) : std::map<std::string, double>{};
-    internal::InitStats init;
+    InitCounters init;
     {
       std::lock_guard<std::mutex> lock(mutex_);
-      init = init_stats_;
+      init = init_counters_;
     }
     // How the window started (docs/ims.md "Initialization"): 0 not yet, 1 at rest, 2 moving
     // (visual gyro bias), 3 moving with the prior bias.
-    out["ims_init_method"] = static_cast<double>(init.method);
+    out["ims_init_method"] = init.method;
     out["ims_init_attempts"] = init.attempts;
     out["ims_init_refused_slip"] = init.refused_slip;
     out["ims_init_pairs_rejected"] = init.pairs_rejected;
@@ -304,7 +304,7 @@ class ImsSystem final : public System {
       state = estimator_->process(packet);
       {
         std::lock_guard<std::mutex> lock(mutex_);
-        init_stats_ = estimator_->init_stats();
+        init_counters_ = InitCounters::of(estimator_->init_stats());
       }
       solve_ms = state.solve_ms;
       solve_cpu_ms = state.solve_cpu_ms;
@@ -501,7 +501,7 @@ class ImsSystem final : public System {
       const WindowState s = estimator_->process(packet);
       std::lock_guard<std::mutex> lock(mutex_);
       latest_ = s;
-      init_stats_ = estimator_->init_stats();
+      init_counters_ = InitCounters::of(estimator_->init_stats());
       // The window's own findings; the front-end bits of that (older) frame were reported with it.
       window_issues_ |= s.issues & kWindowIssues;
     }
@@ -567,7 +567,15 @@ class ImsSystem final : public System {
   std::condition_variable work_, space_;
   std::deque<FramePacket> queue_;
   WindowState latest_;
-  internal::InitStats init_stats_;  // the estimator's, copied after each window step (mutex_)
+  // The initialization's counters (stats.json), copied after each window step (mutex_).
+  struct InitCounters {
+    int method = 0, attempts = 0, refused_slip = 0, pairs_rejected = 0, refused_bias = 0, refused_alignment = 0;
+    static InitCounters of(const internal::InitStats& s) {
+      return {static_cast<int>(s.method), s.attempts,     s.refused_slip,
+              s.pairs_rejected,           s.refused_bias, s.refused_alignment};
+    }
+  };
+  InitCounters init_counters_;
   static constexpr std::uint32_t kWindowIssues = kIssueInitFailed | kIssueOptimizerFailed | kIssueInitBiasPrior;
   std::uint32_t window_issues_ = kIssueNone;  // under mutex_: window issues not yet reported
   bool stop_ = false;
