@@ -78,14 +78,13 @@ bool OccupancyGrid::transform(const Eigen::Isometry2d& T_new_old) {
     }
   }
   transient_list_.clear();
-  // The box the old one lands on (its corners moved), on the grid.
+  // The box the old one lands on (its four corners moved), on the grid.
+  const Eigen::Vector2d half = Eigen::Vector2d::Constant(0.5 * options_.resolution_m);
+  const Eigen::Vector2d lo_xy = centre_of({x0, y0}) - half, hi_xy = centre_of({x1, y1}) + half;
   Eigen::AlignedBox2d moved;
-  for (const Cell& c : {Cell{x0, y0}, Cell{x1, y0}, Cell{x0, y1}, Cell{x1, y1}}) {
-    const Eigen::Vector2d half = Eigen::Vector2d::Constant(0.5 * options_.resolution_m);
-    moved.extend(T_new_old * (centre_of(c) - half));
-    moved.extend(T_new_old * (centre_of(c) + half));
-    moved.extend(T_new_old * (centre_of(c) + Eigen::Vector2d(half.x(), -half.y())));
-    moved.extend(T_new_old * (centre_of(c) + Eigen::Vector2d(-half.x(), half.y())));
+  for (const Eigen::Vector2d& corner : {lo_xy, Eigen::Vector2d(hi_xy.x(), lo_xy.y()),
+                                        Eigen::Vector2d(lo_xy.x(), hi_xy.y()), hi_xy}) {
+    moved.extend(T_new_old * corner);
   }
   const Cell lo = cell_of(moved.min()), hi = cell_of(moved.max());
   const int nx0 = std::max(lo.x, 0), ny0 = std::max(lo.y, 0);
