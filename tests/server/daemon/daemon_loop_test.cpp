@@ -132,6 +132,20 @@ Eigen::Isometry3d corrected(const Eigen::Isometry3d& T_world_pipeline, const Eig
   return T_world_pipeline * C * T_world_pipeline.inverse() * shown;
 }
 
+// A loop from the run's last stamp back to its first: the live pose (and the poses after each
+// listed keyframe's stamp) corrected by T_world_odom (and by that keyframe's correction).
+slam::LoopCorrection loop_back(const std::vector<api::Time>& stamps, const Eigen::Isometry3d& T_world_odom,
+                               std::vector<std::pair<api::Time, Eigen::Isometry3d>> keyframes, int inliers) {
+  slam::LoopCorrection loop;
+  loop.kind = slam::LoopCorrection::Kind::kLoop;
+  loop.t = stamps.back();
+  loop.match_t = stamps.front();
+  loop.inliers = inliers;
+  loop.T_world_odom = T_world_odom;
+  loop.keyframes = std::move(keyframes);
+  return loop;
+}
+
 void expect_pose(const json& point, const Eigen::Isometry3d& want, const std::string& what) {
   EXPECT_NEAR(point["x"].get<double>(), want.translation().x(), 1e-4) << what;
   EXPECT_NEAR(point["y"].get<double>(), want.translation().y(), 1e-4) << what;
@@ -182,13 +196,7 @@ TEST(DaemonLoopTest, ALoopCorrectionReachesTheWebSocketAndTheServedTrajectoryFol
   const api::Time t_mid = stamps[stamps.size() / 2];
   const Eigen::Isometry3d C1 = planar(0.2, -0.1, 0.0);
   const Eigen::Isometry3d C2 = planar(0.5, 0.3, 0.15);
-  slam::LoopCorrection loop;
-  loop.kind = slam::LoopCorrection::Kind::kLoop;
-  loop.t = stamps.back();
-  loop.match_t = stamps.front();
-  loop.inliers = 77;
-  loop.T_world_odom = C2;
-  loop.keyframes = {{stamps.front(), C1}, {t_mid, C2}};
+  const slam::LoopCorrection loop = loop_back(stamps, C2, {{stamps.front(), C1}, {t_mid, C2}}, 77);
   injector.inject(loop);
 
   const json ev = ws.read_type("loop");
@@ -271,14 +279,8 @@ TEST(DaemonLoopTest, ALoopCorrectionReachesTheWebSocketAndTheServedTrajectoryFol
   std::this_thread::sleep_for(300ms);  // the points just appended were published by the new run
   const auto before_new_loop = by_seq(http_get(port, "/api/v1/trajectory?kind=estimated"));
   const std::vector<api::Time> stamps2 = injector.stamps();
-  slam::LoopCorrection again;
-  again.kind = slam::LoopCorrection::Kind::kLoop;
-  again.t = stamps2.back();
-  again.match_t = stamps2.front();
-  again.inliers = 33;
+  slam::LoopCorrection again = loop_back(stamps2, planar(1.0, 0.0, 0.0), {{stamps2.front(), planar(1.0, 0.0, 0.0)}}, 33);
   again.cue = slam::LoopCorrection::Cue::kDepth;  // a depth-geometry loop: the dashboard is told the cue
-  again.T_world_odom = planar(1.0, 0.0, 0.0);
-  again.keyframes = {{stamps2.front(), again.T_world_odom}};
   injector.inject(again);
   const json ev_again = ws.read_type("loop");
   EXPECT_EQ(ev_again["inliers"], 33);
@@ -414,14 +416,7 @@ TEST(DaemonLoopTest, ALoopCorrectionMovesTheNavigatorsGridWithTheWorld) {
   ASSERT_FALSE(stamps.empty());
   const Eigen::Isometry3d T_world_pipeline = anchor * injector.first_pose().inverse();
   const Eigen::Isometry3d C = planar(0.4, 0.4, 0.1);
-  slam::LoopCorrection loop;
-  loop.kind = slam::LoopCorrection::Kind::kLoop;
-  loop.t = stamps.back();
-  loop.match_t = stamps.front();
-  loop.inliers = 50;
-  loop.T_world_odom = C;
-  loop.keyframes = {{stamps.front(), C}};
-  injector.inject(loop);
+  injector.inject(loop_back(stamps, C, {{stamps.front(), C}}, 50));
   // The world's motion (the robot had no correction before): T_world_pipeline C T_world_pipeline^-1.
   const Eigen::Isometry3d M3 = T_world_pipeline * C * T_world_pipeline.inverse();
   Eigen::Isometry2d M = Eigen::Isometry2d::Identity();
