@@ -190,6 +190,11 @@ WindowState Estimator::try_initialize(const FramePacket& packet) {
     init_bg_ = rest_gyro_sum_ / static_cast<double>(rest_count_);
     add_frame(*last_rest_packet_, true);
     frames_.back()->still = true;
+    if (options_.rest_bias_prior_scale > 0.0) {
+      bias_prior_frame_id_ = frames_.back()->id;
+      bias_prior_sigma_radps_ =
+          options_.rest_bias_prior_scale * options_.imu.gyro_noise_density / std::sqrt(rest_s_);
+    }
     add_frame(packet, false);
     initialized_ = true;
     init_stats_.method = InitStats::Method::kRest;
@@ -469,6 +474,9 @@ std::vector<Estimator::Residual> Estimator::build_residuals(bool only_touching_o
           {f.pose, f.sb});
     }
   }
+  if (bias_prior_sigma_radps_ > 0.0 && frames_.front()->id == bias_prior_frame_id_) {
+    add(make_gyro_bias_prior_factor(init_bg_, bias_prior_sigma_radps_), nullptr, {frames_.front()->sb});
+  }
   const double sqrt_info = options_.focal_px / options_.pixel_sigma_px;
   for (auto& [id, f] : features_) {
     if (!f.in_problem()) continue;
@@ -544,7 +552,30 @@ double Estimator::solve() {
     Eigen::Map<Eigen::Quaterniond> q(f->pose + 3);
     q.normalize();
   }
+  if (ok && prior_ && options_.hold_gauge) hold_gauge(saved.front());
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+void Estimator::hold_gauge(const std::vector<double>& oldest_before) {
+  // Heading and position about gravity are unobservable: after a solve the window is turned
+  // about the vertical and shifted back so that its oldest frame has the heading and position
+  // it had before (the features ride along: they are anchored in the frames).
+  const Eigen::Vector3d p_before(oldest_before.data());
+  const Eigen::Quaterniond q_before(oldest_before[6], oldest_before[3], oldest_before[4], oldest_before[5]);
+  const Eigen::Vector3d p_after(frames_.front()->pose);
+  const Eigen::Map<const Eigen::Quaterniond> q_after(frames_.front()->pose + 3);
+  const Eigen::Vector3d x_before = q_before * Eigen::Vector3d::UnitX(), x_after = q_after * Eigen::Vector3d::UnitX();
+  // The turn about z from the after-heading to the before-heading (horizontal projections).
+  const double turn = std::atan2(x_after.x() * x_before.y() - x_after.y() * x_before.x(),
+                                 x_after.x() * x_before.x() + x_after.y() * x_before.y());
+  const Eigen::Quaterniond Rz(Eigen::AngleAxisd(turn, Eigen::Vector3d::UnitZ()));
+  for (auto& f : frames_) {
+    Eigen::Map<Eigen::Vector3d> p(f->pose), v(f->sb);
+    Eigen::Map<Eigen::Quaterniond> q(f->pose + 3);
+    p = Rz * (p - p_after) + p_before;
+    q = (Rz * q).normalized();
+    v = Rz * v;
+  }
 }
 
 void Estimator::remove_outliers() {
@@ -644,8 +675,17 @@ void Estimator::marginalize_oldest() {
   prior_ = marginalize(views, drop, [&](double* b) -> const ceres::Manifold* {
     return poses.count(b) ? &kPoseManifold : nullptr;
   });
-  // Features anchored in the oldest frame move to their next frame (the marginalized depth
-  // was folded into the prior; the feature goes on from there, as VINS-Mono does).
+  if (options_.restart_marginalized_tracks) {
+    // Their observations in the window are in the prior now: a track that went on from the next
+    // frame would count them again in the next prior (and in every later one). It restarts at
+    // its next new observation instead.
+    for (auto it = features_.begin(); it != features_.end();) {
+      if (it->second.in_problem() && it->second.anchor_id == old.id) it = features_.erase(it);
+      else ++it;
+    }
+  }
+  // The other features anchored in the oldest frame (no depth yet: not in the prior) move to
+  // their next frame.
   remove_frame_observations(old.id);
   frames_.pop_front();
   frames_.front()->pre.reset();

@@ -94,6 +94,19 @@ struct EstimatorOptions {
   double max_solve_s = 0.05;        ///< Ceres time limit per solve (s)
   double max_reprojection_px = 4.0;  ///< features beyond this after a solve are dropped (px)
   double min_depth_m = 0.15, max_depth_m = 40.0;  ///< accepted point depths (m)
+  /// A track whose depth was marginalized with the oldest frame restarts at its next new
+  /// observation. false: it moves its anchor to the next window frame, as VINS-Mono does, which
+  /// counts its observations in the window again in every later prior: the prior grows
+  /// overconfident in the frames' relative rotations and holds the gyro bias about the vertical
+  /// where its first seconds put it (docs/ims.md, "Marginalized tracks").
+  bool restart_marginalized_tracks = true;
+  /// After each solve with a prior, turn the window about the vertical and shift it so that its
+  /// oldest frame keeps the heading and position it had (VINS-Mono's re-anchoring). false: the
+  /// prior alone holds the 4 unobservable directions, and the window wanders along them.
+  bool hold_gauge = true;
+  /// The rest's gyro bias as a prior on the first window frame while it is in the window
+  /// (sigma: gyro noise density / sqrt(rest length) times this); 0: none.
+  double rest_bias_prior_scale = 1.0;
 };
 
 /// The estimate of the newest frame after a step.
@@ -158,6 +171,7 @@ class Estimator {
   void marginalize_oldest();
   void drop_second_newest();
   void remove_frame_observations(int frame_id);
+  void hold_gauge(const std::vector<double>& oldest_before);
   std::vector<Residual> build_residuals(bool only_touching_oldest);
   WindowState snapshot(const Frame& f) const;
   int index_of(int frame_id) const;
@@ -179,6 +193,9 @@ class Estimator {
   // The first frame's state when initialization succeeds.
   geometry::SO3 init_R_;
   Eigen::Vector3d init_v_ = Eigen::Vector3d::Zero(), init_bg_ = Eigen::Vector3d::Zero();
+  // The rest's gyro bias as a prior on the first window frame (while it is in the window).
+  int bias_prior_frame_id_ = -1;
+  double bias_prior_sigma_radps_ = 0.0;
   // Moving initialization: the buffered frames, the IMU since the newest of them.
   struct InitFrame {
     api::Time t;

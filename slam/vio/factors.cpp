@@ -83,6 +83,17 @@ struct EncoderVelocityFunctor {
   }
 };
 
+struct GyroBiasPriorFunctor {
+  Eigen::Vector3d bg0;
+  double scale;  // 1 / sigma
+
+  template <typename T>
+  bool operator()(const T* sb, T* out) const {
+    for (int k = 0; k < 3; ++k) out[k] = (sb[3 + k] - T(bg0[k])) * T(scale);
+    return true;
+  }
+};
+
 struct EncoderIncrementFunctor {
   Eigen::Vector3d dp_meas;
   Eigen::Vector3d scale;
@@ -172,6 +183,10 @@ ceres::CostFunction* make_encoder_velocity_factor(const Eigen::Vector3d& v_imu_m
                                                   double weight) {
   const Eigen::Vector3d scale = std::sqrt(std::max(weight, 0.0)) * sigma_mps.cwiseInverse();
   return new ceres::AutoDiffCostFunction<EncoderVelocityFunctor, 3, 7, 9>(new EncoderVelocityFunctor{v_imu_mps, scale});
+}
+
+ceres::CostFunction* make_gyro_bias_prior_factor(const Eigen::Vector3d& bg0_radps, double sigma_radps) {
+  return new ceres::AutoDiffCostFunction<GyroBiasPriorFunctor, 3, 9>(new GyroBiasPriorFunctor{bg0_radps, 1.0 / sigma_radps});
 }
 
 ceres::CostFunction* make_encoder_increment_factor(const Eigen::Vector3d& dp_imu_i_m, const Eigen::Vector3d& sigma_m,

@@ -45,6 +45,9 @@ ceres::CostFunction* make_imu_factor(const ImuPreintegration* preintegration);
 ceres::CostFunction* make_encoder_velocity_factor(const Eigen::Vector3d& v_imu_mps,
                                                   const Eigen::Vector3d& sigma_mps, double weight);
 
+/// A prior on a frame's gyro bias: 3 residuals (bg - bg0) / sigma; block: the speed-bias.
+ceres::CostFunction* make_gyro_bias_prior_factor(const Eigen::Vector3d& bg0_radps, double sigma_radps);
+
 /// The IMU position increment from wheel preintegration, in frame i's IMU frame, vs
 /// R_i^T (p_j - p_i) (3 residuals); information times weight (phi_k). Blocks: pose_i, pose_j.
 ceres::CostFunction* make_encoder_increment_factor(const Eigen::Vector3d& dp_imu_i_m,
