@@ -32,6 +32,10 @@ struct Estimator::Frame {
   double sb[kSpeedBiasSize] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
   std::unique_ptr<ImuPreintegration> pre;  // from the previous frame in the window
   EncoderMeasurement encoder;
+  // Over the interval(s) since the previous window frame (merged when a frame is dropped): the
+  // gyro's and the wheels' turn integrals (rad), their span (s) and the smallest phi_k in them.
+  Eigen::Vector3d gyro_turn = Eigen::Vector3d::Zero(), wheel_turn = Eigen::Vector3d::Zero();
+  double turn_span_s = 0.0, turn_weight = 1.0;
   bool still = false;  // IMU and image say the vehicle stands still
   bool keyframe = false;
   std::map<std::uint64_t, Eigen::Vector2d> px;  // tracks of this frame (parallax)
@@ -359,6 +363,12 @@ void Estimator::add_frame(const FramePacket& packet, bool first) {
     f->pre = std::make_unique<ImuPreintegration>(prev.t, prev.bg(), prev.ba(), options_.imu);
     if (!packet.imu.empty()) f->pre->set_start_reading(packet.imu.front().gyro_radps, packet.imu.front().accel_mps2);
     for (std::size_t i = 1; i < packet.imu.size(); ++i) f->pre->add(packet.imu[i]);
+    if (packet.encoder.valid && f->pre->dt_s() > 0.0) {
+      f->turn_span_s = f->pre->dt_s();
+      f->gyro_turn = f->pre->mean_gyro_radps() * f->turn_span_s;
+      f->wheel_turn = packet.encoder.omega_imu_radps * f->turn_span_s;
+      f->turn_weight = options_.encoder_mode == 0 ? packet.encoder.phi : 1.0;
+    }
     SO3 R;
     Eigen::Vector3d p, v;
     f->pre->predict(prev.R(), prev.p(), prev.v(), gravity_world(), &R, &p, &v);
@@ -467,6 +477,12 @@ std::vector<Estimator::Residual> Estimator::build_residuals(bool only_touching_o
       const double w = options_.encoder_mode == 0 ? f.encoder.phi : 1.0;
       if (w > 1e-3) {
         add(make_encoder_velocity_factor(f.encoder.v_imu_mps, options_.encoder_sigma_mps, w), nullptr, {f.pose, f.sb});
+        if (options_.wheel_turn_rate_density > 0.0 && f.turn_span_s > 0.0) {
+          add(make_wheel_turn_rate_factor(f.gyro_turn / f.turn_span_s, f.wheel_turn / f.turn_span_s,
+                                          options_.body_up_imu,
+                                          options_.wheel_turn_rate_density / std::sqrt(f.turn_span_s), f.turn_weight),
+              nullptr, {f.sb});
+        }
       }
     } else if (f.still) {
       // Zero-velocity constraint while the IMU and the image say the vehicle stands still.
@@ -707,6 +723,12 @@ void Estimator::drop_second_newest() {
       prior_ = marginalize({{r.cost.get(), nullptr, r.blocks}}, {s.pose, s.sb},
                            [&](double* b) -> const ceres::Manifold* { return poses.count(b) ? &kPoseManifold : nullptr; });
     }
+  }
+  if (s.turn_span_s > 0.0 && newest.turn_span_s > 0.0) {
+    newest.gyro_turn += s.gyro_turn;
+    newest.wheel_turn += s.wheel_turn;
+    newest.turn_span_s += s.turn_span_s;
+    newest.turn_weight = std::min(newest.turn_weight, s.turn_weight);
   }
   if (s.pre && newest.pre) {
     auto merged = std::make_unique<ImuPreintegration>(*s.pre);

@@ -41,6 +41,7 @@ struct FeatureObservation {
 struct EncoderMeasurement {
   bool valid = false;                                ///< usable wheel intervals covered it
   Eigen::Vector3d v_imu_mps = Eigen::Vector3d::Zero();  ///< IMU velocity in the IMU frame
+  Eigen::Vector3d omega_imu_radps = Eigen::Vector3d::Zero();  ///< the wheels' turn rate, IMU frame
   double phi = 1.0;                                  ///< slip factor phi_k at the frame
   bool still = false;                                ///< the wheels stood still
 };
@@ -107,6 +108,14 @@ struct EstimatorOptions {
   /// The rest's gyro bias as a prior on the first window frame while it is in the window
   /// (sigma: gyro noise density / sqrt(rest length) times this); 0: none.
   double rest_bias_prior_scale = 1.0;
+  /// The wheels' turn rate against the gyro's about the body's vertical, on each frame's gyro
+  /// bias where the encoder factor is (weighted by phi_k like it): the one measurement of the
+  /// bias about the vertical besides the camera's rotations. Its noise density (rad/s*sqrt(s)):
+  /// the default is the simulator's 4096-count encoders at 100 Hz (1.8e-3: the rate's
+  /// quantization, wheel radius / track width); 0: no such factor.
+  double wheel_turn_rate_density = 1.8e-3;
+  /// The body's z axis (the wheels' turn axis) in the IMU frame.
+  Eigen::Vector3d body_up_imu = Eigen::Vector3d::UnitZ();
 };
 
 /// The estimate of the newest frame after a step.

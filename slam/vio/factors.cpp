@@ -83,6 +83,20 @@ struct EncoderVelocityFunctor {
   }
 };
 
+struct WheelTurnRateFunctor {
+  Eigen::Vector3d axis;    // the body's z axis in the IMU frame
+  Eigen::Vector3d w_meas;  // mean gyro reading less the wheels' turn rate (IMU frame)
+  double scale;            // sqrt(weight) / sigma
+
+  template <typename T>
+  bool operator()(const T* sb, T* out) const {
+    T r = T(0);
+    for (int k = 0; k < 3; ++k) r += T(axis[k]) * (T(w_meas[k]) - sb[3 + k]);
+    out[0] = r * T(scale);
+    return true;
+  }
+};
+
 struct GyroBiasPriorFunctor {
   Eigen::Vector3d bg0;
   double scale;  // 1 / sigma
@@ -183,6 +197,14 @@ ceres::CostFunction* make_encoder_velocity_factor(const Eigen::Vector3d& v_imu_m
                                                   double weight) {
   const Eigen::Vector3d scale = std::sqrt(std::max(weight, 0.0)) * sigma_mps.cwiseInverse();
   return new ceres::AutoDiffCostFunction<EncoderVelocityFunctor, 3, 7, 9>(new EncoderVelocityFunctor{v_imu_mps, scale});
+}
+
+ceres::CostFunction* make_wheel_turn_rate_factor(const Eigen::Vector3d& gyro_mean_radps,
+                                                 const Eigen::Vector3d& omega_wheels_imu_radps,
+                                                 const Eigen::Vector3d& body_up_imu, double sigma_radps, double weight) {
+  const double scale = std::sqrt(std::max(weight, 0.0)) / sigma_radps;
+  return new ceres::AutoDiffCostFunction<WheelTurnRateFunctor, 1, 9>(
+      new WheelTurnRateFunctor{body_up_imu, gyro_mean_radps - omega_wheels_imu_radps, scale});
 }
 
 ceres::CostFunction* make_gyro_bias_prior_factor(const Eigen::Vector3d& bg0_radps, double sigma_radps) {

@@ -45,6 +45,14 @@ ceres::CostFunction* make_imu_factor(const ImuPreintegration* preintegration);
 ceres::CostFunction* make_encoder_velocity_factor(const Eigen::Vector3d& v_imu_mps,
                                                   const Eigen::Vector3d& sigma_mps, double weight);
 
+/// The wheels' turn rate against the gyro: 1 residual, n^T (gyro_mean - bg - omega_wheels) / sigma
+/// times sqrt(weight), n the body's z axis in the IMU frame (the wheels turn about it alone);
+/// block: the frame's speed-bias. gyro_mean: the mean reading over the interval omega_wheels
+/// covers.
+ceres::CostFunction* make_wheel_turn_rate_factor(const Eigen::Vector3d& gyro_mean_radps,
+                                                 const Eigen::Vector3d& omega_wheels_imu_radps,
+                                                 const Eigen::Vector3d& body_up_imu, double sigma_radps, double weight);
+
 /// A prior on a frame's gyro bias: 3 residuals (bg - bg0) / sigma; block: the speed-bias.
 ceres::CostFunction* make_gyro_bias_prior_factor(const Eigen::Vector3d& bg0_radps, double sigma_radps);
 

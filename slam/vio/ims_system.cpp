@@ -52,6 +52,8 @@ class ImsSystem final : public System {
     eo.focal_px = 0.5 * (calibration.camera.fx + calibration.camera.fy);
     eo.pixel_sigma_px = options.pixel_sigma_px;
     eo.window_keyframes = options.window_keyframes;
+    eo.restart_marginalized_tracks = options.restart_marginalized_tracks;
+    eo.body_up_imu = T_imu_body_.linear() * Eigen::Vector3d::UnitZ();
     eo.encoder_sigma_mps = Eigen::Vector3d::Constant(options.encoder_sigma_mps);
     if (options.encoder_weight == "slip") eo.encoder_mode = 0;
     else if (options.encoder_weight == "fixed") eo.encoder_mode = 1;
@@ -221,12 +223,13 @@ class ImsSystem final : public System {
   EncoderMeasurement encoder_between(api::Time from, api::Time to) const {
     EncoderMeasurement m;
     double sum_dt = 0.0;
-    Eigen::Vector3d v = Eigen::Vector3d::Zero();
+    Eigen::Vector3d v = Eigen::Vector3d::Zero(), w = Eigen::Vector3d::Zero();
     bool still = true;
     for (auto it = twists_.rbegin(); it != twists_.rend(); ++it) {
       if (it->t_to <= from) break;
       if (it->t_to > to) continue;
       v += it->v_imu_mps * it->dt_s;
+      w += it->omega_imu_radps * it->dt_s;
       sum_dt += it->dt_s;
       still = still && std::abs(it->left_rate_radps) < 0.02 && std::abs(it->right_rate_radps) < 0.02;
     }
@@ -235,6 +238,7 @@ class ImsSystem final : public System {
       if (!twists_.empty() && api::seconds_between(to, twists_.back().t_to) < 0.05) {
         const auto& tw = twists_.back();
         v = tw.v_imu_mps;
+        w = tw.omega_imu_radps;
         sum_dt = 1.0;
         still = std::abs(tw.left_rate_radps) < 0.02 && std::abs(tw.right_rate_radps) < 0.02;
       } else {
@@ -242,9 +246,11 @@ class ImsSystem final : public System {
       }
     } else {
       v /= sum_dt;
+      w /= sum_dt;
     }
     m.valid = true;
     m.v_imu_mps = v;
+    m.omega_imu_radps = w;
     m.still = still;
     m.phi = detector_.phi();
     return m;

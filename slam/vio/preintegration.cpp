@@ -24,6 +24,7 @@ ImuPreintegration::ImuPreintegration(api::Time t0, const Eigen::Vector3d& gyro_b
 
 void ImuPreintegration::reset_state() {
   dt_ = 0.0;
+  gyro_sum_.setZero();
   dR_ = SO3();
   dv_.setZero();
   dp_.setZero();
@@ -144,6 +145,7 @@ void ImuPreintegration::step(double dt, const Eigen::Vector3d& gyro, const Eigen
   dp_ += dv_ * dt + 0.5 * Rm * a * dt2;
   dv_ += Rm * a * dt;
   dR_ = dR_ * SO3::exp(w * dt);
+  gyro_sum_ += gyro * dt;
   dt_ += dt;
 }
 

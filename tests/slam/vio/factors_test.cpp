@@ -186,6 +186,39 @@ TEST(Factors, EncoderResidualJacobiansMatchNumericAndScaleWithPhi) {
   EXPECT_EQ(evaluate(*vel0, bv).norm(), 0.0);
 }
 
+TEST(Factors, WheelTurnRateComparesTheGyroAboutTheBodysVerticalOnlyAndScalesWithPhi) {
+  std::mt19937 rng(5);
+  const Eigen::Vector3d up = Eigen::Vector3d(0.1, -0.2, 1.0).normalized();
+  const Eigen::Vector3d gyro(0.03, -0.02, 0.31), wheels = 0.3 * up;
+  std::unique_ptr<ceres::CostFunction> f(make_wheel_turn_rate_factor(gyro, wheels, up, 0.01, 0.5));
+  std::vector<Block> b{vector_block(rng, 9, 0.01)};
+  expect_jacobians_match(*f, b);
+  // The bias that explains the gyro's excess over the wheels' turn rate about `up`: no residual,
+  // whatever the bias across it (the wheels see no turn about other axes).
+  const Eigen::Vector3d across = up.cross(Eigen::Vector3d::UnitX()).normalized();
+  const Eigen::Vector3d bg = up * up.dot(gyro - wheels) + 0.05 * across;
+  std::copy(bg.data(), bg.data() + 3, b[0].x.begin() + 3);
+  EXPECT_NEAR(evaluate(*f, b)[0], 0.0, 1e-12);
+  // 1e-3 rad/s more bias about `up`: 1e-3 / sigma * sqrt(phi).
+  const Eigen::Vector3d bg2 = bg + 1e-3 * up;
+  std::copy(bg2.data(), bg2.data() + 3, b[0].x.begin() + 3);
+  EXPECT_NEAR(evaluate(*f, b)[0], -1e-3 / 0.01 * std::sqrt(0.5), 1e-9);
+  std::unique_ptr<ceres::CostFunction> f0(make_wheel_turn_rate_factor(gyro, wheels, up, 0.01, 0.0));
+  EXPECT_EQ(evaluate(*f0, b)[0], 0.0);
+}
+
+TEST(Factors, GyroBiasPriorPullsTowardsTheRestBias) {
+  std::mt19937 rng(6);
+  const Eigen::Vector3d bg0(0.002, -0.001, 0.0015);
+  std::unique_ptr<ceres::CostFunction> f(make_gyro_bias_prior_factor(bg0, 2e-4));
+  std::vector<Block> b{vector_block(rng, 9, 0.01)};
+  expect_jacobians_match(*f, b);
+  std::copy(bg0.data(), bg0.data() + 3, b[0].x.begin() + 3);
+  EXPECT_NEAR(evaluate(*f, b).norm(), 0.0, 1e-12);
+  b[0].x[5] += 4e-4;  // z off by 2 sigma
+  EXPECT_NEAR(evaluate(*f, b)[2], 2.0, 1e-9);
+}
+
 TEST(Factors, ReprojectionJacobiansMatchNumericAndResidualVanishesOnTruth) {
   std::mt19937 rng(4);
   Eigen::Isometry3d T_imu_camera = Eigen::Isometry3d::Identity();

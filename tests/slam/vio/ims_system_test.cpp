@@ -241,7 +241,8 @@ TEST_F(ImsSimulated, TracksTheSequenceWithinTheAteBound) {
   // It started from the rest, and stats.json says so (pipeline_counters).
   EXPECT_EQ(r.counters.at("ims_init_method"), 1.0);
   EXPECT_EQ(r.counters.at("ims_init_attempts"), 0.0);
-  // Measured 1.4 mm over 2.6 m (0.06 %; RelWithDebInfo, synchronous, seed 1). IMU + wheels
+  // Measured 2.4 mm over 2.6 m (0.09 %; RelWithDebInfo, synchronous, seed 1; 1.4 mm before the
+  // window held its gauge and restarted marginalized tracks, 2026-12-25). IMU + wheels
   // alone drift ~1.4 cm over a comparable in_sp_slip stretch; the bound, 7x the measurement and
   // 0.4 % of the distance, fails if the visual part stops helping or anything breaks.
   EXPECT_LT(rmse, 0.01);
@@ -286,6 +287,46 @@ TEST_F(ImsSimulated, BadInputIsReportedAndNeverGivesNaN) {
 }
 
 
+// od_spacious's first 22 s (a rest, then a straight leg outdoors at 1.2 m/s) with an ideal IMU:
+// the gyro bias is the simulator's initial one throughout, so the window's estimate of it must
+// stay there. What it checks: the marginalization prior counts each measurement once. A track
+// whose depth went into the prior and then went on from the next frame (VINS-Mono's way)
+// counted its observations again in every later prior, and that prior held the bias about the
+// vertical where the first seconds' noisy solves put it (docs/ims.md, "Marginalized tracks").
+TEST(ImsOutdoor, TheGyroBiasAboutTheVerticalStaysOnTheTruthAlongAStraightLeg) {
+  const fs::path dir = fs::temp_directory_path() / "robotd_ims_test_od_spacious_ideal_imu";
+  sim::Scenario s = sim::make_scenario("od_spacious", {});
+  s.duration_s = 22.0;
+  s.world_options.imu.noise_enabled = false;
+  const double true_bz = s.world_options.imu.initial_gyro_bias_radps.z();
+  if (!fs::exists(dir / "rgb.txt")) sim::record_once(s, dir);
+  const auto mean_bias_error = [&](bool restart) {
+    io::DatasetPlayer player(dir);
+    vio::ImsOptions o;
+    o.synchronous = true;
+    o.restart_marginalized_tracks = restart;
+    double sum = 0.0;
+    int n = 0;
+    auto sys = vio::create_ims_system(o, player.calibration(), [&](const Estimate& e) {
+      if (e.state != TrackingState::kTracking || e.t.seconds() < 8.0) return;
+      sum += std::abs(e.gyro_bias_radps.z() - true_bz);
+      ++n;
+    });
+    while (auto sample = player.next()) std::visit([&](const auto& x) { sys->push(x); }, *sample);
+    sys->finish();
+    EXPECT_GT(n, 300) << "too few tracked frames after 8 s";
+    return n > 0 ? sum / n : 1.0;
+  };
+  const double restarted = mean_bias_error(true), counted_again = mean_bias_error(false);
+  std::printf("od_spacious, ideal IMU, 8-22 s: mean |bz error| %.2e rad/s with tracks restarted, %.2e "
+              "counted again\n", restarted, counted_again);
+  // Measured (RelWithDebInfo, seed 1): 5.7e-5 rad/s with restarts, 4.1e-4 counted again (the
+  // estimate at ~1.9e-3 against 1.5e-3: ~0.4 mrad/s of heading drift on a straight leg).
+  EXPECT_LT(restarted, 1e-4);
+  // The recording shows the problem at all (else the first bound proves nothing).
+  EXPECT_GT(counted_again, 2.5e-4);
+}
+
 // A moving start: in_ge_quad's first 16 s recorded with a gyro bias 5x the simulator's default
 // (sim::ImuModelOptions; its random walk moves it by ~1e-4 rad/s over the run), played from
 // t = 8.5 s on, when the robot is 5.5 s into its first straight leg (0.4 m/s) and 2 s before
@@ -328,10 +369,12 @@ TEST_F(ImsMovingStart, InitializesInMotionWithTheTrueGyroBias) {
               (bias_last - kTrueGyroBias).norm(), rmse, est.size());
   // Measured (RelWithDebInfo, synchronous, seed 1): initialized 1.07 s after the cut (6 pairs
   // 20 px of translation parallax apart, ~0.17 s each), bias error 5.9e-4 rad/s at the first
-  // tracked frame (the fit's own sigma: 7.1e-4 in its weakest direction), 1.5e-4 at the end,
-  // ATE 2.6 mm. The old one-frame moving start took the bias as zero: an error of 0.014 rad/s,
-  // which the first bound rejects (the window then corrects the bias within seconds on this
-  // textured room, so the ATE alone would not tell: 2.9 mm with the zero bias).
+  // tracked frame (the fit's own sigma: 7.1e-4 in its weakest direction), 2.7e-4 at the end,
+  // ATE 4.0 mm (1.5e-4 and 2.6 mm before the window held its gauge, 2026-12-25; the first
+  // frame's error now prints 1.1e-3, within its bound). The old one-frame moving start took the
+  // bias as zero: an error of 0.014 rad/s, which the first bound rejects (the window then
+  // corrects the bias within seconds on this textured room, so the ATE alone would not tell:
+  // 2.9 mm with the zero bias).
   EXPECT_LT(init_delay_s, 1.5);
   // A moving start with the visual bias, after at least one full buffer's solve.
   EXPECT_EQ(r.counters.at("ims_init_method"), 2.0);

@@ -67,6 +67,20 @@ TEST(Preintegration, MatchesClosedFormMotionWithIntervalMeanReadings) {
   expect_matches_closed_form(pre, m, T, 1e-4);
 }
 
+TEST(Preintegration, MeanGyroIsTheReadingsMeanAndSurvivesRepropagation) {
+  ImuPreintegration pre(at(0.0), Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), options(true));
+  EXPECT_EQ(pre.mean_gyro_radps(), Eigen::Vector3d::Zero());
+  // Interval-mean readings: 0.1 s of (0, 0, 0.2) then 0.3 s of (0, 0, 0.6): mean 0.5 about z.
+  for (int k = 1; k <= 80; ++k) {
+    const double w = k <= 20 ? 0.2 : 0.6;
+    pre.add({at(k * 0.005), Eigen::Vector3d(0.0, 0.0, w), Eigen::Vector3d(0.0, 0.0, 9.81)});
+  }
+  EXPECT_NEAR(pre.mean_gyro_radps().z(), 0.5, 1e-12);
+  EXPECT_NEAR(pre.mean_gyro_radps().head<2>().norm(), 0.0, 1e-12);
+  pre.repropagate(Eigen::Vector3d(0.0, 0.0, 0.1), Eigen::Vector3d::Zero());  // the reading, not less the bias
+  EXPECT_NEAR(pre.mean_gyro_radps().z(), 0.5, 1e-12);
+}
+
 TEST(Preintegration, MatchesClosedFormMotionWithInstantaneousReadings) {
   const ClosedForm m;
   const double dt = 0.005, T = 2.0;

@@ -65,6 +65,8 @@ class ImuPreintegration {
   api::Time t0() const { return t0_; }
   api::Time t1() const { return t1_; }
   double dt_s() const { return dt_; }
+  /// The mean gyro reading over [t0, t1], bias included (rad/s); zero before any interval.
+  Eigen::Vector3d mean_gyro_radps() const { return dt_ > 0.0 ? Eigen::Vector3d(gyro_sum_ / dt_) : Eigen::Vector3d::Zero(); }
   const geometry::SO3& delta_R() const { return dR_; }
   const Eigen::Vector3d& delta_v() const { return dv_; }
   const Eigen::Vector3d& delta_p() const { return dp_; }
@@ -103,6 +105,7 @@ class ImuPreintegration {
   ImuOptions noise_;
   api::Time t0_, t1_;
   double dt_ = 0.0;
+  Eigen::Vector3d gyro_sum_ = Eigen::Vector3d::Zero();  // integral of the readings as stepped
   Eigen::Vector3d bg_, ba_;
   std::vector<Reading> raw_;  // [0]: the reading held from t0; the last: up to t1
   geometry::SO3 dR_;
