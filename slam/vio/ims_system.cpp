@@ -52,13 +52,15 @@ class ImsSystem final : public System {
     eo.focal_px = 0.5 * (calibration.camera.fx + calibration.camera.fy);
     eo.pixel_sigma_px = options.pixel_sigma_px;
     eo.window_keyframes = options.window_keyframes;
-    eo.restart_marginalized_tracks = options.restart_marginalized_tracks;
     eo.body_up_imu = T_imu_body_.linear() * Eigen::Vector3d::UnitZ();
     eo.encoder_sigma_mps = Eigen::Vector3d::Constant(options.encoder_sigma_mps);
     if (options.encoder_weight == "slip") eo.encoder_mode = 0;
     else if (options.encoder_weight == "fixed") eo.encoder_mode = 1;
     else if (options.encoder_weight == "off") eo.encoder_mode = 2;
     else throw std::invalid_argument("unknown encoder weight '" + options.encoder_weight + "' (slip, fixed, off)");
+    // Without the wheels the long tracks carry the metric scale across the window: cut at each
+    // marginalization, visual-inertial alone lost it (od_cuboid 158 cm against 93; docs/ims.md).
+    eo.restart_marginalized_tracks = options.restart_marginalized_tracks && eo.encoder_mode != 2;
     if (options.window_keyframes < 2) throw std::invalid_argument("ims: window_keyframes must be >= 2");
     imu_options_ = eo.imu;
     estimator_ = std::make_unique<Estimator>(eo);

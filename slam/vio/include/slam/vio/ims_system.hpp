@@ -32,7 +32,9 @@ struct ImsOptions {
   double encoder_sigma_mps = 0.02;
   /// A track whose depth went into the marginalization prior restarts at its next new
   /// observation; false: it goes on from the next window frame, as in VINS-Mono, which counts
-  /// its window observations again in every later prior (EstimatorOptions). (default: true)
+  /// its window observations again in every later prior (EstimatorOptions). Only with the
+  /// encoders: with encoder_weight "off" tracks always go on (the long tracks carry the scale
+  /// there). (default: true)
   bool restart_marginalized_tracks = true;
   /// Loop closure (slam/loop, docs/loop.md): keyframes every 0.25 m or 15 degrees go to a
   /// loop-closure thread; estimates carry its drift correction. (default: false here;
