@@ -36,6 +36,11 @@ struct Estimator::Frame {
   // gyro's and the wheels' turn integrals (rad), their span (s) and the smallest phi_k in them.
   Eigen::Vector3d gyro_turn = Eigen::Vector3d::Zero(), wheel_turn = Eigen::Vector3d::Zero();
   double turn_span_s = 0.0, turn_weight = 1.0;
+  // The wheels' increment since the previous window frame (merged like the turns): IMU
+  // displacement in that frame's IMU frame, rotation, span (s; 0: none) and smallest phi_k.
+  Eigen::Vector3d enc_dp = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d enc_dR = Eigen::Matrix3d::Identity();
+  double enc_span_s = 0.0, enc_weight = 1.0;
   bool still = false;  // IMU and image say the vehicle stands still
   bool keyframe = false;
   std::map<std::uint64_t, Eigen::Vector2d> px;  // tracks of this frame (parallax)
@@ -168,8 +173,11 @@ WindowState Estimator::try_initialize(const FramePacket& packet) {
     restart_init_buffer(nullptr, rest_gyro);  // a moving start begins again after the rest
     s.state = rest_count_ > 0 ? TrackingState::kInitializing : TrackingState::kNotInitialized;
     if (rest_count_ > 0) {
-      // Held at rest: roll and pitch from gravity, yaw 0, at the origin, not moving.
-      const Eigen::Vector3d f = rest_accel_sum_ / static_cast<double>(rest_count_);
+      // Held at rest: roll and pitch from gravity (the level start: the body level), yaw 0, at
+      // the origin, not moving.
+      const Eigen::Vector3d f = options_.level_start_sigma_rad > 0.0
+                                    ? options_.body_up_imu
+                                    : Eigen::Vector3d(rest_accel_sum_ / static_cast<double>(rest_count_));
       s.R_world_imu = SO3(Eigen::Quaterniond::FromTwoVectors(f, Eigen::Vector3d::UnitZ()));
       s.gyro_bias_radps = rest_gyro_sum_ / static_cast<double>(rest_count_);
     }
@@ -192,10 +200,16 @@ WindowState Estimator::try_initialize(const FramePacket& packet) {
     init_R_ = SO3(Eigen::Quaterniond::FromTwoVectors(f, Eigen::Vector3d::UnitZ()));
     init_v_.setZero();
     init_bg_ = rest_gyro_sum_ / static_cast<double>(rest_count_);
+    if (options_.level_start_sigma_rad > 0.0) {
+      // On a level floor: the body's up is gravity's; the rest of f is the accelerometer bias.
+      init_R_ = SO3(Eigen::Quaterniond::FromTwoVectors(options_.body_up_imu, Eigen::Vector3d::UnitZ()));
+      init_ba_ = f + init_R_.inverse() * gravity_world();
+      accel_prior_sigma_mps2_ = gravity_world().norm() * options_.level_start_sigma_rad;
+    }
     add_frame(*last_rest_packet_, true);
     frames_.back()->still = true;
+    bias_prior_frame_id_ = frames_.back()->id;
     if (options_.rest_bias_prior_scale > 0.0) {
-      bias_prior_frame_id_ = frames_.back()->id;
       bias_prior_sigma_radps_ =
           options_.rest_bias_prior_scale * options_.imu.gyro_noise_density / std::sqrt(rest_s_);
     }
@@ -357,7 +371,7 @@ void Estimator::add_frame(const FramePacket& packet, bool first) {
   f->encoder = packet.encoder;
   f->issues = packet.issues;
   if (first) {
-    f->set(init_R_, Eigen::Vector3d::Zero(), init_v_, init_bg_, Eigen::Vector3d::Zero());
+    f->set(init_R_, Eigen::Vector3d::Zero(), init_v_, init_bg_, init_ba_);
   } else {
     const Frame& prev = *frames_.back();
     f->pre = std::make_unique<ImuPreintegration>(prev.t, prev.bg(), prev.ba(), options_.imu);
@@ -368,6 +382,12 @@ void Estimator::add_frame(const FramePacket& packet, bool first) {
       f->gyro_turn = f->pre->mean_gyro_radps() * f->turn_span_s;
       f->wheel_turn = packet.encoder.omega_imu_radps * f->turn_span_s;
       f->turn_weight = options_.encoder_mode == 0 ? packet.encoder.phi : 1.0;
+    }
+    if (packet.encoder.valid && packet.encoder.increment_span_s > 0.0) {
+      f->enc_dp = packet.encoder.dp_imu_m;
+      f->enc_dR = packet.encoder.dR_imu;
+      f->enc_span_s = packet.encoder.increment_span_s;
+      f->enc_weight = options_.encoder_mode == 0 ? packet.encoder.phi : 1.0;
     }
     SO3 R;
     Eigen::Vector3d p, v;
@@ -469,6 +489,13 @@ std::vector<Estimator::Residual> Estimator::build_residuals(bool only_touching_o
     Frame& a = *frames_[i - 1];
     Frame& b = *frames_[i];
     if (b.pre && b.pre->dt_s() > 0.0) add(make_imu_factor(b.pre.get()), nullptr, {a.pose, a.sb, b.pose, b.sb});
+    if (options_.encoder_mode != 2 && options_.encoder_increment_fraction > 0.0 && b.enc_span_s > 0.0 &&
+        b.enc_weight > 1e-3) {
+      const double d = b.enc_dp.norm() * options_.encoder_increment_fraction;
+      const double sigma = std::sqrt(options_.encoder_increment_sigma_m * options_.encoder_increment_sigma_m + d * d);
+      add(make_encoder_increment_factor(b.enc_dp, Eigen::Vector3d::Constant(sigma), b.enc_weight),
+          increment_loss_.get(), {a.pose, b.pose});
+    }
   }
   const std::size_t n_enc = only_touching_oldest ? std::min<std::size_t>(1, frames_.size()) : frames_.size();
   for (std::size_t i = 0; i < n_enc; ++i) {
@@ -492,6 +519,9 @@ std::vector<Estimator::Residual> Estimator::build_residuals(bool only_touching_o
   }
   if (bias_prior_sigma_radps_ > 0.0 && frames_.front()->id == bias_prior_frame_id_) {
     add(make_gyro_bias_prior_factor(init_bg_, bias_prior_sigma_radps_), nullptr, {frames_.front()->sb});
+  }
+  if (accel_prior_sigma_mps2_ > 0.0 && frames_.front()->id == bias_prior_frame_id_) {
+    add(make_accel_bias_prior_factor(init_ba_, accel_prior_sigma_mps2_), nullptr, {frames_.front()->sb});
   }
   const double sqrt_info = options_.focal_px / options_.pixel_sigma_px;
   for (auto& [id, f] : features_) {
@@ -705,6 +735,7 @@ void Estimator::marginalize_oldest() {
   remove_frame_observations(old.id);
   frames_.pop_front();
   frames_.front()->pre.reset();
+  frames_.front()->enc_span_s = 0.0;  // its increment was from the frame just removed
 }
 
 void Estimator::drop_second_newest() {
@@ -729,6 +760,14 @@ void Estimator::drop_second_newest() {
     newest.wheel_turn += s.wheel_turn;
     newest.turn_span_s += s.turn_span_s;
     newest.turn_weight = std::min(newest.turn_weight, s.turn_weight);
+  }
+  if (s.enc_span_s > 0.0 && newest.enc_span_s > 0.0) {
+    newest.enc_dp = s.enc_dp + s.enc_dR * newest.enc_dp;
+    newest.enc_dR = s.enc_dR * newest.enc_dR;
+    newest.enc_span_s += s.enc_span_s;
+    newest.enc_weight = std::min(newest.enc_weight, s.enc_weight);
+  } else {
+    newest.enc_span_s = 0.0;  // a part without wheels: no increment over the merged interval
   }
   if (s.pre && newest.pre) {
     auto merged = std::make_unique<ImuPreintegration>(*s.pre);
@@ -766,6 +805,9 @@ WindowState Estimator::process(const FramePacket& packet) {
   const auto wall0 = std::chrono::steady_clock::now();
   if (!huber_) {
     huber_ = std::make_unique<ceres::HuberLoss>(options_.huber_px / options_.pixel_sigma_px);
+    if (options_.encoder_increment_huber > 0.0) {
+      increment_loss_ = std::make_unique<ceres::HuberLoss>(options_.encoder_increment_huber);
+    }
   }
   if (!initialized_) {
     WindowState s = try_initialize(packet);

@@ -43,6 +43,11 @@ struct EncoderMeasurement {
   Eigen::Vector3d v_imu_mps = Eigen::Vector3d::Zero();  ///< IMU velocity in the IMU frame
   Eigen::Vector3d omega_imu_radps = Eigen::Vector3d::Zero();  ///< the wheels' turn rate, IMU frame
   double phi = 1.0;                                  ///< slip factor phi_k at the frame
+  /// The wheels' IMU displacement over (previous frame, t], in the IMU frame at the previous
+  /// frame, and the wheels' IMU rotation over it; increment_span_s 0: no increment.
+  Eigen::Vector3d dp_imu_m = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d dR_imu = Eigen::Matrix3d::Identity();
+  double increment_span_s = 0.0;
   bool still = false;                                ///< the wheels stood still
 };
 
@@ -116,6 +121,21 @@ struct EstimatorOptions {
   double wheel_turn_rate_density = 1.8e-3;
   /// The body's z axis (the wheels' turn axis) in the IMU frame.
   Eigen::Vector3d body_up_imu = Eigen::Vector3d::UnitZ();
+  /// The wheels' IMU displacement between consecutive window frames against their poses (the
+  /// encoder increment factor, weighted by phi_k like the velocity factor): per axis sigma =
+  /// sqrt(floor^2 + (fraction * distance)^2). The fraction stands for the wheel radius and track
+  /// width errors and skid, the floor for the ticks' quantization (the defaults: the simulator's
+  /// 4096-count encoders, 0.13 mm a tick, and 0.2%). fraction <= 0: no such factor.
+  double encoder_increment_sigma_m = 3e-4;
+  double encoder_increment_fraction = 2e-3;
+  /// Huber threshold on the whitened increment residual (a slip before phi_k falls); 0: none.
+  double encoder_increment_huber = 3.0;
+  /// A start at rest on a level floor: the body's up axis is gravity's, so the specific force's
+  /// difference from it is the accelerometer bias, a prior on the first frame's with sigma =
+  /// g * level_start_sigma_rad (the floor's slope). Without it the bias and the tilt are one
+  /// unknown until the first turn (the simulator's 0.02 m/s^2 bias: a 2 mrad pitch on the
+  /// first leg). 0: gravity from the specific force alone.
+  double level_start_sigma_rad = 3e-3;
 };
 
 /// The estimate of the newest frame after a step.
@@ -202,6 +222,8 @@ class Estimator {
   // The first frame's state when initialization succeeds.
   geometry::SO3 init_R_;
   Eigen::Vector3d init_v_ = Eigen::Vector3d::Zero(), init_bg_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d init_ba_ = Eigen::Vector3d::Zero();  // the level start's accel bias
+  double accel_prior_sigma_mps2_ = 0.0;                 // its prior on the first frame (0: none)
   // The rest's gyro bias as a prior on the first window frame (while it is in the window).
   int bias_prior_frame_id_ = -1;
   double bias_prior_sigma_radps_ = 0.0;
@@ -220,6 +242,7 @@ class Estimator {
   api::Time init_tracked_t_;  // the last moving frame with init_min_inliers tracks
   InitStats init_stats_;
   std::unique_ptr<ceres::LossFunction> huber_;
+  std::unique_ptr<ceres::LossFunction> increment_loss_;  // Huber on the encoder increments
 };
 
 }  // namespace slam::vio::internal

@@ -97,13 +97,14 @@ struct WheelTurnRateFunctor {
   }
 };
 
-struct GyroBiasPriorFunctor {
-  Eigen::Vector3d bg0;
+struct BiasPriorFunctor {
+  Eigen::Vector3d b0;
   double scale;  // 1 / sigma
+  int offset;    // 3: the gyro bias in the speed-bias block, 6: the accelerometer's
 
   template <typename T>
   bool operator()(const T* sb, T* out) const {
-    for (int k = 0; k < 3; ++k) out[k] = (sb[3 + k] - T(bg0[k])) * T(scale);
+    for (int k = 0; k < 3; ++k) out[k] = (sb[offset + k] - T(b0[k])) * T(scale);
     return true;
   }
 };
@@ -208,7 +209,11 @@ ceres::CostFunction* make_wheel_turn_rate_factor(const Eigen::Vector3d& gyro_mea
 }
 
 ceres::CostFunction* make_gyro_bias_prior_factor(const Eigen::Vector3d& bg0_radps, double sigma_radps) {
-  return new ceres::AutoDiffCostFunction<GyroBiasPriorFunctor, 3, 9>(new GyroBiasPriorFunctor{bg0_radps, 1.0 / sigma_radps});
+  return new ceres::AutoDiffCostFunction<BiasPriorFunctor, 3, 9>(new BiasPriorFunctor{bg0_radps, 1.0 / sigma_radps, 3});
+}
+
+ceres::CostFunction* make_accel_bias_prior_factor(const Eigen::Vector3d& ba0_mps2, double sigma_mps2) {
+  return new ceres::AutoDiffCostFunction<BiasPriorFunctor, 3, 9>(new BiasPriorFunctor{ba0_mps2, 1.0 / sigma_mps2, 6});
 }
 
 ceres::CostFunction* make_encoder_increment_factor(const Eigen::Vector3d& dp_imu_i_m, const Eigen::Vector3d& sigma_m,

@@ -56,6 +56,9 @@ ceres::CostFunction* make_wheel_turn_rate_factor(const Eigen::Vector3d& gyro_mea
 /// A prior on a frame's gyro bias: 3 residuals (bg - bg0) / sigma; block: the speed-bias.
 ceres::CostFunction* make_gyro_bias_prior_factor(const Eigen::Vector3d& bg0_radps, double sigma_radps);
 
+/// A prior on a frame's accelerometer bias: 3 residuals (ba - ba0) / sigma; block: the speed-bias.
+ceres::CostFunction* make_accel_bias_prior_factor(const Eigen::Vector3d& ba0_mps2, double sigma_mps2);
+
 /// The IMU position increment from wheel preintegration, in frame i's IMU frame, vs
 /// R_i^T (p_j - p_i) (3 residuals); information times weight (phi_k). Blocks: pose_i, pose_j.
 ceres::CostFunction* make_encoder_increment_factor(const Eigen::Vector3d& dp_imu_i_m,

@@ -54,6 +54,8 @@ class ImsSystem final : public System {
     eo.window_keyframes = options.window_keyframes;
     eo.body_up_imu = T_imu_body_.linear() * Eigen::Vector3d::UnitZ();
     eo.encoder_sigma_mps = Eigen::Vector3d::Constant(options.encoder_sigma_mps);
+    eo.encoder_increment_fraction = options.encoder_increment_fraction;
+    eo.level_start_sigma_rad = options.level_start_sigma_rad;
     if (options.encoder_weight == "slip") eo.encoder_mode = 0;
     else if (options.encoder_weight == "fixed") eo.encoder_mode = 1;
     else if (options.encoder_weight == "off") eo.encoder_mode = 2;
@@ -255,7 +257,47 @@ class ImsSystem final : public System {
     m.omega_imu_radps = w;
     m.still = still;
     m.phi = detector_.phi();
+    wheel_increment(from, to, &m);
     return m;
+  }
+
+  // The IMU's displacement over (from, to] by the wheels, in the IMU frame at `from`: each wheel
+  // interval's velocity times its overlap with (from, to], turned by the wheels' yaw since
+  // `from`. The ticks telescope, so the increments of consecutive frames add up to the wheels'
+  // whole path. Up to kMaxUncoveredS at the end (the wheels' latest sample before `to`) go on
+  // at the last interval's velocity; a larger gap (no wheels, unusable samples) leaves no
+  // increment.
+  void wheel_increment(api::Time from, api::Time to, EncoderMeasurement* m) const {
+    constexpr double kMaxUncoveredS = 0.03;
+    const double span = api::seconds_between(to, from);
+    if (!(span > 0.0) || twists_.empty()) return;
+    auto it = twists_.end();
+    while (it != twists_.begin() && std::prev(it)->t_to > from) --it;
+    Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+    Eigen::Vector3d dp = Eigen::Vector3d::Zero();
+    double covered = 0.0, end = 0.0;  // seconds after `from`
+    const odometry::EncoderTwist* last = nullptr;
+    for (; it != twists_.end(); ++it) {
+      const double b = api::seconds_between(it->t_to, from);
+      const double t0 = std::max(b - it->dt_s, 0.0), t1 = std::min(b, span);
+      const double dt = t1 - t0;
+      if (dt <= 0.0) continue;
+      if (t0 - end > kMaxUncoveredS) return;  // a hole (unusable wheel samples)
+      dp += R * it->v_imu_mps * dt;
+      R = R * Eigen::AngleAxisd(it->omega_imu_radps.norm() * dt,
+                                it->omega_imu_radps.norm() > 0.0 ? it->omega_imu_radps.normalized()
+                                                                 : Eigen::Vector3d::UnitZ())
+                  .toRotationMatrix();
+      covered += dt;
+      end = t1;
+      last = &*it;
+      if (t1 >= span) break;
+    }
+    if (!last || span - end > kMaxUncoveredS || span - covered > kMaxUncoveredS) return;
+    if (end < span) dp += R * last->v_imu_mps * (span - end);
+    m->dp_imu_m = dp;
+    m->dR_imu = R;  // the rest's rotation is left out (below kMaxUncoveredS of the turn rate)
+    m->increment_span_s = span;
   }
 
   void process_frame(const api::ImageFrame& frame) {

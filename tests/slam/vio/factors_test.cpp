@@ -219,6 +219,21 @@ TEST(Factors, GyroBiasPriorPullsTowardsTheRestBias) {
   EXPECT_NEAR(evaluate(*f, b)[2], 2.0, 1e-9);
 }
 
+TEST(Factors, AccelBiasPriorPullsTowardsTheLevelStartBiasAndLeavesTheGyroBias) {
+  std::mt19937 rng(7);
+  const Eigen::Vector3d ba0(0.02, -0.015, 0.03);
+  std::unique_ptr<ceres::CostFunction> f(make_accel_bias_prior_factor(ba0, 0.03));
+  std::vector<Block> b{vector_block(rng, 9, 0.01)};
+  expect_jacobians_match(*f, b);
+  std::copy(ba0.data(), ba0.data() + 3, b[0].x.begin() + 6);
+  EXPECT_NEAR(evaluate(*f, b).norm(), 0.0, 1e-12);
+  b[0].x[3] += 1.0;  // the gyro bias is not its business
+  b[0].x[7] += 0.06;  // y off by 2 sigma
+  const Eigen::VectorXd r = evaluate(*f, b);
+  EXPECT_NEAR(r[0], 0.0, 1e-12);
+  EXPECT_NEAR(r[1], 2.0, 1e-9);
+}
+
 TEST(Factors, ReprojectionJacobiansMatchNumericAndResidualVanishesOnTruth) {
   std::mt19937 rng(4);
   Eigen::Isometry3d T_imu_camera = Eigen::Isometry3d::Identity();

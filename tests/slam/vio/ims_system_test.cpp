@@ -4,8 +4,10 @@
 // reported per frame without NaN poses.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <optional>
 #include <random>
@@ -164,12 +166,14 @@ fs::path record_in_ge_quad(const std::string& name, double duration_s, std::opti
 // Plays a recorded dataset through the pipeline (synchronous unless told); `mutate` may drop or
 // alter samples.
 template <typename Mutate>
-PipelineRun play(const fs::path& dir, const std::string& encoder_weight, Mutate mutate, bool synchronous = true) {
+PipelineRun play(const fs::path& dir, const std::string& encoder_weight, Mutate mutate, bool synchronous = true,
+                 const std::function<void(vio::ImsOptions&)>& configure = {}) {
   PipelineRun r;
   io::DatasetPlayer player(dir);
   vio::ImsOptions o;
   o.encoder_weight = encoder_weight;
   o.synchronous = synchronous;
+  if (configure) configure(o);
   auto sys = vio::create_ims_system(o, player.calibration(), [&](const Estimate& e) { r.estimates.push_back(e); });
   while (auto sample = player.next()) {
     if (!mutate(*sample)) continue;
@@ -241,11 +245,75 @@ TEST_F(ImsSimulated, TracksTheSequenceWithinTheAteBound) {
   // It started from the rest, and stats.json says so (pipeline_counters).
   EXPECT_EQ(r.counters.at("ims_init_method"), 1.0);
   EXPECT_EQ(r.counters.at("ims_init_attempts"), 0.0);
-  // Measured 2.4 mm over 2.6 m (0.09 %; RelWithDebInfo, synchronous, seed 1; 1.4 mm before the
-  // window held its gauge and restarted marginalized tracks, 2026-12-25). IMU + wheels
-  // alone drift ~1.4 cm over a comparable in_sp_slip stretch; the bound, 7x the measurement and
-  // 0.4 % of the distance, fails if the visual part stops helping or anything breaks.
+  // Measured 1.1 mm over 2.6 m (0.04 %; RelWithDebInfo, synchronous, seed 1; 2.4 mm before the
+  // wheel increments and the level start, 1.4 mm before the window held its gauge and restarted
+  // marginalized tracks, 2026-12-25). IMU + wheels alone drift ~1.4 cm over a comparable
+  // in_sp_slip stretch; the bound, 0.4 % of the distance, fails if the visual part stops
+  // helping or anything breaks.
   EXPECT_LT(rmse, 0.01);
+}
+
+// The robot stands on the simulator's level floor; the IMU's accelerometer bias (0.02, -0.015,
+// 0.03 m/s^2) reads as a 2.5 mrad tilt at the rest, and on a straight leg nothing tells the two
+// apart (the first turn does). The level start takes the bias out of the tilt.
+TEST_F(ImsSimulated, TheLevelStartTakesTheAccelBiasOutOfTheTilt) {
+  const auto gt = io::read_tum_trajectory(dir_ / "groundtruth_body.txt");
+  const auto mean_tilt_error = [&](double level_sigma) {
+    const PipelineRun r = play(dir_, "slip", [](io::Sample&) { return true; }, true,
+                               [&](vio::ImsOptions& o) { o.level_start_sigma_rad = level_sigma; });
+    double sum = 0.0;
+    int n = 0;
+    std::size_t g = 0;
+    for (const auto& e : r.estimates) {
+      if (e.state != TrackingState::kTracking) continue;
+      while (g + 1 < gt.size() && gt[g + 1].t <= e.t) ++g;
+      const Eigen::Vector3d up_est = e.T_world_body.linear() * Eigen::Vector3d::UnitZ();
+      const Eigen::Vector3d up_gt = geometry::to_isometry(gt[g]).linear() * Eigen::Vector3d::UnitZ();
+      sum += std::acos(std::clamp(up_est.dot(up_gt), -1.0, 1.0));
+      ++n;
+    }
+    EXPECT_GT(n, 150);
+    return n > 0 ? sum / n : 1.0;
+  };
+  const double level = mean_tilt_error(3e-3), from_force = mean_tilt_error(0.0);
+  std::printf("mean tilt error %.2f mrad with the level start, %.2f from the specific force alone\n",
+              1e3 * level, 1e3 * from_force);
+  // Measured (RelWithDebInfo, seed 1): 0.43 mrad with the level start, 2.82 without.
+  EXPECT_LT(level, 0.8e-3);
+  EXPECT_GT(from_force, 1.5e-3);  // the recording shows the bias at all
+}
+
+// The wheels' increments between window frames (their ticks add up to the whole path) against
+// the velocity factor alone: the length of the straight leg.
+TEST_F(ImsSimulated, TheWheelIncrementsCarryTheLengthOfTheLeg) {
+  const auto gt = io::read_tum_trajectory(dir_ / "groundtruth_body.txt");
+  const auto length_error = [&](double fraction) {
+    const PipelineRun r = play(dir_, "slip", [](io::Sample&) { return true; }, true,
+                               [&](vio::ImsOptions& o) { o.encoder_increment_fraction = fraction; });
+    const Estimate* first = nullptr;
+    for (const auto& e : r.estimates) {
+      if (e.state == TrackingState::kTracking && !first) first = &e;
+    }
+    const Estimate& last = r.estimates.back();
+    EXPECT_TRUE(first && last.state == TrackingState::kTracking);
+    if (!first) return 1.0;
+    const auto truth_at = [&](api::Time t) {  // interpolated: the truth is at 100 Hz, frames at 30
+      std::size_t g = 0;
+      while (g + 2 < gt.size() && gt[g + 1].t <= t) ++g;
+      const double a = api::seconds_between(t, gt[g].t) / api::seconds_between(gt[g + 1].t, gt[g].t);
+      return Eigen::Vector3d((1.0 - a) * gt[g].p + a * gt[g + 1].p);
+    };
+    const double est = (last.T_world_body.translation() - first->T_world_body.translation()).norm();
+    const double truth = (truth_at(last.t) - truth_at(first->t)).norm();
+    EXPECT_GT(truth, 1.5);
+    return std::abs(est - truth);
+  };
+  const double with = length_error(2e-3), without = length_error(0.0);
+  std::printf("leg length error %.2f mm with the wheel increments, %.2f mm without\n", 1e3 * with, 1e3 * without);
+  // Measured (RelWithDebInfo, seed 1): 0.34 mm with the increments, 4.51 mm without (the
+  // velocity factor at each frame: 2 cm/s, and the mean over the interval before the frame).
+  EXPECT_LT(with, 1e-3);
+  EXPECT_GT(without, 2e-3);  // the velocity factor alone leaves the length to the camera
 }
 
 TEST_F(ImsSimulated, BadInputIsReportedAndNeverGivesNaN) {

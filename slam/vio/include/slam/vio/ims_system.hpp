@@ -30,6 +30,13 @@ struct ImsOptions {
   double pixel_sigma_px = 1.5;
   /// Encoder velocity noise per axis of the IMU frame (m/s). (default: 0.02)
   double encoder_sigma_mps = 0.02;
+  /// The wheels' displacement between window frames, its noise as a fraction of the distance
+  /// (EstimatorOptions::encoder_increment_fraction); 0: no increment factor. (default: 0.002)
+  double encoder_increment_fraction = 2e-3;
+  /// A rest at the start is on a level floor: the accelerometer bias from it, a prior with
+  /// the floor's slope as sigma (EstimatorOptions::level_start_sigma_rad); 0: the tilt from the
+  /// specific force alone. (default: 0.003 rad)
+  double level_start_sigma_rad = 3e-3;
   /// A track whose depth went into the marginalization prior restarts at its next new
   /// observation; false: it goes on from the next window frame, as in VINS-Mono, which counts
   /// its window observations again in every later prior (EstimatorOptions). Only with the
