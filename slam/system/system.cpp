@@ -20,6 +20,7 @@ std::unique_ptr<System> create_system(const SystemOptions& options, const api::C
   if (options.pipeline == "ims") {
     vio::ImsOptions o;
     o.encoder_weight = options.encoder_weight;
+    if (!options.level_start) o.level_start_sigma_rad = 0.0;
     o.synchronous = options.synchronous;
     o.loop_closure = options.loop;
     o.geometric_loops = options.geometric_loops;

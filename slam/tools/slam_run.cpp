@@ -6,7 +6,7 @@
 //            [--stats STATS.json] [--features points|points,lines|points,lines,planes|all]
 //            [--slip-out SLIP.txt] [--encoder-weight slip|fixed|off] [--synchronous]
 //            [--estimates-out ESTIMATES.csv] [--wheel-prior on|off] [--loop on|off]
-//            [--geometric-loops on|off] [--floor-loops on|off]
+//            [--geometric-loops on|off] [--floor-loops on|off] [--level-start on|off]
 //            [--save-map FILE] [--load-map FILE] [--loops-out LOOPS.txt]
 //            [--online-out TRAJ.txt] [--gap T0:T1] [--cover T0:T1]
 //
@@ -32,6 +32,9 @@
 // --geometric-loops (default on; with --loop on) adds depth-geometry loops (docs/loop.md
 // "Depth-geometry loops"); off: ORB place recognition alone. --floor-loops (default on; with
 // --geometric-loops on) adds floor-texture loops within it (docs/loop.md "Floor-texture loops").
+// --level-start (default on; IMS) takes a start from rest to be on a level floor: the tilt
+// from the body, the rest of the specific force the accelerometer bias (docs/ims.md "Level
+// start"); off for a robot that starts on a slope.
 // --loop (default on) runs loop closure in the visual pipelines (docs/loop.md). The trajectory
 // written to --out is then the final one: every pose re-expressed with the last correction of
 // its keyframe, as the run ends (what the map now says the robot did). --online-out writes the
@@ -87,7 +90,7 @@ constexpr const char* kUsage =
     "                [--stats STATS.json] [--features points|points,lines|points,lines,planes|all]\n"
     "                [--slip-out SLIP.txt] [--encoder-weight slip|fixed|off] [--synchronous]\n"
     "                [--estimates-out ESTIMATES.csv] [--wheel-prior on|off] [--loop on|off]\n"
-    "                [--geometric-loops on|off] [--floor-loops on|off]\n"
+    "                [--geometric-loops on|off] [--floor-loops on|off] [--level-start on|off]\n"
     "                [--save-map FILE] [--load-map FILE] [--loops-out LOOPS.txt] [--online-out TRAJ.txt]\n"
     "                [--gap T0:T1] [--cover T0:T1]\n";
 
@@ -157,6 +160,7 @@ Args parse(int argc, char** argv) {
     else if (arg == "--loop") a.system.loop = on_off(arg, value());
     else if (arg == "--geometric-loops") a.system.geometric_loops = on_off(arg, value());
     else if (arg == "--floor-loops") a.system.floor_loops = on_off(arg, value());
+    else if (arg == "--level-start") a.system.level_start = on_off(arg, value());
     else if (arg == "--save-map") a.save_map = value();
     else if (arg == "--load-map") a.system.load_map = value();
     else if (arg == "--loops-out") a.loops_out = value();
@@ -377,6 +381,7 @@ int run(const Args& a) {
                                        {"feature_set", a.system.features},
                                        {"encoder_weight", a.system.encoder_weight},
                                        {"wheel_prior", a.system.wheel_prior ? "on" : "off"},
+                                       {"level_start", a.system.level_start ? "on" : "off"},
                                        {"loop", a.system.loop && camera_poses ? "on" : "off"},
                                        {"dataset", a.dataset.string()},
                                        {"trajectory_frame", camera_poses ? "T_world_camera" : "T_world_body"}},

@@ -398,5 +398,30 @@ TEST(SlamRunCoverTest, BadIntervalsAreUsageErrorsAndAGoodOneIsReported) {
   EXPECT_TRUE(j["cover"]["first_relocalized_after_s"].is_null());  // never lost, never relocalized
 }
 
+// slam_run --level-start: on or off (a usage error otherwise), said in the stats.
+TEST(SlamRunLevelStartTest, TakesOnOrOffAndTheStatsSayWhich) {
+  TempDir dir;
+  const auto data = dir / "data";
+  std::filesystem::create_directories(data);
+  write_file(data / "calibration.json", "{}\n");
+  std::string wheels = "# timestamp left right\n";
+  for (int i = 0; i <= 20; ++i) {
+    char line[96];
+    std::snprintf(line, sizeof line, "%.9f %.6f %.6f\n", 1.0 + 0.01 * i, 0.05 * i, 0.06 * i);
+    wheels += line;
+  }
+  write_file(data / "wheels.txt", wheels);
+  const std::string base = std::string("'") + SLAM_RUN_BIN + "' --dataset '" + data.string() +
+                           "' --pipeline wheels --out '" + (dir / "t.txt").string() + "' --stats '" +
+                           (dir / "s.json").string() + "'";
+  const auto err = dir / "err.txt";
+  EXPECT_EQ(run(base + " --level-start yes > /dev/null 2> '" + err.string() + "'"), 2);
+  EXPECT_NE(read_text(err).find("--level-start takes on or off"), std::string::npos) << read_text(err);
+  for (const char* v : {"off", "on"}) {
+    ASSERT_EQ(run(base + " --level-start " + v + " > /dev/null"), 0) << v;
+    EXPECT_EQ(nlohmann::json::parse(read_text(dir / "s.json"))["level_start"], v);
+  }
+}
+
 }  // namespace
 }  // namespace slam::eval

@@ -25,6 +25,10 @@ struct SystemOptions {
   /// OMFF only: predict with the wheel odometry and let it carry the directions the camera leaves
   /// free; false: the camera alone (wheel and IMU samples are ignored). (default: true)
   bool wheel_prior = true;
+  /// IMS only: a start from rest is on a level floor (the tilt from the body, the rest of the
+  /// specific force the accelerometer bias; docs/ims.md "Level start"); false: the tilt from the
+  /// specific force alone (a robot parked on a slope). (default: true)
+  bool level_start = true;
   /// OMFF and IMS: loop closure (slam/loop): revisits detected from keyframes, the drift
   /// corrected by the 4-DoF pose graph, lost tracking relocalized in the whole run.
   /// (default: true)
