@@ -317,20 +317,26 @@ TEST(SlipEvalCliTest, ScoreJsonAndPlotAndUsageErrors) {
 namespace slam::eval {
 namespace {
 
-// The contract between slam_run --estimates-out and read_estimates_csv: a tiny wheels-only
-// dataset through the odometry pipeline gives one readable row per estimate.
-TEST(SlipEvalCliTest, SlamRunEstimatesOutIsReadableByTheSlipPlotReader) {
-  TempDir dir;
-  const auto data = dir / "data";
+// A wheels-only dataset in `data`: an empty calibration (the defaults) and wheel samples at
+// 100 Hz from 1 s on, both wheels turning (5 and 6 rad over the first second).
+std::filesystem::path write_wheels_dataset(const std::filesystem::path& data, int samples) {
   std::filesystem::create_directories(data);
   write_file(data / "calibration.json", "{}\n");
   std::string wheels = "# timestamp left right\n";
-  for (int i = 0; i <= 100; ++i) {
+  for (int i = 0; i < samples; ++i) {
     char line[96];
     std::snprintf(line, sizeof line, "%.9f %.6f %.6f\n", 1.0 + 0.01 * i, 0.05 * i, 0.06 * i);
     wheels += line;
   }
   write_file(data / "wheels.txt", wheels);
+  return data;
+}
+
+// The contract between slam_run --estimates-out and read_estimates_csv: a tiny wheels-only
+// dataset through the odometry pipeline gives one readable row per estimate.
+TEST(SlipEvalCliTest, SlamRunEstimatesOutIsReadableByTheSlipPlotReader) {
+  TempDir dir;
+  const auto data = write_wheels_dataset(dir / "data", 101);
   const std::string cmd = std::string("'") + SLAM_RUN_BIN + "' --dataset '" + data.string() +
                           "' --pipeline wheels --out '" + (dir / "t.txt").string() + "' --estimates-out '" +
                           (dir / "e.csv").string() + "' > /dev/null";
@@ -369,16 +375,7 @@ namespace {
 // wheels-only dataset, whose estimates the cover does not blind: they keep tracking).
 TEST(SlamRunCoverTest, BadIntervalsAreUsageErrorsAndAGoodOneIsReported) {
   TempDir dir;
-  const auto data = dir / "data";
-  std::filesystem::create_directories(data);
-  write_file(data / "calibration.json", "{}\n");
-  std::string wheels = "# timestamp left right\n";
-  for (int i = 0; i <= 100; ++i) {
-    char line[96];
-    std::snprintf(line, sizeof line, "%.9f %.6f %.6f\n", 1.0 + 0.01 * i, 0.05 * i, 0.06 * i);
-    wheels += line;
-  }
-  write_file(data / "wheels.txt", wheels);
+  const auto data = write_wheels_dataset(dir / "data", 101);
   const std::string base = std::string("'") + SLAM_RUN_BIN + "' --dataset '" + data.string() +
                            "' --pipeline wheels --out '" + (dir / "t.txt").string() + "' --stats '" +
                            (dir / "s.json").string() + "'";
@@ -401,16 +398,7 @@ TEST(SlamRunCoverTest, BadIntervalsAreUsageErrorsAndAGoodOneIsReported) {
 // slam_run --level-start: on or off (a usage error otherwise), said in the stats.
 TEST(SlamRunLevelStartTest, TakesOnOrOffAndTheStatsSayWhich) {
   TempDir dir;
-  const auto data = dir / "data";
-  std::filesystem::create_directories(data);
-  write_file(data / "calibration.json", "{}\n");
-  std::string wheels = "# timestamp left right\n";
-  for (int i = 0; i <= 20; ++i) {
-    char line[96];
-    std::snprintf(line, sizeof line, "%.9f %.6f %.6f\n", 1.0 + 0.01 * i, 0.05 * i, 0.06 * i);
-    wheels += line;
-  }
-  write_file(data / "wheels.txt", wheels);
+  const auto data = write_wheels_dataset(dir / "data", 21);
   const std::string base = std::string("'") + SLAM_RUN_BIN + "' --dataset '" + data.string() +
                            "' --pipeline wheels --out '" + (dir / "t.txt").string() + "' --stats '" +
                            (dir / "s.json").string() + "'";
