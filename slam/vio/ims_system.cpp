@@ -264,9 +264,9 @@ class ImsSystem final : public System {
   // The IMU's displacement over (from, to] by the wheels, in the IMU frame at `from`: each wheel
   // interval's velocity times its overlap with (from, to], turned by the wheels' yaw since
   // `from`. The ticks telescope, so the increments of consecutive frames add up to the wheels'
-  // whole path. Up to kMaxUncoveredS at the end (the wheels' latest sample before `to`) go on
-  // at the last interval's velocity; a larger gap (no wheels, unusable samples) leaves no
-  // increment.
+  // whole path. Up to kMaxUncoveredS without a wheel interval (an unusable pair skipped, the
+  // wheels' latest sample before `to`) go on at the neighbouring interval's velocity; a larger
+  // gap (no wheels) leaves no increment.
   void wheel_increment(api::Time from, api::Time to, EncoderMeasurement* m) const {
     constexpr double kMaxUncoveredS = 0.03;
     const double span = api::seconds_between(to, from);
@@ -275,25 +275,25 @@ class ImsSystem final : public System {
     while (it != twists_.begin() && std::prev(it)->t_to > from) --it;
     Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
     Eigen::Vector3d dp = Eigen::Vector3d::Zero();
-    double covered = 0.0, end = 0.0;  // seconds after `from`
+    double end = 0.0;  // seconds after `from` covered so far
     const odometry::EncoderTwist* last = nullptr;
     for (; it != twists_.end(); ++it) {
       const double b = api::seconds_between(it->t_to, from);
       const double t0 = std::max(b - it->dt_s, 0.0), t1 = std::min(b, span);
       const double dt = t1 - t0;
       if (dt <= 0.0) continue;
-      if (t0 - end > kMaxUncoveredS) return;  // a hole (unusable wheel samples)
+      if (t0 - end > kMaxUncoveredS) return;  // a hole (no wheels)
+      if (t0 > end + 1e-6) dp += R * (last ? last->v_imu_mps : it->v_imu_mps) * (t0 - end);
       dp += R * it->v_imu_mps * dt;
       R = R * Eigen::AngleAxisd(it->omega_imu_radps.norm() * dt,
                                 it->omega_imu_radps.norm() > 0.0 ? it->omega_imu_radps.normalized()
                                                                  : Eigen::Vector3d::UnitZ())
                   .toRotationMatrix();
-      covered += dt;
       end = t1;
       last = &*it;
       if (t1 >= span) break;
     }
-    if (!last || span - end > kMaxUncoveredS || span - covered > kMaxUncoveredS) return;
+    if (!last || span - end > kMaxUncoveredS) return;
     if (end < span) dp += R * last->v_imu_mps * (span - end);
     m->dp_imu_m = dp;
     m->dR_imu = R;  // the rest's rotation is left out (below kMaxUncoveredS of the turn rate)
