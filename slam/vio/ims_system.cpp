@@ -285,10 +285,7 @@ class ImsSystem final : public System {
       if (t0 - end > kMaxUncoveredS) return;  // a hole (no wheels)
       if (t0 > end + 1e-6) dp += R * (last ? last->v_imu_mps : it->v_imu_mps) * (t0 - end);
       dp += R * it->v_imu_mps * dt;
-      R = R * Eigen::AngleAxisd(it->omega_imu_radps.norm() * dt,
-                                it->omega_imu_radps.norm() > 0.0 ? it->omega_imu_radps.normalized()
-                                                                 : Eigen::Vector3d::UnitZ())
-                  .toRotationMatrix();
+      R = R * geometry::SO3::exp(it->omega_imu_radps * dt).matrix();
       end = t1;
       last = &*it;
       if (t1 >= span) break;
