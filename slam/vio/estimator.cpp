@@ -161,7 +161,7 @@ WindowState Estimator::try_initialize(const FramePacket& packet) {
                                            rest_count_ > 0 ? &rest_gyro : nullptr);
   const bool wheels_still = !packet.encoder.valid || packet.encoder.still;
   const bool use_encoder = options_.encoder_mode != 2 && packet.encoder.valid;
-  const double phi = options_.encoder_mode == 0 ? packet.encoder.phi : 1.0;
+  const double phi = wheel_weight(packet.encoder);
   if (imu_still && wheels_still) {
     for (std::size_t i = 1; i < packet.imu.size(); ++i) {
       rest_gyro_sum_ += packet.imu[i].gyro_radps;
@@ -175,10 +175,7 @@ WindowState Estimator::try_initialize(const FramePacket& packet) {
     if (rest_count_ > 0) {
       // Held at rest: roll and pitch from gravity (the level start: the body level), yaw 0, at
       // the origin, not moving.
-      const Eigen::Vector3d f = options_.level_start_sigma_rad > 0.0
-                                    ? options_.body_up_imu
-                                    : Eigen::Vector3d(rest_accel_sum_ / static_cast<double>(rest_count_));
-      s.R_world_imu = SO3(Eigen::Quaterniond::FromTwoVectors(f, Eigen::Vector3d::UnitZ()));
+      s.R_world_imu = SO3(Eigen::Quaterniond::FromTwoVectors(rest_up(), Eigen::Vector3d::UnitZ()));
       s.gyro_bias_radps = rest_gyro_sum_ / static_cast<double>(rest_count_);
     }
     return s;
@@ -196,14 +193,13 @@ WindowState Estimator::try_initialize(const FramePacket& packet) {
   if (rest_s_ >= options_.min_rest_s && last_rest_packet_) {
     // Static initialization: the state at the last still frame is known (v = 0, gravity from
     // the mean specific force, gyro bias from the mean rate); the motion starts from it.
-    const Eigen::Vector3d f = rest_accel_sum_ / static_cast<double>(rest_count_);
-    init_R_ = SO3(Eigen::Quaterniond::FromTwoVectors(f, Eigen::Vector3d::UnitZ()));
+    init_R_ = SO3(Eigen::Quaterniond::FromTwoVectors(rest_up(), Eigen::Vector3d::UnitZ()));
     init_v_.setZero();
     init_bg_ = rest_gyro_sum_ / static_cast<double>(rest_count_);
     if (options_.level_start_sigma_rad > 0.0) {
-      // On a level floor: the body's up is gravity's; the rest of f is the accelerometer bias.
-      init_R_ = SO3(Eigen::Quaterniond::FromTwoVectors(options_.body_up_imu, Eigen::Vector3d::UnitZ()));
-      init_ba_ = f + init_R_.inverse() * gravity_world();
+      // On a level floor: the body's up is gravity's; the rest of the mean specific force is the
+      // accelerometer bias.
+      init_ba_ = rest_accel_sum_ / static_cast<double>(rest_count_) + init_R_.inverse() * gravity_world();
       accel_prior_sigma_mps2_ = gravity_world().norm() * options_.level_start_sigma_rad;
     }
     add_frame(*last_rest_packet_, true);
@@ -344,7 +340,7 @@ WindowState Estimator::try_moving_initialize(const FramePacket& packet, WindowSt
   for (std::size_t k = 0; k < init_frames_.size(); ++k) {
     InitFrame& f = init_frames_[k];
     if (f.pre) f.pre->repropagate(bg, Eigen::Vector3d::Zero());
-    const double w = options_.encoder_mode == 0 ? f.encoder.phi : 1.0;
+    const double w = wheel_weight(f.encoder);
     af.push_back({f.pre.get(), f.encoder.v_imu_mps, f.encoder.valid ? w : 0.0});
   }
   AlignmentOptions ao = options_.init_alignment;
@@ -364,6 +360,11 @@ WindowState Estimator::try_moving_initialize(const FramePacket& packet, WindowSt
   return s;
 }
 
+Eigen::Vector3d Estimator::rest_up() const {
+  if (options_.level_start_sigma_rad > 0.0) return options_.body_up_imu;
+  return rest_accel_sum_ / static_cast<double>(rest_count_);
+}
+
 void Estimator::add_frame(const FramePacket& packet, bool first) {
   auto f = std::make_unique<Frame>();
   f->id = next_frame_id_++;
@@ -381,13 +382,13 @@ void Estimator::add_frame(const FramePacket& packet, bool first) {
       f->turn_span_s = f->pre->dt_s();
       f->gyro_turn = f->pre->mean_gyro_radps() * f->turn_span_s;
       f->wheel_turn = packet.encoder.omega_imu_radps * f->turn_span_s;
-      f->turn_weight = options_.encoder_mode == 0 ? packet.encoder.phi : 1.0;
+      f->turn_weight = wheel_weight(packet.encoder);
     }
     if (packet.encoder.valid && packet.encoder.increment_span_s > 0.0) {
       f->enc_dp = packet.encoder.dp_imu_m;
       f->enc_dR = packet.encoder.dR_imu;
       f->enc_span_s = packet.encoder.increment_span_s;
-      f->enc_weight = options_.encoder_mode == 0 ? packet.encoder.phi : 1.0;
+      f->enc_weight = wheel_weight(packet.encoder);
     }
     SO3 R;
     Eigen::Vector3d p, v;
@@ -501,7 +502,7 @@ std::vector<Estimator::Residual> Estimator::build_residuals(bool only_touching_o
   for (std::size_t i = 0; i < n_enc; ++i) {
     Frame& f = *frames_[i];
     if (options_.encoder_mode != 2 && f.encoder.valid) {
-      const double w = options_.encoder_mode == 0 ? f.encoder.phi : 1.0;
+      const double w = wheel_weight(f.encoder);
       if (w > 1e-3) {
         add(make_encoder_velocity_factor(f.encoder.v_imu_mps, options_.encoder_sigma_mps, w), nullptr, {f.pose, f.sb});
         if (options_.wheel_turn_rate_density > 0.0 && f.turn_span_s > 0.0) {

@@ -201,6 +201,11 @@ class Estimator {
   void drop_second_newest();
   void remove_frame_observations(int frame_id);
   void hold_gauge(const std::vector<double>& oldest_before);
+  // The weight of a frame's wheel factors: phi_k with encoder_mode 0 (slip), 1 otherwise.
+  double wheel_weight(const EncoderMeasurement& e) const { return options_.encoder_mode == 0 ? e.phi : 1.0; }
+  // The up direction in the IMU frame at the rest: the body's (level start) or the mean
+  // specific force's.
+  Eigen::Vector3d rest_up() const;
   std::vector<Residual> build_residuals(bool only_touching_oldest);
   WindowState snapshot(const Frame& f) const;
   int index_of(int frame_id) const;

@@ -199,6 +199,10 @@ class ImsSimulated : public ::testing::Test {
   static PipelineRun run(const std::string& encoder_weight) {
     return run(encoder_weight, [](io::Sample&) { return true; });
   }
+  // Every sample, the slip weight, other options as `configure` sets them.
+  static PipelineRun run_configured(const std::function<void(vio::ImsOptions&)>& configure) {
+    return play(dir_, "slip", [](io::Sample&) { return true; }, true, configure);
+  }
 
   static double ate_rmse(const PipelineRun& r, std::size_t* n_tracked) {
     std::vector<api::StampedPose> est;
@@ -259,8 +263,7 @@ TEST_F(ImsSimulated, TracksTheSequenceWithinTheAteBound) {
 TEST_F(ImsSimulated, TheLevelStartTakesTheAccelBiasOutOfTheTilt) {
   const auto gt = io::read_tum_trajectory(dir_ / "groundtruth_body.txt");
   const auto mean_tilt_error = [&](double level_sigma) {
-    const PipelineRun r = play(dir_, "slip", [](io::Sample&) { return true; }, true,
-                               [&](vio::ImsOptions& o) { o.level_start_sigma_rad = level_sigma; });
+    const PipelineRun r = run_configured([&](vio::ImsOptions& o) { o.level_start_sigma_rad = level_sigma; });
     double sum = 0.0;
     int n = 0;
     std::size_t g = 0;
@@ -288,8 +291,7 @@ TEST_F(ImsSimulated, TheLevelStartTakesTheAccelBiasOutOfTheTilt) {
 TEST_F(ImsSimulated, TheWheelIncrementsCarryTheLengthOfTheLeg) {
   const auto gt = io::read_tum_trajectory(dir_ / "groundtruth_body.txt");
   const auto length_error = [&](double fraction) {
-    const PipelineRun r = play(dir_, "slip", [](io::Sample&) { return true; }, true,
-                               [&](vio::ImsOptions& o) { o.encoder_increment_fraction = fraction; });
+    const PipelineRun r = run_configured([&](vio::ImsOptions& o) { o.encoder_increment_fraction = fraction; });
     const Estimate* first = nullptr;
     for (const auto& e : r.estimates) {
       if (e.state == TrackingState::kTracking && !first) first = &e;
